@@ -1,0 +1,25 @@
+import json
+from pathlib import Path
+
+import pytest
+
+# ../shared beside the checkout (the developers' machines and CI lay it there)
+SHARED = Path(__file__).resolve().parents[2] / "shared"
+
+
+@pytest.fixture(scope="session")
+def shared_data():
+    d = SHARED / "data"
+    if not d.exists():
+        pytest.skip("../shared/data is not beside this checkout")
+    return d
+
+
+@pytest.fixture(scope="session")
+def table5(shared_data):
+    return json.loads((shared_data / "table5_task.json").read_text())
+
+
+@pytest.fixture(scope="session")
+def table6(shared_data):
+    return json.loads((shared_data / "table6_solution.json").read_text())

@@ -1,0 +1,97 @@
+import json
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+
+import treesynth_cas
+from treesynth_cas.cli import main
+from treesynth_cas.parse import grammar_path
+
+REPO = Path(__file__).resolve().parents[1]
+HAND = "3R-(4R,4R,5R,5R,5R)"
+
+
+def _treesynth():
+    exe = shutil.which("treesynth") or str(Path(sys.executable).parent / "treesynth")
+    if not Path(exe).exists():
+        pytest.skip("the treesynth command is not installed")
+    return exe
+
+
+def test_parse_json_gives_eqs_54_55(capsys):
+    assert main(["parse", HAND, "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["topology"] == HAND
+    assert out["root"] == "V1"
+    assert out["path_matrix"]["rows"] == ["e1", "e2", "e3", "e4", "e5", "e6"]
+    assert out["path_matrix"]["columns"] == ["V3", "V4", "V5", "V6", "V7"]
+    assert out["path_matrix"]["data"][0] == [1, 1, 1, 1, 1]
+    assert out["path_matrix"]["data"][1:] == [[int(i == j) for j in range(5)] for i in range(5)]
+    assert out["incidence_matrix"]["rows"] == ["V2", "V3", "V4", "V5", "V6", "V7"]
+    assert out["incidence_matrix"]["data"][0] == [1] * 6
+    assert [ee["vertex"] for ee in out["end_effectors"]] == ["V3", "V4", "V5", "V6", "V7"]
+    assert out["joints"][3] == {"name": "R4", "type": "R", "edge": "e2"}
+    assert out["edges"][0]["chain"] == "3R" and out["edges"][0]["from"] == "V1"
+
+
+def test_parse_text_and_root(capsys):
+    assert main(["parse", "RR-(RR,R,R)", "--root", "E2"]) == 0
+    out = capsys.readouterr().out
+    assert "R-(RR,RR,R)" in out and "P*_i = P_E2^-1 P_i" in out
+    assert main(["parse", "RR-(RR,R,R)", "--root", "E2", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["rerooted_from"]["end_effectors"] == {"E1": "base", "E2": "E1", "E3": "E3"}
+
+
+@pytest.mark.parametrize("argv,words", [
+    (["parse", "R-(R,R)-R"], "column 8"),
+    (["parse", "RR-(RR,R,R)", "--root", "E9"], "--root E9: no end-effector 'E9'"),
+    (["parse", "(RR,R)", "--root", "E1"], "base has 2 edges"),
+])
+def test_bad_input_exits_2_with_one_message(argv, words, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert words in err and "Traceback" not in err
+
+
+def test_installed_command_runs_outside_the_repo(tmp_path):
+    exe = _treesynth()
+    run = subprocess.run([exe, "parse", HAND, "--json"], cwd=tmp_path,
+                         capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    assert json.loads(run.stdout)["topology"] == HAND
+    bad = subprocess.run([exe, "parse", "RR-(X)"], cwd=tmp_path,
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2
+    assert "column 5" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_installed_package_carries_its_grammar():
+    pkg = Path(treesynth_cas.__file__).resolve().parent
+    if pkg == REPO / "treesynth_cas":
+        pytest.skip("running from the source tree, not an installed wheel")
+    assert Path(str(grammar_path())).resolve().is_relative_to(pkg)
+
+
+@pytest.mark.skipif(shutil.which("pip") is None and not (Path(sys.executable).parent / "pip").exists(),
+                    reason="pip not available")
+def test_wheel_ships_grammar_and_example(tmp_path):
+    run = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w",
+                          str(tmp_path), str(REPO)], capture_output=True, text=True, timeout=300)
+    if run.returncode != 0:
+        pytest.skip(f"could not build a wheel here: {run.stderr[-300:]}")
+    wheel = next(tmp_path.glob("treesynth_cas-*.whl"))
+    names = zipfile.ZipFile(wheel).namelist()
+    assert "treesynth_cas/grammar/topology.lark" in names
+    assert "treesynth_cas/data/table5_task.json" in names
+    text = zipfile.ZipFile(wheel).read("treesynth_cas/grammar/topology.lark").decode()
+    assert text == (REPO / "grammar" / "topology.lark").read_text()
+
+
+def test_shipped_table5_is_the_shared_one(table5):
+    shipped = json.loads((Path(treesynth_cas.__file__).parent / "data" / "table5_task.json").read_text())
+    assert shipped == table5

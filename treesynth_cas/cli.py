@@ -1,0 +1,107 @@
+"""The ``treesynth`` command: a thin layer over the pipeline's Python API.
+
+Every expected failure (a bad topology, a bad task file, a wrong option)
+becomes one message on stderr and exit status 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from . import topology as topo
+from .parse import TopologyError
+
+EXAMPLE_TOPOLOGY = "3R-(4R,4R,5R,5R,5R)"
+
+
+class UsageError(Exception):
+    """A user error the CLI reports in one line."""
+
+
+def _describe_topology(t: topo.Topology) -> str:
+    lines = [f"topology  {t}   ({len(t.joints)} joints, {len(t.edges)} edges, "
+             f"{len(t.vertices)} vertices, {t.b} end-effectors; root {t.root})", "", "edges"]
+    for e in t.edges:
+        lines.append(f"  {e.name:<4} {e.tail} -> {e.head:<4} {e.chain:<8} "
+                     + " ".join(j.name for j in e.joints))
+    lines += ["", "end-effectors (joints on the path from the root)"]
+    for ee in t.end_effectors:
+        origin = f"  [{ee.origin}]" if ee.origin else ""
+        lines.append(f"  {ee.name:<4} {ee.vertex:<4} " + " ".join(j.name for j in ee.joints) + origin)
+    lines += ["", "reduced path matrix [T] (Eqs. 36-37): edge i on the path root -> vertex j",
+              t.path_matrix().format(), "",
+              "reduced incidence matrix [B] (Eqs. 38-39): vertex i is an end of edge j",
+              t.incidence_matrix().format()]
+    return "\n".join(lines)
+
+
+def cmd_parse(args) -> int:
+    t = topo.parse(args.topology)
+    rerooting = None
+    if args.root:
+        try:
+            rerooting = t.reroot(args.root)
+        except KeyError as err:
+            raise UsageError(f"--root {args.root}: {err.args[0]}") from None
+        except ValueError as err:
+            raise UsageError(f"--root {args.root}: {err}") from None
+    if args.json:
+        out = (rerooting.topology if rerooting else t).to_dict()
+        if rerooting:
+            out["rerooted_from"] = {
+                "topology": str(t), "root": rerooting.root_end_effector,
+                "end_effectors": rerooting.end_effector_origin,
+                "joints": {k: {"joint": v[0], "reversed": v[1]}
+                           for k, v in rerooting.joint_origin.items()},
+                "poses": f"P*_i = P_{rerooting.root_end_effector}^-1 P_i (Eq. 1)"}
+        print(json.dumps(out, indent=2))
+        return 0
+    if rerooting:
+        r = rerooting
+        print(f"{t} re-rooted at {r.root_end_effector}: task poses become "
+              f"P*_i = P_{r.root_end_effector}^-1 P_i (Eq. 1); the old base is "
+              f"an end-effector with poses P_{r.root_end_effector}^-1\n")
+        print(_describe_topology(r.topology))
+        print("\njoints (original joint, '-' where the chain is walked backwards)")
+        print("  " + "  ".join(f"{k}={v[0]}{'-' if v[1] else ''}"
+                               for k, v in r.joint_origin.items()))
+    else:
+        print(_describe_topology(t))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="treesynth",
+        description="Kinematic synthesis of tree-topology articulated systems "
+                    "(Simo-Serra & Perez-Gracia), compiled to CasADi.")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    sp = sub.add_parser("parse", help="parse a topology and show its rooted tree and matrices")
+    sp.add_argument("topology", nargs="?", default=EXAMPLE_TOPOLOGY,
+                    help=f"topology text, e.g. 'RR-(RR,R,R)' (default: the paper's hand "
+                         f"{EXAMPLE_TOPOLOGY})")
+    sp.add_argument("--root", metavar="EJ", help="re-root the tree at end-effector EJ (Eq. 1)")
+    sp.add_argument("--json", action="store_true", help="print a JSON object instead of text")
+    sp.set_defaults(func=cmd_parse)
+    return p
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except TopologyError as err:
+        print(f"treesynth {args.command}: {err}", file=sys.stderr)
+        return 2
+    except UsageError as err:
+        print(f"treesynth {args.command}: {err}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

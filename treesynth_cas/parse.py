@@ -1,0 +1,182 @@
+"""Topology text -> nested branches, with positioned errors (DESIGN.md section 2).
+
+The grammar is the data file ``grammar/topology.lark``; this module loads it
+with Lark (LALR), turns the parse tree into :class:`Branch` objects with a
+Transformer, and turns every Lark error into a :class:`TopologyError` that
+names the column, shows the text with a caret under the fault and says what
+was expected there.  Which joint letters exist is read from the joint registry.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+from importlib import resources
+from pathlib import Path
+
+import lark
+
+from .joints import JOINTS, LETTERS
+
+
+class TopologyError(ValueError):
+    """A topology string that does not parse, with the 1-based column of the fault."""
+
+    def __init__(self, reason: str, text: str, column: int):
+        self.reason = reason
+        self.text = text
+        self.column = column
+        caret = " " * (max(column, 1) - 1) + "^"
+        super().__init__(f"invalid topology at column {column}: {reason}\n  {text}\n  {caret}")
+
+
+@dataclass(frozen=True)
+class Branch:
+    """A serial chain of joint letters followed by the branches that fork from its end.
+
+    ``origins`` optionally names, for each letter, the joint it came from when
+    a tree is re-rooted or cut into subgraphs: ``(original name, reversed)``,
+    and ``leaf`` the end-effector (or ``base``) that a leaf stands for.
+    """
+
+    chain: tuple
+    children: tuple = ()
+    origins: tuple = ()
+    leaf: str = None
+
+
+def grammar_path():
+    """Where the grammar is read from: inside the installed package, or (running
+    from a source checkout) ``grammar/topology.lark`` at the top of the repository."""
+    installed = resources.files("treesynth_cas").joinpath("grammar").joinpath("topology.lark")
+    if installed.is_file():
+        return installed
+    return Path(__file__).resolve().parent.parent / "grammar" / "topology.lark"
+
+
+def _grammar_text() -> str:
+    return grammar_path().read_text()
+
+
+@lru_cache(maxsize=1)
+def _parser() -> lark.Lark:
+    return lark.Lark(_grammar_text(), parser="lalr", start="start")
+
+
+_JOINT_LIST = ", ".join(f"{j.letter} ({j.name})" for j in JOINTS.values())
+
+_TERMINALS = {
+    "JOINT": f"a joint letter ({' '.join(LETTERS)})",
+    "COUNT": "a count",
+    "MINUS": "'-'",
+    "LPAR": "'('",
+    "RPAR": "')'",
+    "COMMA": "','",
+    "$END": "the end of the text",
+}
+
+
+def _describe(expected) -> str:
+    names = sorted({_TERMINALS.get(e, e) for e in expected},
+                   key=lambda n: list(_TERMINALS.values()).index(n) if n in _TERMINALS.values() else 99)
+    if len(names) == 1:
+        return names[0]
+    return ", ".join(names[:-1]) + " or " + names[-1]
+
+
+class _ToBranches(lark.Transformer):
+    def __init__(self, text: str):
+        super().__init__()
+        self.text = text
+
+    def item(self, children):
+        *count, letter = children
+        n = 1
+        if count:
+            n = int(count[0])
+            if n == 0:
+                raise TopologyError("a joint count must be at least 1", self.text, count[0].column)
+        if letter not in JOINTS:
+            if letter.upper() in JOINTS:
+                reason = f"joint letters are upper case: '{letter}' should be '{letter.upper()}'"
+            else:
+                reason = f"unknown joint letter '{letter}'; the joints are {_JOINT_LIST}"
+            raise TopologyError(reason, self.text, letter.column)
+        return (str(letter),) * n
+
+    def chain(self, items):
+        return tuple(letter for item in items for letter in item)
+
+    def fork(self, trees):
+        return tuple(trees)
+
+    def tree(self, children):
+        chain, *fork = children
+        return Branch(chain, fork[0] if fork else ())
+
+    def start(self, children):
+        return children[0]
+
+    def base_fork(self, children):
+        return Branch((), children[0])
+
+
+def _column_of_end(text: str) -> int:
+    return len(text.rstrip()) + 1
+
+
+def _syntax_error(err: lark.exceptions.UnexpectedInput, text: str) -> TopologyError:
+    if isinstance(err, lark.exceptions.UnexpectedCharacters):
+        ch = text[err.pos_in_stream]
+        return TopologyError(f"unexpected character '{ch}': expected {_describe(err.allowed)}",
+                             text, err.column)
+    if isinstance(err, lark.exceptions.UnexpectedToken):
+        tok = err.token
+        expected = set(err.expected)
+        if tok.type == "$END":
+            column = _column_of_end(text)
+            if not text.strip():
+                return TopologyError("empty topology: expected a joint letter or '('", text, 1)
+            if "RPAR" in expected and text.count("(") > text.count(")"):
+                return TopologyError("unbalanced parentheses: a '(' is not closed "
+                                     f"(expected {_describe(expected)})", text, column)
+            return TopologyError(f"the text ends too early: expected {_describe(expected)}",
+                                 text, column)
+        column = tok.column
+        before = text[:tok.start_pos].rstrip()
+        if before.endswith(")") and tok.type in ("MINUS", "JOINT", "COUNT", "LPAR"):
+            return TopologyError("nothing may follow a fork's ')' except ',' or ')': "
+                                 "a fork ends the chain it follows", text, column)
+        if tok.type == "RPAR" and "RPAR" not in expected and text[:tok.start_pos].count("(") == 0:
+            return TopologyError("')' without a matching '('", text, column)
+        if tok.type == "LPAR" and before.endswith("("):
+            return TopologyError("a branch must start with a joint, not with another fork", text, column)
+        if tok.type in ("COMMA", "RPAR") and before.endswith(("(", ",")):
+            what = "empty parentheses" if before.endswith("(") and tok.type == "RPAR" else "an empty branch"
+            return TopologyError(f"{what}: expected {_describe(expected)}", text, column)
+        if tok.type == "LPAR" and "MINUS" in expected:
+            return TopologyError("a fork must be introduced by '-' after the chain it follows: "
+                                 f"expected {_describe(expected)}", text, column)
+        if tok.type == "COMMA" and "COMMA" not in expected:
+            return TopologyError("',' outside a fork: branches are listed inside '-( ... )'",
+                                 text, column)
+        return TopologyError(f"unexpected '{tok}': expected {_describe(expected)}", text, column)
+    return TopologyError(str(err), text, getattr(err, "column", 1) or 1)
+
+
+def parse_branches(text: str) -> Branch:
+    """Parse topology text into nested :class:`Branch` objects (not yet contracted)."""
+    if not isinstance(text, str):
+        raise TypeError(f"a topology is a string, not {type(text).__name__}")
+    if not text.strip():
+        raise TopologyError("empty topology: expected a joint letter or '('", text, 1)
+    try:
+        tree = _parser().parse(text)
+    except lark.exceptions.UnexpectedInput as err:
+        raise _syntax_error(err, text) from None
+    try:
+        return _ToBranches(text).transform(tree)
+    except lark.exceptions.VisitError as err:
+        if isinstance(err.orig_exc, TopologyError):
+            raise err.orig_exc from None
+        raise
