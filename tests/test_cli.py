@@ -95,3 +95,25 @@ def test_wheel_ships_grammar_and_example(tmp_path):
 def test_shipped_table5_is_the_shared_one(table5):
     shipped = json.loads((Path(treesynth_cas.__file__).parent / "data" / "table5_task.json").read_text())
     assert shipped == table5
+
+
+def test_analyze_json(capsys):
+    assert main(["analyze", "RR-(RR,R,R)", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["solvable"] is True
+    assert out["counts"]["m"] == "3" and out["counts"]["nx"] == "36"
+    assert out["topology"] == "RR-(RR,R,R)"
+    assert {s["root"] for s in out["subgraphs"]} == {"base", "E1", "E2", "E3"}
+
+
+def test_analyze_text(capsys):
+    assert main(["analyze", "PR-(R,P)"]) == 0
+    out = capsys.readouterr().out
+    assert "PR-(R,P): solvable, m = 5/2" in out
+    assert "task scenario (Section 6.4): 2" in out
+
+
+def test_analyze_bad_topology(capsys):
+    assert main(["analyze", "RR-(RR,R,"]) == 2
+    err = capsys.readouterr().err
+    assert "column 10" in err and "Traceback" not in err

@@ -8,5 +8,12 @@ The pipeline, one module per stage: ``parse`` (text -> branches), ``topology``
 from .parse import TopologyError
 from .topology import Topology, parse
 
-__all__ = ["Topology", "TopologyError", "parse"]
+
+def analyze(topology):
+    """Counts and solvability of a topology (Sections 4-8): see :mod:`treesynth_cas.counts`."""
+    from .counts import analyze as _analyze
+    return _analyze(topology)
+
+
+__all__ = ["Topology", "TopologyError", "analyze", "parse"]
 __version__ = "0.1.0"

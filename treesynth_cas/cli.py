@@ -72,6 +72,55 @@ def cmd_parse(args) -> int:
     return 0
 
 
+def _row(label: str, chain: str, c, extra: str = "") -> str:
+    from .counts import fmt
+    return (f"  {label:<9}{chain:<22}{c.nj:>4}{c.ns:>6}{c.d:>4}{c.dR:>4}{c.dT:>4}{c.nRs:>5}{c.nRj:>5}"
+            f"  {fmt(c.m):>7}{fmt(c.mR):>8}{fmt(c.mT):>8}  {c.L:<6}{extra}")
+
+
+def _describe_analysis(a) -> str:
+    from .counts import fmt
+    verdict = "solvable" if a.solvable else "not solvable"
+    lines = [f"{a.topology}: {verdict}, m = {fmt(a.counts.m)} (Definition 8.3)", "",
+             "counts (Table 2 columns, by exact ranks of the design-equation map; per-edge sums: "
+             "Eqs. 40-43)",
+             f"  {'':<9}{'chain':<22}{'nj':>4}{'ns':>6}{'d':>4}{'dR':>4}{'dT':>4}{'nRs':>5}{'nRj':>5}"
+             f"  {'m':>7}{'mR':>8}{'mT':>8}  {'L':<6}Eqs. 22, 25, 26",
+             _row("tree", str(a.topology), a.counts),
+             _row("by edges", "", a.per_edge)]
+    for e in a.edges:
+        cond = f"r={e.redundancy} " + ("finite" if e.finite else
+                                      "NOT finite" + (f" -> {e.substitute}" if e.substitute else ""))
+        lines.append(_row(e.name, e.chain, e.counts, cond))
+    lines += ["", "separately solvable subgraphs, every rooting (Table 3; m_i in Q+, Eq. 46)",
+              f"  {'root':<6}{'end-effectors':<22}{'topology':<24}{'b':>3}{'nj':>4}{'r':>3}"
+              f"{'m':>8}{'mR':>8}{'mT':>8}{'nf = nx':>9}"]
+    full = [("base", ", ".join(ee.name for ee in a.topology.end_effectors), str(a.topology),
+             a.topology.b, a.counts)]
+    full += [(s.root, ", ".join(s.end_effectors), s.topology, s.b, s.counts)
+             for s in a.separately_solvable]
+    for root, ees, text, b, c in full:
+        lines.append(f"  {root:<6}{ees:<22}{text:<24}{b:>3}{c.nj:>4}{c.r:>3}{fmt(c.m):>8}"
+                     f"{fmt(c.mR):>8}{fmt(c.mT):>8}{fmt(c.nx()):>9}")
+    if a.scenario:
+        what = {1: "every position may carry an arbitrary rotation",
+                2: f"only {fmt(a.positions_with_rotation)} position(s) may carry arbitrary "
+                   "rotations; the others give translations",
+                3: f"only {fmt(a.positions_with_rotation)} position(s) may carry rotations and "
+                   "the translations are not finitely solvable"}[a.scenario]
+        lines += ["", f"task scenario (Section 6.4): {a.scenario}: {what}"]
+    if a.messages:
+        lines += [""] + [f"note: {m}" for m in a.messages]
+    return "\n".join(lines)
+
+
+def cmd_analyze(args) -> int:
+    from .counts import analyze
+    a = analyze(topo.parse(args.topology))
+    print(json.dumps(a.to_dict(), indent=2) if args.json else _describe_analysis(a))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="treesynth",
@@ -86,6 +135,12 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--root", metavar="EJ", help="re-root the tree at end-effector EJ (Eq. 1)")
     sp.add_argument("--json", action="store_true", help="print a JSON object instead of text")
     sp.set_defaults(func=cmd_parse)
+
+    sa = sub.add_parser("analyze", help="counts, edge conditions and solvability (Sections 4-8)")
+    sa.add_argument("topology", nargs="?", default=EXAMPLE_TOPOLOGY,
+                    help=f"topology text (default: {EXAMPLE_TOPOLOGY})")
+    sa.add_argument("--json", action="store_true", help="print a JSON object instead of text")
+    sa.set_defaults(func=cmd_analyze)
     return p
 
 

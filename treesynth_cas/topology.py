@@ -229,6 +229,42 @@ class Topology:
         return Subgraph(self, tuple(self.end_effectors[i].name for i in chosen),
                         edges, vertices, Topology(shape, root_origin=self.root_origin))
 
+    def terminal_vertex(self, name: str) -> str:
+        """The vertex of an end-effector, or of the root for ``base``."""
+        return self.root if name == self.root_origin else self.end_effector(name).vertex
+
+    def rooted_subgraphs(self, root: str) -> list:
+        """The 2^b - 2 proper subgraphs of the tree rooted at terminal ``root``
+        (``base`` or an end-effector), in this tree's names (Section 8.2: every
+        end-effector is set as the root in turn).
+
+        For ``base`` this is :meth:`subgraphs` (Eqs. 44-45); for an end-effector
+        the edges of a subgraph are those on the paths from it to the kept
+        terminals, as [T] of the re-rooted tree gives them.  A subgraph that
+        would hold the base of a multi-armed base inside it cannot be written
+        and is left out.
+        """
+        if root == self.root_origin:
+            return self.subgraphs()
+        start = self.terminal_vertex(root)
+        others = [self.root_origin] + [ee.name for ee in self.end_effectors if ee.name != root]
+        und = self.graph.to_undirected(as_view=True)
+        out = []
+        for size in range(1, len(others)):
+            for chosen in itertools.combinations(others, size):
+                edges, vertices = set(), {start}
+                for name in chosen:
+                    path = nx.shortest_path(und, start, self.terminal_vertex(name))
+                    vertices.update(path)
+                    edges.update(und.edges[u, v]["name"] for u, v in zip(path, path[1:]))
+                sub = Topology(_restricted_shape(self, start, edges), root_origin=root)
+                if sub.b != len(chosen):
+                    continue
+                out.append(Subgraph(self, tuple(chosen), tuple(e.name for e in self.edges
+                                                               if e.name in edges),
+                                    tuple(v for v in self.vertices if v in vertices), sub, root))
+        return out
+
     def to_dict(self) -> dict:
         T, B = self.path_matrix(), self.incidence_matrix()
         return {
@@ -301,13 +337,20 @@ class Rerooting:
 @dataclass(frozen=True)
 class Subgraph:
     """A proper subgraph (Eqs. 44-45): the end-effectors kept, the edges E_i and
-    vertices B_i (with the root) in the parent's names, and the contracted tree."""
+    vertices B_i (with the root) in the parent's names, and the contracted tree.
+    ``root`` is the parent's terminal it is rooted at (``base`` unless re-rooted)."""
 
     parent: Topology
     end_effectors: tuple
     edges: tuple
     vertices: tuple
     topology: Topology
+    root: str = BASE
+
+    @property
+    def terminals(self) -> frozenset:
+        """The root and end-effectors, in the parent's names: the mechanism it is."""
+        return frozenset(self.end_effectors) | {self.root}
 
 
 def _restricted_shape(t: Topology, root: str, keep: set) -> Branch:

@@ -1,0 +1,408 @@
+"""Counts and solvability of a tree topology (Sections 4-8; Tables 2, 3, 4).
+
+Everything is derived: the locus spaces by exact Lie closure
+(:mod:`treesynth_cas.algebra`), the structural parameters and joint freedoms
+by exact ranks of the design-equation map (:mod:`treesynth_cas.ranks`), the
+numbers of positions by Eqs. 30/42 (m), 33/43 (mR) and 34 (mT) as exact
+fractions.  Constraints are implicit in the rank-derived ns (c = 0), as
+Table 2 counts them.
+
+Two sets of counts are kept for every tree:
+
+* ``counts``: the ranks of the whole tree's map.  These decide.
+* ``per_edge``: Eqs. 40-43 with the paper's vectors D: each edge's own chain
+  rank for ns and nj (Table 2 per edge), and per joint for the rotational part
+  (Eq. 52 counts 2 rotational parameters per revolute joint).  This is how the
+  paper evaluates Eqs. 49-53; it differs from the ranks where prismatic
+  directions meet across an edge (``P-(PP,PP)``: ns 6 by edges, 5 by rank) and
+  where a tree's joint map fills its locus space (the hand's rotation part:
+  nRj = 15 by rank, so Eq. 43 gives 0/0 = inf; by joints 26, giving -41/11).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import sympy as sp
+
+from .algebra import LocusSpace, locus_space, screw_surface
+from .joints import JOINTS
+from .parse import Branch
+from .ranks import RankCounts, rank_counts
+from .topology import BASE, Topology, format_chain, format_topology
+from .topology import parse as parse_topology
+
+INF = sp.oo
+
+
+# -- the position formulas -------------------------------------------------------
+
+def positions(params, equations_per_position, freedoms) -> sp.Expr:
+    """``params / (equations - freedoms) + 1`` (Eqs. 30, 33, 34, 42, 43, 46).
+
+    A zero denominator gives inf; a negative value is kept (it is not in Q+).
+    """
+    den = equations_per_position - freedoms
+    if den == 0:
+        return INF
+    return sp.Rational(params, den) + 1
+
+
+def in_Qplus(x) -> bool:
+    """Positive and finite (the paper's Q+)."""
+    return x is not None and bool(x.is_finite) and bool(x > 0)
+
+
+def fmt(x) -> str:
+    """Fractions as strings: ``"5/2"``, ``"-41/11"``, ``"27"``, ``"inf"``."""
+    if x is None:
+        return None
+    return "inf" if x == INF else str(sp.nsimplify(x))
+
+
+def mixed(x) -> str:
+    """A fraction the way Table 2 prints it: ``1 4/5``."""
+    if x == INF:
+        return "inf"
+    x = sp.Rational(x)
+    if x.q == 1 or x < 0:
+        return str(x)
+    whole = x.p // x.q
+    return f"{whole} {x - whole}" if whole else str(x)
+
+
+@dataclass(frozen=True)
+class Counts:
+    """The counts of one rooted tree or chain (Table 2 columns, Eqs. 28-34, 40-43)."""
+
+    ns: int
+    nj: int
+    d: int
+    dR: int
+    dT: int
+    nRs: int
+    nRj: int
+    joints: int              # sum of joint freedoms, the paper's sum f_k
+    locus: tuple = ()        # the locus space of each end-effector's path
+
+    @property
+    def m(self):
+        return positions(self.ns, self.d, self.nj)
+
+    @property
+    def mR(self):
+        # no rotation in the locus space: one orientation is all there is (Table 2, P and PP)
+        return sp.Integer(1) if self.dR == 0 else positions(self.nRs, self.dR, self.nRj)
+
+    @property
+    def mT(self):
+        return positions(self.ns, self.dT, self.nj)
+
+    @property
+    def r(self) -> int:
+        """Redundant freedoms: joint freedoms that do not move the end-effectors
+        independently (Eq. 22 with the rank of the joint map for dim L)."""
+        return self.joints - self.nj
+
+    def nx(self, m=None):
+        """Unknowns ``(m - 1) nj + ns`` (Eq. 28, 40)."""
+        m = self.m if m is None else m
+        return INF if m == INF else (m - 1) * self.nj + self.ns
+
+    def nf(self, m=None):
+        """Independent equations ``(m - 1) d + c`` (Eq. 29, 41), c = 0."""
+        m = self.m if m is None else m
+        return INF if m == INF else (m - 1) * self.d
+
+    @property
+    def L(self) -> str:
+        names = sorted({space.name for space in self.locus})
+        return names[0] if len(names) == 1 else " x ".join(space.name for space in self.locus)
+
+    def to_dict(self) -> dict:
+        return {"ns": self.ns, "nj": self.nj, "d": self.d, "dR": self.dR, "dT": self.dT,
+                "nRs": self.nRs, "nRj": self.nRj, "m": fmt(self.m), "mR": fmt(self.mR),
+                "mT": fmt(self.mT), "joints": self.joints, "r": self.r, "L": self.L,
+                "nx": fmt(self.nx()), "nf": fmt(self.nf())}
+
+
+# -- derivations ---------------------------------------------------------------------
+
+def _path_letters(ee) -> frozenset:
+    return frozenset(j.type for j in ee.joints)
+
+
+def _sorted_text(branch: Branch) -> str:
+    """Text of a tree with branches sorted: counts do not depend on branch order."""
+    inner = ",".join(sorted(_sorted_text(c) for c in branch.children))
+    return f"{format_chain(branch.chain)}-({inner})" if branch.children else format_chain(branch.chain)
+
+
+_RANKS: dict = {}
+
+
+def clear_caches() -> None:
+    """Forget every derived count (for benchmarks and tests that time a cold start)."""
+    _RANKS.clear()
+    chain_counts.cache_clear()
+    locus_space.cache_clear()
+
+
+def tree_ranks(t: Topology) -> RankCounts:
+    key = _sorted_text(t.shape)
+    if key not in _RANKS:
+        _RANKS[key] = rank_counts(t)
+    return _RANKS[key]
+
+
+def _locus(t: Topology) -> tuple:
+    return tuple(locus_space(_path_letters(ee)) for ee in t.end_effectors)
+
+
+def counts_from(t: Topology, ranks: RankCounts) -> Counts:
+    loci = _locus(t)
+    return Counts(ns=ranks.ns, nj=ranks.nj, d=sum(s.d for s in loci),
+                  dR=sum(s.dR for s in loci), dT=sum(s.dT for s in loci),
+                  nRs=ranks.nRs, nRj=ranks.nRj,
+                  joints=sum(JOINTS[j.type].freedoms for j in t.joints), locus=loci)
+
+
+def tree_counts(t: Topology) -> Counts:
+    """Rank-derived counts of a whole rooted tree (or serial chain)."""
+    return counts_from(t, tree_ranks(t))
+
+
+@lru_cache(maxsize=None)
+def chain_counts(chain: str) -> Counts:
+    """Table 2 row of a serial chain, e.g. ``"PRR"``."""
+    return tree_counts(parse_topology(chain))
+
+
+def edge_vectors(t: Topology) -> dict:
+    """The vectors of Section 8.1 (Eqs. 49-50, 52): per edge D^e_j, D^e_s (the
+    edge's chain, Table 2) and D^eR_j, D^eR_s (summed over its joints); per
+    end-effector D^n_ee, D^nR_ee (its path's locus space); D^n_c = 0."""
+    edge = [chain_counts(e.chain) for e in t.edges]
+    by_joint = [[chain_counts(j.type) for j in e.joints] for e in t.edges]
+    loci = _locus(t)
+    return {"De_j": [c.nj for c in edge], "De_s": [c.ns for c in edge],
+            "DeR_j": [sum(c.nRj for c in js) for js in by_joint],
+            "DeR_s": [sum(c.nRs for c in js) for js in by_joint],
+            "Dn_ee": [s.d for s in loci], "DnR_ee": [s.dR for s in loci],
+            "DnT_ee": [s.dT for s in loci], "Dn_c": [0 for _ in loci]}
+
+
+def per_edge_counts(t: Topology) -> Counts:
+    """Eqs. 40-43 with the paper's vectors (:func:`edge_vectors`)."""
+    D = edge_vectors(t)
+    return Counts(ns=sum(D["De_s"]), nj=sum(D["De_j"]), d=sum(D["Dn_ee"]),
+                  dR=sum(D["DnR_ee"]), dT=sum(D["DnT_ee"]), nRs=sum(D["DeR_s"]),
+                  nRj=sum(D["DeR_j"]),
+                  joints=sum(JOINTS[j.type].freedoms for j in t.joints), locus=_locus(t))
+
+
+# -- edges: Eqs. 22, 25, 26 ------------------------------------------------------------
+
+@dataclass(frozen=True)
+class EdgeReport:
+    name: str
+    chain: str
+    counts: Counts
+    redundancy: int           # Eq. 22: sum f_k - dim L
+    screw_surface_dim: int    # dim $ (Eq. 23)
+    eq25: bool                # sum f_k = dim $ < dim L
+    eq26: bool                # R3 is not inside $
+    substitute: str = None
+    message: str = None
+
+    @property
+    def finite(self) -> bool:
+        return self.eq25 and self.eq26
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "chain": self.chain, **self.counts.to_dict(),
+                "redundancy": self.redundancy, "screw_surface_dim": self.screw_surface_dim,
+                "eq25": self.eq25, "eq26": self.eq26, "substitute": self.substitute,
+                "message": self.message}
+
+
+def _finite_conditions(chain: str):
+    L = locus_space(frozenset(chain))
+    S = screw_surface(chain)
+    f = sum(JOINTS[c].freedoms for c in chain)
+    return L, S, f, (f == S.dim and S.dim < L.d), S.dim_R3 < 3
+
+
+def edge_report(name: str, letters: str) -> EdgeReport:
+    """Eqs. 22, 25, 26 for one edge, given its joint letters in order."""
+    chain = format_chain(letters)
+    counts = chain_counts(chain)
+    L, S, f, ok25, ok26 = _finite_conditions(letters)
+    substitute = message = None
+    if not (ok25 and ok26):
+        why = []
+        if not ok25:
+            why.append(f"Eq. 25 fails: {f} joint freedoms, dim $ = {S.dim}, dim L = {L.d}"
+                       + (f" (redundant by {f - L.d}, Eq. 22)" if f > L.d else ""))
+        if not ok26:
+            why.append("Eq. 26 fails: its screw surface $ holds all of R3 (every pure translation)")
+        # a substitute keeps L and drops redundant slides (4P -> 2P, Section 5)
+        candidate = letters
+        while "P" in candidate:
+            i = candidate.rindex("P")
+            candidate = candidate[:i] + candidate[i + 1:]
+            if not candidate:
+                break
+            L2, _, _, a, b = _finite_conditions(candidate)
+            if L2 == L and a and b:
+                substitute = format_chain(candidate)
+                break
+        tail = (f"; substitute {substitute}, which keeps L = {L.name}" if substitute
+                else "; no substitute chain is derived: not suitable for exact synthesis")
+        message = f"{name} ({chain}): " + "; ".join(why) + tail
+    return EdgeReport(name, chain, counts, f - L.d, S.dim, ok25, ok26, substitute, message)
+
+
+# -- subgraphs and solvability (Sections 8.2-8.3) ---------------------------------------
+
+@dataclass(frozen=True)
+class SubgraphReport:
+    root: str
+    end_effectors: tuple
+    topology: str
+    counts: Counts
+    per_edge: Counts
+
+    @property
+    def terminals(self) -> frozenset:
+        return frozenset(self.end_effectors) | {self.root}
+
+    @property
+    def b(self) -> int:
+        return len(self.end_effectors)
+
+    @property
+    def separately_solvable(self) -> bool:
+        """m_i in Q+ (Section 8.2)."""
+        return in_Qplus(self.counts.m)
+
+    def to_dict(self) -> dict:
+        c = self.counts
+        return {"root": self.root, "end_effectors": list(self.end_effectors),
+                "topology": self.topology, "b": self.b, "nj": c.nj, "r": c.r,
+                "ns": c.ns, "m": fmt(c.m), "mR": fmt(c.mR), "mT": fmt(c.mT),
+                "nx": fmt(c.nx()), "nf": fmt(c.nf()),
+                "separately_solvable": self.separately_solvable,
+                "per_edge": {"ns": self.per_edge.ns, "nj": self.per_edge.nj,
+                             "m": fmt(self.per_edge.m), "mR": fmt(self.per_edge.mR),
+                             "mT": fmt(self.per_edge.mT)}}
+
+
+@dataclass
+class Analysis:
+    """Everything Sections 4-8 say about one topology."""
+
+    topology: Topology
+    counts: Counts
+    per_edge: Counts
+    edges: list
+    subgraphs: list
+    solvable: bool
+    scenario: int
+    positions_with_rotation: object
+    messages: list = field(default_factory=list)
+
+    @property
+    def separately_solvable(self) -> list:
+        """One report per distinct mechanism (terminal set) with m_i in Q+."""
+        seen, out = set(), []
+        for s in self.subgraphs:
+            if s.separately_solvable and s.terminals not in seen:
+                seen.add(s.terminals)
+                out.append(s)
+        return out
+
+    def to_dict(self) -> dict:
+        return {"topology": format_topology(self.topology),
+                "counts": self.counts.to_dict(), "per_edge": self.per_edge.to_dict(),
+                "vectors": edge_vectors(self.topology),
+                "solvable": self.solvable, "scenario": self.scenario,
+                "positions_with_rotation": fmt(self.positions_with_rotation),
+                "edges": [e.to_dict() for e in self.edges],
+                "subgraphs": [s.to_dict() for s in self.subgraphs],
+                "messages": list(self.messages)}
+
+
+def _scenario(c: Counts):
+    """Section 6.4: 1 arbitrary poses; 2 only mR of them rotate; 3 rotations
+    solvable but translations not.  None when m is not in Q+."""
+    if not in_Qplus(c.m):
+        return None, None
+    limited = in_Qplus(c.mR) and c.mR < c.m
+    if not limited:
+        return 1, c.m
+    return (2 if in_Qplus(c.mT) else 3), sp.floor(c.mR)
+
+
+def analyze(topology) -> Analysis:
+    """Counts, edge conditions, every subgraph of every rooting, and the verdict
+    of Definition 8.3 for a topology (text or :class:`Topology`)."""
+    t = parse_topology(topology) if isinstance(topology, str) else topology
+    counts, per_edge = tree_counts(t), per_edge_counts(t)
+    edges = [edge_report(e.name, "".join(j.type for j in e.joints)) for e in t.edges]
+    messages = [e.message for e in edges if e.message]
+
+    by_terminals: dict = {}
+    reports = []
+    roots = [t.root_origin] + [ee.name for ee in t.end_effectors]
+    for root in roots:
+        for sg in t.rooted_subgraphs(root):
+            if sg.terminals not in by_terminals:
+                by_terminals[sg.terminals] = tree_ranks(sg.topology)
+            reports.append(SubgraphReport(root, sg.end_effectors, format_topology(sg.topology),
+                                          counts_from(sg.topology, by_terminals[sg.terminals]),
+                                          per_edge_counts(sg.topology)))
+    if t.graph.out_degree(t.root) > 1:
+        messages.append("the base has several edges: subgraphs that would hold the base "
+                        "inside them, rooted at an end-effector, cannot be written and are left out")
+
+    # Definition 8.3
+    m, mR = counts.m, counts.mR
+    solvable = in_Qplus(m)
+    if not solvable:
+        messages.append(f"not solvable: m = {fmt(m)} is not in Q+ (Definition 8.3, 1)")
+    # positions that carry rotations: all m unless Eq. 43 limits them (Section 6.4)
+    rotating = min(m, mR) if in_Qplus(mR) else m
+    for e in edges:
+        if not e.finite:
+            solvable = False
+            messages.append(f"not solvable as written: edge {e.name} ({e.chain}) has no finite "
+                            "synthesis and must be substituted first (Section 5, Eqs. 25-26)")
+    told = set()
+    for s in reports:
+        if not in_Qplus(m) or s.terminals in told:
+            continue
+        if in_Qplus(s.counts.m) and m > s.counts.m:
+            solvable = False
+            told.add(s.terminals)
+            messages.append(f"not solvable: rooted at {s.root}, the subgraph {s.topology} "
+                            f"(end-effectors {', '.join(s.end_effectors)}) needs m = "
+                            f"{fmt(s.counts.m)} < {fmt(m)} and is overdetermined (Definition 8.3, 2)")
+        if in_Qplus(s.counts.mR) and rotating > s.counts.mR:
+            solvable = False
+            told.add(s.terminals)
+            messages.append(f"not solvable: rooted at {s.root}, the rotation part of {s.topology} "
+                            f"takes mR = {fmt(s.counts.mR)} < {fmt(rotating)} orientations "
+                            "(Definition 8.3, 3)")
+    if per_edge.m != counts.m or per_edge.mR != counts.mR or per_edge.mT != counts.mT:
+        messages.append(
+            f"the rank-derived counts (m {fmt(counts.m)}, mR {fmt(counts.mR)}, mT {fmt(counts.mT)}; "
+            f"ns {counts.ns}, nj {counts.nj}, nRs {counts.nRs}, nRj {counts.nRj}) differ from the "
+            f"per-edge sums of Eqs. 40-43 (m {fmt(per_edge.m)}, mR {fmt(per_edge.mR)}, "
+            f"mT {fmt(per_edge.mT)}; ns {per_edge.ns}, nj {per_edge.nj}, nRs {per_edge.nRs}, "
+            f"nRj {per_edge.nRj}); the ranks decide")
+    scenario, rotating_positions = _scenario(counts)
+    return Analysis(t, counts, per_edge, edges, reports, solvable, scenario,
+                    rotating_positions, messages)

@@ -1,0 +1,275 @@
+"""Exact ranks of the design-equation map over a large prime field (Section 6.2).
+
+"The design equations can always be expanded and checked for variable
+dependencies": here the map
+
+    (structural coordinates c, joint values q_1 .. q_K)  ->  relative displacements
+
+of a rooted tree at K configurations is differentiated exactly, by forward-mode
+arithmetic modulo the prime p = 2^31 - 1, at a random point (Schwartz-Zippel: a
+rank found at a random point is the generic rank except with probability of
+order degree/p).  Joint motions use the rational form ``1 + tan(theta/2) S`` of
+:func:`treesynth_cas.dualquat.screw_motion`; the helical joint's slide
+``h theta`` enters through the chain rule ``dt/dtheta = (1 + t^2)/2``, valid
+because the graph of ``tan`` is Zariski-dense.
+
+The Jacobian has the block form ``[diag(J_q^k) | J_c^k]``; its rank is
+``sum_k rank J_q^k + rank(stack_k N_k J_c^k)`` with ``N_k`` the left null space
+of ``J_q^k``.  So
+
+* ``nj`` = rank of the joint map ``J_q`` (a freedom that changes nothing counts 0);
+* ``ns`` = rank of the stacked ``N_k J_c^k``: the structural parameters that the
+  displacements can tell apart, grown with K until one more configuration adds
+  nothing;
+* ``nRj``, ``nRs`` = the same for the rotation part of the displacements alone.
+
+Rows are made scale-free without division: for a component ``x`` of a
+displacement with scalar part ``w`` the row ``w dx - x dw`` is ``w^2 d(x/w)``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import dualquat as dq
+from .joints import JOINTS
+
+PRIME = 2 ** 31 - 1
+
+
+def _inv(values: np.ndarray) -> np.ndarray:
+    """Elementwise modular inverse (Fermat); values are few, so plain ``pow``."""
+    return np.array([pow(int(v), PRIME - 2, PRIME) for v in np.ravel(values)],
+                    dtype=np.int64).reshape(np.shape(values))
+
+
+class Jet:
+    """A number mod p with its gradient, at K points at once: array (K, 1 + n).
+
+    Python ints pass through untouched where the algebra multiplies by an exact
+    0 or 1, which keeps the many structural zeros of dual quaternions free.
+    """
+
+    __slots__ = ("a",)
+
+    def __init__(self, a: np.ndarray):
+        self.a = a
+
+    # arithmetic with ints short-circuits the common 0 and 1
+    def __add__(self, o):
+        if isinstance(o, Jet):
+            return Jet((self.a + o.a) % PRIME)
+        if o == 0:
+            return self
+        a = self.a.copy()
+        a[:, 0] = (a[:, 0] + o) % PRIME
+        return Jet(a)
+
+    __radd__ = __add__
+
+    def __neg__(self):
+        return Jet((-self.a) % PRIME)
+
+    def __sub__(self, o):
+        return self + (-o)
+
+    def __rsub__(self, o):
+        return (-self) + o
+
+    def __mul__(self, o):
+        if isinstance(o, Jet):
+            x, y = self.a, o.a
+            out = (x[:, :1] * y + y[:, :1] * x) % PRIME
+            out[:, 0] = (x[:, 0] * y[:, 0]) % PRIME
+            return Jet(out)
+        if o == 0:
+            return 0
+        if o == 1:
+            return self
+        return Jet((self.a * (o % PRIME)) % PRIME)
+
+    __rmul__ = __mul__
+
+    def inverse(self) -> "Jet":
+        v = _inv(self.a[:, 0])
+        out = np.empty_like(self.a)
+        out[:, 0] = v
+        out[:, 1:] = ((-self.a[:, 1:]) % PRIME) * ((v * v) % PRIME)[:, None] % PRIME
+        return Jet(out)
+
+    def __truediv__(self, o):
+        if isinstance(o, Jet):
+            return self * o.inverse()
+        return self * pow(int(o), PRIME - 2, PRIME)
+
+    def __rtruediv__(self, o):
+        return self.inverse() * o
+
+
+def _parts(c, K: int, n: int):
+    """Value (K,) and gradient (K, n) of a Jet or an exact int."""
+    if isinstance(c, Jet):
+        return c.a[:, 0], c.a[:, 1:]
+    return np.full(K, c % PRIME, dtype=np.int64), np.zeros((K, n), dtype=np.int64)
+
+
+def _scale_free_rows(D, components, K: int, n: int) -> np.ndarray:
+    """Rows ``w dx - x dw`` for the chosen components of a dual quaternion: (K, len, n)."""
+    w, gw = _parts(D[0], K, n)
+    rows = []
+    for i in components:
+        x, gx = _parts(D[i], K, n)
+        rows.append((gx * w[:, None] % PRIME - gw * x[:, None] % PRIME) % PRIME)
+    return np.stack(rows, axis=1)
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Columns of the Jacobian: structural coordinates first, then joint values."""
+
+    n_c: int
+    n_q: int
+
+
+def _design_jacobians(topology, K: int, rng: np.random.Generator, structure: np.ndarray):
+    """Jacobians of all end-effector displacements at K configurations.
+
+    Returns (full rows (K, 7b, n), rotation rows (K, 3b, n), layout).
+    """
+    n_c = sum(JOINTS[j.type].n_coordinates for j in topology.joints)
+    n_q = sum(JOINTS[j.type].freedoms for j in topology.joints)
+    n = n_c + n_q
+
+    def seed(col: int, values, slope=None) -> Jet:
+        a = np.zeros((K, 1 + n), dtype=np.int64)
+        a[:, 0] = values
+        a[:, 1 + col] = 1 if slope is None else slope
+        return Jet(a)
+
+    c_col, q_col = 0, n_c
+    motions = {}
+    for j in topology.joints:
+        jt = JOINTS[j.type]
+        coords = [seed(c_col + i, structure[c_col + i]) for i in range(jt.n_coordinates)]
+        c_col += jt.n_coordinates
+        factors = []
+        for screw in jt.place(coords):
+            t = rng.integers(1, PRIME, size=K)
+            if screw.kind == "R":
+                factors.append(dq.screw_motion(screw.s, screw.s0, 1, seed(q_col, t)))
+            elif screw.kind == "P":
+                factors.append(dq.screw_motion(screw.s, screw.s0, 1, 0, seed(q_col, t)))
+            else:  # H: rotation through t = tan(theta/2), slide h theta, one freedom theta
+                theta = seed(q_col, rng.integers(1, PRIME, size=K))
+                slope = (1 + t * t % PRIME) % PRIME * pow(2, PRIME - 2, PRIME) % PRIME
+                factors.append(dq.screw_motion(screw.s, screw.s0, 1, seed(q_col, t, slope),
+                                               screw.pitch * theta))
+            q_col += 1
+        motions[j.name] = factors
+
+    # displacement of every vertex from the root, sharing the common prefixes (Eq. 4)
+    at = {topology.root: (1, 0, 0, 0, 0, 0, 0, 0)}
+    for e in topology.edges:
+        D = at[e.tail]
+        for j in e.joints:
+            for f in motions[j.name]:
+                D = dq.dqmul(D, f)
+        at[e.head] = D
+    full = np.concatenate([_scale_free_rows(at[ee.vertex], range(1, 8), K, n)
+                           for ee in topology.end_effectors], axis=1)
+    rot = np.concatenate([_scale_free_rows(at[ee.vertex], range(1, 4), K, n)
+                          for ee in topology.end_effectors], axis=1)
+    return full, rot, Layout(n_c, n_q)
+
+
+def rank_mod(A: np.ndarray) -> int:
+    """Rank of an integer matrix over GF(p)."""
+    A = np.array(A, dtype=np.int64) % PRIME
+    rows, cols = A.shape
+    r = 0
+    for col in range(cols):
+        if r == rows:
+            break
+        nz = np.flatnonzero(A[r:, col])
+        if nz.size == 0:
+            continue
+        p = r + nz[0]
+        if p != r:
+            A[[r, p]] = A[[p, r]]
+        A[r] = A[r] * pow(int(A[r, col]), PRIME - 2, PRIME) % PRIME
+        below = A[r + 1:]
+        below -= below[:, col:col + 1] * A[r] % PRIME
+        below %= PRIME
+        r += 1
+    return r
+
+
+def _eliminate_joint_columns(J: np.ndarray, n_c: int):
+    """Row-reduce each configuration's ``[J_c | J_q]`` on the joint columns.
+
+    Returns (rank of J_q per configuration, the structural part of the rows
+    left with zero joint part, i.e. the row space of ``N_k J_c^k``).
+    """
+    K, R, n = J.shape
+    M = J.copy()
+    used = np.zeros((K, R), dtype=bool)
+    ks = np.arange(K)
+    for col in range(n_c, n):
+        cand = (M[:, :, col] != 0) & ~used
+        has = cand.any(axis=1)
+        if not has.any():
+            continue
+        piv = cand.argmax(axis=1)
+        prow = M[ks, piv]                                              # (K, n)
+        prow = prow * _inv(np.where(has, prow[:, col], 1))[:, None] % PRIME
+        factor = np.where(has[:, None] & ~used, M[:, :, col], 0)
+        factor[ks, piv] = 0
+        M = (M - factor[:, :, None] * prow[:, None, :] % PRIME) % PRIME
+        used[ks[has], piv[has]] = True
+    return used.sum(axis=1), [M[k][~used[k]][:, :n_c] for k in range(K)]
+
+
+@dataclass(frozen=True)
+class RankCounts:
+    """Rank-derived counts of a rooted tree (Section 6.2, 6.3)."""
+
+    ns: int
+    nj: int
+    nRs: int
+    nRj: int
+    configurations: int
+
+
+def _structure_rank(leftovers, K: int) -> tuple:
+    stack = np.concatenate(leftovers[:K]) if K else np.zeros((0, 0), dtype=np.int64)
+    before = np.concatenate(leftovers[:K - 1]) if K > 1 else stack[:0]
+    return rank_mod(stack) if stack.size else 0, rank_mod(before) if before.size else 0
+
+
+def rank_counts(topology, seed: int = 20131122) -> RankCounts:
+    """ns, nj, nRs, nRj of a rooted tree by exact ranks, K grown to saturation."""
+    rng = np.random.default_rng(seed)
+    n_c = sum(JOINTS[j.type].n_coordinates for j in topology.joints)
+    structure = rng.integers(1, PRIME, size=n_c)
+
+    full, rot, _ = _design_jacobians(topology, 2, rng, structure)
+    nj_k, left = _eliminate_joint_columns(full, n_c)
+    nRj_k, left_R = _eliminate_joint_columns(rot, n_c)
+    per_config = max(rank_mod(left[0]) if left[0].size else 0,
+                     rank_mod(left_R[0]) if left_R[0].size else 0)
+    if per_config == 0:
+        return RankCounts(0, int(nj_k.max()), 0, int(nRj_k.max()), 2)
+
+    K = math.ceil(n_c / per_config) + 2
+    while True:
+        full, rot, _ = _design_jacobians(topology, K, rng, structure)
+        nj_k, left = _eliminate_joint_columns(full, n_c)
+        nRj_k, left_R = _eliminate_joint_columns(rot, n_c)
+        ns, ns_before = _structure_rank(left, K)
+        nRs, nRs_before = _structure_rank(left_R, K)
+        if ns == ns_before and nRs == nRs_before:
+            return RankCounts(ns, int(nj_k.max()), nRs, int(nRj_k.max()), K)
+        K *= 2
