@@ -30,7 +30,7 @@ import sympy as sp
 from .algebra import LocusSpace, locus_space, screw_surface
 from .joints import JOINTS
 from .parse import Branch
-from .ranks import RankCounts, rank_counts
+from .ranks import RankCounts, rank_at, rank_counts
 from .topology import BASE, Topology, format_chain, format_topology
 from .topology import parse as parse_topology
 
@@ -403,6 +403,14 @@ def analyze(topology) -> Analysis:
             f"per-edge sums of Eqs. 40-43 (m {fmt(per_edge.m)}, mR {fmt(per_edge.mR)}, "
             f"mT {fmt(per_edge.mT)}; ns {per_edge.ns}, nj {per_edge.nj}, nRs {per_edge.nRs}, "
             f"nRj {per_edge.nRj}); the ranks decide")
+    if in_Qplus(m) and m.is_integer and m >= 2:
+        # Section 6.3: the equations counted by Eq. 42 need not be independent
+        got, want = rank_at(t, int(m) - 1), counts.ns + (int(m) - 1) * counts.nj
+        if got < want:
+            solvable = False
+            messages.append(f"degenerate at m = {fmt(m)} (Section 6.3): the design equations at "
+                            f"{fmt(m)} positions have rank {got}, not ns + (m - 1) nj = {want}, "
+                            "so their solutions come in families")
     scenario, rotating_positions = _scenario(counts)
     return Analysis(t, counts, per_edge, edges, reports, solvable, scenario,
                     rotating_positions, messages)

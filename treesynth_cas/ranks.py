@@ -273,3 +273,16 @@ def rank_counts(topology, seed: int = 20131122) -> RankCounts:
         if ns == ns_before and nRs == nRs_before:
             return RankCounts(ns, int(nj_k.max()), nRs, int(nRj_k.max()), K)
         K *= 2
+
+
+def rank_at(topology, K: int, seed: int = 20131122) -> tuple:
+    """(rank of the design map at exactly K configurations, number of its unknowns
+    ns + K nj): the design equations at m = K + 1 positions are independent
+    (Section 6.3) when the rank equals ``RankCounts.ns + K nj``."""
+    rng = np.random.default_rng(seed)
+    n_c = sum(JOINTS[j.type].n_coordinates for j in topology.joints)
+    structure = rng.integers(1, PRIME, size=n_c)
+    full, _, _ = _design_jacobians(topology, K, rng, structure)
+    nj_k, left = _eliminate_joint_columns(full, n_c)
+    stack = np.concatenate(left)
+    return int(nj_k.sum()) + (rank_mod(stack) if stack.size else 0)

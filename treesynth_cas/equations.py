@@ -1,0 +1,382 @@
+"""Topology + number of positions -> CasADi design equations (Eqs. 27, 35).
+
+For every end-effector i and position k = 2..m the design equation is
+
+    prod_{j on the path root -> i} exp(dtheta_kj / 2 S_j)  =  +- P^i_1k,   P^i_1k = P^i_k (P^i_1)^-1
+
+written as the six vector components of ``Q_fk (x) conj(P_1k)`` (zero exactly
+when ``Q_fk = +-P_1k`` for unit dual quaternions, DESIGN.md section 5); a path
+whose locus space is R3 contributes only the three translational components.
+Then come the constraints of every joint (|s|^2 - 1, s.s0, and its own).
+
+Built for structure: one SX kernel per end-effector, mapped over the m - 1
+positions with CasADi ``map``, so graph size, C size and compile time grow with
+the number of branches and not with branches x m.  Everything is assembled in
+MX; the Jacobian is CasADi's exact sparse Jacobian of that graph.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from . import dualquat as dq
+from .algebra import locus_space
+from .joints import JOINTS
+from .topology import Topology
+from .topology import parse as parse_topology
+
+
+@dataclass(frozen=True)
+class Block:
+    """Where one joint's numbers sit in x."""
+
+    joint: str
+    type: str
+    structural: tuple        # (name, start, size) of each structural unknown
+    per_position: int
+    q_offset: int            # row of its first value inside one position's column
+
+
+@dataclass
+class Layout:
+    """Names of every scalar of x, task and r (DESIGN.md section 3, manifest)."""
+
+    m: int
+    blocks: list
+    n_structural: int
+    n_q: int                 # values per position, all joints
+    end_effectors: list
+    rows_per_position: list  # design rows per end-effector and position (6, or 3 for R3)
+    x_names: list = field(default_factory=list)
+    task_names: list = field(default_factory=list)
+    r_names: list = field(default_factory=list)
+
+    @property
+    def n_x(self) -> int:
+        return self.n_structural + (self.m - 1) * self.n_q
+
+    @property
+    def n_task(self) -> int:
+        return 8 * self.m * len(self.end_effectors)
+
+    def q_index(self, joint: str, k: int, i: int = 0) -> int:
+        """Index in x of value ``i`` of ``joint`` at position ``k`` (2..m)."""
+        b = self.block(joint)
+        return self.n_structural + (k - 2) * self.n_q + b.q_offset + i
+
+    def block(self, joint: str) -> Block:
+        for b in self.blocks:
+            if b.joint == joint:
+                return b
+        raise KeyError(joint)
+
+
+def _layout(t: Topology, m: int) -> Layout:
+    blocks, start, q_off = [], 0, 0
+    for j in t.joints:
+        model = JOINTS[j.type].model
+        structural = []
+        for name, size in model.unknowns:
+            structural.append((name, start, size))
+            start += size
+        blocks.append(Block(j.name, j.type, tuple(structural), model.per_position, q_off))
+        q_off += model.per_position
+    rows = [6 if locus_space(frozenset(j.type for j in ee.joints)).dR else 3
+            for ee in t.end_effectors]
+    L = Layout(m, blocks, start, q_off, [ee.name for ee in t.end_effectors], rows)
+    for b in blocks:
+        for name, _, size in b.structural:
+            L.x_names += [f"{b.joint}.{name}"] if size == 1 and name == "pitch" else \
+                [f"{b.joint}.{name}[{i}]" for i in range(size)]
+    for k in range(2, m + 1):
+        for b in blocks:
+            L.x_names += ([f"{b.joint}.q{k}"] if b.per_position == 1 else
+                          [f"{b.joint}.q{k}[{i}]" for i in range(b.per_position)])
+    for ee in L.end_effectors:
+        L.task_names += [f"{ee}.P{k}[{c}]" for k in range(1, m + 1) for c in range(8)]
+    comps = ["x", "y", "z", "dx", "dy", "dz"]
+    for ee, nrow in zip(L.end_effectors, rows):
+        use = comps if nrow == 6 else comps[3:]
+        L.r_names += [f"{ee}.k{k}.{c}" for k in range(2, m + 1) for c in use]
+    return L
+
+
+def _unknowns(block: Block, u) -> dict:
+    """The joint's structural unknowns as lists of scalars, from the vector ``u``."""
+    return {name: [u[start + i] for i in range(size)] for name, start, size in block.structural}
+
+
+def _chain_motion(blocks, u, q, cos, sin):
+    """Forward kinematics of relative displacements along a path (Eq. 3)."""
+    D = (1, 0, 0, 0, 0, 0, 0, 0)
+    for b in blocks:
+        model = JOINTS[b.type].model
+        vals = [q[b.q_offset + i] for i in range(b.per_position)]
+        D = dq.dqmul(D, model.motion(_unknowns(b, u), vals, cos, sin))
+    return D
+
+
+@dataclass
+class _Kernel:
+    """One end-effector's design equations at one position, in SX, on its path only."""
+
+    ee: str
+    u_index: np.ndarray      # entries of x that are structural unknowns of the path
+    q_rows: np.ndarray       # rows of one position's column of values, for the path
+    nrow: int
+    fk: ca.Function          # (u, q) -> Q
+    res: ca.Function         # (u, q, Pk, P1) -> r
+    jac: ca.Function         # (u, q, Pk, P1) -> (r, [dr/du dr/dq]^T), dense
+
+
+def _kernels(t: Topology, L: Layout) -> list:
+    """One kernel per end-effector; paths with the same joint types share one
+    Function, so the generated C holds each distinct path once."""
+    out, shared = [], {}
+    for ee, nrow in zip(t.end_effectors, L.rows_per_position):
+        path = [L.block(j.name) for j in ee.joints]
+        u_index = np.array([start + i for b in path for _, start, size in b.structural
+                            for i in range(size)], dtype=int)
+        q_rows = np.array([b.q_offset + i for b in path for i in range(b.per_position)], dtype=int)
+        # local blocks: the path's unknowns renumbered from 0
+        local, ustart, qstart = [], 0, 0
+        for b in path:
+            structural = []
+            for name, _, size in b.structural:
+                structural.append((name, ustart, size))
+                ustart += size
+            local.append(Block(b.joint, b.type, tuple(structural), b.per_position, qstart))
+            qstart += b.per_position
+        signature = "".join(b.type for b in path) + f"_{nrow}"
+        if signature not in shared:
+            shared[signature] = _path_functions(local, nrow, signature)
+        out.append(_Kernel(ee.name, u_index, q_rows, nrow, *shared[signature]))
+    return out
+
+
+def _path_functions(local: list, nrow: int, signature: str) -> tuple:
+    n_u = sum(size for b in local for _, _, size in b.structural)
+    n_q = sum(b.per_position for b in local)
+    u, q = ca.SX.sym("u", n_u), ca.SX.sym("q", n_q)
+    Pk, P1 = ca.SX.sym("Pk", 8), ca.SX.sym("P1", 8)
+    Q = _chain_motion(local, u, q, ca.cos, ca.sin)
+    target = dq.dqmul([Pk[i] for i in range(8)], dq.dqconj([P1[i] for i in range(8)]))
+    r = dq.vector_residual(Q, target)
+    r = ca.vertcat(*(r if nrow == 6 else r[3:]))
+    return (ca.Function(f"fk_{signature}", [u, q], [ca.vertcat(*Q)], ["u", "q"], ["Q"]),
+            ca.Function(f"res_{signature}", [u, q, Pk, P1], [r], ["u", "q", "Pk", "P1"], ["r"]),
+            ca.Function(f"jac_{signature}", [u, q, Pk, P1],
+                        [r, ca.densify(ca.vertcat(ca.jacobian(r, u).T, ca.jacobian(r, q).T))],
+                        ["u", "q", "Pk", "P1"], ["r", "JT"]))
+
+
+def _constraints(L: Layout):
+    """SX functions: structural constraints c(u) with their Jacobian, and the
+    per-position ones cq(u, q) with theirs."""
+    u = ca.SX.sym("u", L.n_structural)
+    q = ca.SX.sym("q", L.n_q)
+    c, cq = [], []
+    for b in L.blocks:
+        model = JOINTS[b.type].model
+        un = _unknowns(b, u)
+        c += model.constraints(un)
+        cq += model.position_constraints(un, [q[b.q_offset + i] for i in range(b.per_position)])
+    c = ca.vertcat(*c) if c else ca.SX(0, 1)
+    cq = ca.vertcat(*cq) if cq else ca.SX(0, 1)
+    return (ca.Function("constraints", [u], [c, ca.jacobian(c, u).T]),
+            ca.Function("position_constraints", [u, q],
+                        [cq, ca.densify(ca.vertcat(ca.jacobian(cq, u).T, ca.jacobian(cq, q).T))]))
+
+
+class _RowAssembler:
+    """Builds the sparse Jacobian from kernel outputs that hold it row by row.
+
+    Each kernel gives the transposed Jacobian of its rows, dense on the path's
+    unknowns: after ``map`` the values of consecutive rows lie one after the
+    other, columns ascending -- exactly the compressed-column storage of J^T.
+    So J^T is one MX over the concatenated outputs, and J one transpose: no
+    permutation of nonzeros is stored in the generated code.
+    """
+
+    def __init__(self):
+        self.columns, self.values = [], []   # per row of J: its columns; value blocks
+
+    def rows(self, values: ca.MX, columns_per_row: list):
+        self.columns += [np.asarray(c, dtype=int) for c in columns_per_row]
+        self.values.append(ca.vec(values))
+
+    def build(self, ncol: int) -> ca.MX:
+        colind = np.concatenate([[0], np.cumsum([len(c) for c in self.columns])]).astype(int)
+        row = np.concatenate(self.columns).astype(int) if self.columns else np.zeros(0, int)
+        spT = ca.Sparsity(ncol, len(self.columns), colind.tolist(), row.tolist())
+        return ca.MX(spT, ca.vertcat(*self.values)).T
+
+
+class DesignSystem:
+    """The compiled design equations of one topology at m positions.
+
+    ``residual(x, task) -> r``, ``jacobian(x, task) -> (r, J)`` and
+    ``fk(x) -> poses`` are CasADi Functions with named inputs and outputs;
+    ``layout`` names every scalar of x, task and r.
+    """
+
+    def __init__(self, topology: Topology, m: int, layout: Layout, residual, jacobian, fk,
+                 counts=None, name: str = None):
+        self.name = name
+        self.topology = topology
+        self.m = m
+        self.layout = layout
+        self.residual = residual
+        self.jacobian = jacobian
+        self.fk = fk
+        self.counts = counts
+
+    @property
+    def shape(self) -> tuple:
+        return self.jacobian.sparsity_out(1).shape
+
+    @property
+    def square(self) -> bool:
+        rows, cols = self.shape
+        return rows == cols
+
+    # -- numbers in and out ---------------------------------------------------------
+    def task_vector(self, poses: dict) -> np.ndarray:
+        """Absolute poses {E1: [8-vectors, m of them], ...} -> the task input."""
+        out = []
+        for ee in self.layout.end_effectors:
+            ps = poses[ee]
+            if len(ps) != self.m:
+                raise ValueError(f"{ee} has {len(ps)} poses; this system takes {self.m}")
+            out += [float(c) for p in ps for c in p]
+        return np.array(out)
+
+    def x_vector(self, joints: dict) -> np.ndarray:
+        """Mechanism -> x.  ``joints`` maps joint names to (unknowns, values) with
+        ``values[k - 2]`` the joint's values at position k."""
+        L = self.layout
+        x = np.zeros(L.n_x)
+        for b in L.blocks:
+            un, values = joints[b.joint]
+            for name, start, size in b.structural:
+                x[start:start + size] = np.ravel(un[name])[:size]
+            if len(values) != self.m - 1:
+                raise ValueError(f"{b.joint} has values at {len(values)} positions; "
+                                 f"this system takes {self.m - 1} (k = 2..{self.m})")
+            for k, v in enumerate(values, start=2):
+                for i in range(b.per_position):
+                    x[L.q_index(b.joint, k, i)] = v[i]
+        return x
+
+    def joints_of(self, x) -> dict:
+        """Inverse of :meth:`x_vector`."""
+        L = self.layout
+        x = np.asarray(x, dtype=float).ravel()
+        out = {}
+        for b in L.blocks:
+            un = {name: x[start:start + size].copy() for name, start, size in b.structural}
+            values = [[x[L.q_index(b.joint, k, i)] for i in range(b.per_position)]
+                      for k in range(2, self.m + 1)]
+            out[b.joint] = (un, values)
+        return out
+
+    def mechanism(self, x) -> list:
+        """x -> the joints of the solutions format (DESIGN.md section 3)."""
+        return [{"name": name, "type": name.rstrip("0123456789"),
+                 "screws": JOINTS[name.rstrip("0123456789")].model.screws(un, values)}
+                for name, (un, values) in self.joints_of(x).items()]
+
+    def x_from_mechanism(self, joints: list) -> np.ndarray:
+        """Solutions-format joints -> x."""
+        by_name = {j["name"]: j for j in joints}
+        parsed = {}
+        for b in self.layout.blocks:
+            if b.joint not in by_name:
+                raise KeyError(f"the mechanism has no joint {b.joint}")
+            parsed[b.joint] = JOINTS[b.type].model.from_screws(by_name[b.joint]["screws"])
+        return self.x_vector(parsed)
+
+    def max_residual(self, x, task) -> float:
+        return float(np.max(np.abs(np.asarray(self.residual(x, task)))))
+
+    def expand(self) -> "DesignSystem":
+        """The same Functions as SX graphs (every map unrolled): the SX virtual machine."""
+        return DesignSystem(self.topology, self.m, self.layout, self.residual.expand(),
+                            self.jacobian.expand(), self.fk.expand(), self.counts, self.name)
+
+
+def compile(topology, positions: int = None, name: str = None) -> DesignSystem:
+    """Compile a topology into CasADi design equations at ``positions`` positions.
+
+    ``positions`` defaults to the rank-derived m (Eq. 42) when it is an integer.
+    """
+    from .counts import fmt, tree_counts
+
+    t = parse_topology(topology) if isinstance(topology, str) else topology
+    counts = tree_counts(t)
+    if positions is None:
+        m = counts.m
+        if not (m.is_finite and m.is_integer and m >= 2):
+            raise ValueError(f"{t} needs m = {fmt(m)} positions (Eq. 42), which is not an "
+                             "integer of at least 2: give the number of positions")
+        positions = int(m)
+    if int(positions) != positions or positions < 2:
+        raise ValueError(f"the number of positions must be an integer of at least 2, not {positions}")
+    m = int(positions)
+    name = name or c_name(t, m)
+    L = _layout(t, m)
+    kernels = _kernels(t, L)
+    cons, pcons = _constraints(L)
+
+    x = ca.MX.sym("x", L.n_x)
+    task = ca.MX.sym("task", L.n_task)
+    u = x[:L.n_structural]
+    Q = ca.reshape(x[L.n_structural:], L.n_q, m - 1)
+    rows, poses = [], []
+    J = _RowAssembler()
+    for i, k in enumerate(kernels):
+        P = ca.reshape(task[8 * m * i:8 * m * (i + 1)], 8, m)
+        uk, qk = x[k.u_index.tolist()], Q[k.q_rows.tolist(), :]
+        r_k, JT = k.jac.map(m - 1)(uk, qk, P[:, 1:], P[:, 0])
+        rows.append(ca.vec(r_k))
+        poses.append(k.fk.map(m - 1)(uk, qk))
+        J.rows(JT, [np.concatenate([k.u_index, L.n_structural + pos * L.n_q + k.q_rows])
+                    for pos in range(m - 1) for _ in range(k.nrow)])
+    c, dcT = cons(u)
+    rows.append(c)
+    r_of_dc, c_of_dc = dcT.sparsity().get_triplet()       # J^T pattern of the constraints
+    J.rows(dcT.nz[:] if dcT.nnz() else ca.MX(0, 1),
+           [np.asarray(r_of_dc, dtype=int)[np.asarray(c_of_dc) == i] for i in range(c.numel())])
+    if pcons.numel_out(0):
+        nc = pcons.numel_out(0)
+        cq, JTq = pcons.map(m - 1)(u, Q)
+        rows.append(ca.vec(cq))
+        J.rows(JTq, [np.concatenate([np.arange(L.n_structural),
+                                     L.n_structural + pos * L.n_q + np.arange(L.n_q)])
+                     for pos in range(m - 1) for _ in range(nc)])
+    r = ca.vertcat(*rows)
+    Jm = J.build(L.n_x)
+
+    L.r_names += [f"{b.joint}.c{i}" for b in L.blocks
+                  for i in range(len(JOINTS[b.type].model.constraints(
+                      _unknowns(b, [0.0] * L.n_structural))))]
+    L.r_names += [f"{b.joint}.k{k}.c{i}" for k in range(2, m + 1) for b in L.blocks
+                  for i in range(len(JOINTS[b.type].model.position_constraints(
+                      _unknowns(b, [0.0] * L.n_structural), [0.0] * b.per_position)))]
+
+    residual = ca.Function(f"{name}_residual", [x, task], [r], ["x", "task"], ["r"])
+    jacobian = ca.Function(f"{name}_jacobian", [x, task], [r, Jm], ["x", "task"], ["r", "J"])
+    fk = ca.Function(f"{name}_fk", [x], [ca.horzcat(*poses)], ["x"], ["poses"])
+    return DesignSystem(t, m, L, residual, jacobian, fk, counts, name)
+
+
+def c_name(topology, m: int) -> str:
+    """A C identifier for a topology at m positions, one-to-one with the canonical
+    text: '-(' -> 'o', ',' -> 'c', ')' -> 'x' (``RR-(RR,R,R)``, 3 -> ``treesynth_RRoRRcRcRx_m3``)."""
+    from .topology import format_topology
+    text = format_topology(topology) if isinstance(topology, Topology) else topology
+    enc = text.replace("-(", "o").replace("(", "o").replace(",", "c").replace(")", "x")
+    return f"treesynth_{enc}_m{m}"
