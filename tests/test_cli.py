@@ -117,3 +117,37 @@ def test_analyze_bad_topology(capsys):
     assert main(["analyze", "RR-(RR,R,"]) == 2
     err = capsys.readouterr().err
     assert "column 10" in err and "Traceback" not in err
+
+
+def test_task_writes_task_and_mechanism(tmp_path, capsys):
+    out = tmp_path / "t.json"
+    assert main(["task", "RR-(RR,R,R)", "--seed", "3", "-o", str(out)]) == 0
+    task = json.loads(out.read_text())
+    mech = json.loads((tmp_path / "t.mechanism.json").read_text())
+    assert task["format"] == "treesynth-task/1" and len(task["end_effectors"]["E2"]) == 3
+    assert mech["format"] == "treesynth-solutions/1" and mech["positions"] == 3
+    sol = mech["solutions"][0]
+    assert sol["residual"] < 1e-12 and sol["jacobian_condition"] > 1
+    assert [j["name"] for j in sol["joints"]] == ["R1", "R2", "R3", "R4", "R5", "R6"]
+    # the file reads back and its mechanism reaches it
+    from treesynth_cas import compile
+    from treesynth_cas.task import load_task
+    s = compile("RR-(RR,R,R)")
+    t = load_task(out)
+    assert s.max_residual(s.x_from_mechanism(sol["joints"]), s.task_vector(t.poses)) < 1e-12
+
+
+def test_task_and_compile_errors(tmp_path, capsys):
+    assert main(["task", "R", "-o", str(tmp_path / "x.json")]) == 2
+    assert "9/5" in capsys.readouterr().err
+    assert not (tmp_path / "x.json").exists()
+
+
+@pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
+def test_compile_command(tmp_path, capsys):
+    assert main(["compile", "RR-(RR,R,R)", "-o", str(tmp_path)]) == 0
+    assert "treesynth_RRoRRcRcRx_m3" in capsys.readouterr().out
+    assert main(["compile", "RR-(RR,R,R)", "-o", str(tmp_path)]) == 0
+    assert "up to date" in capsys.readouterr().out
+    assert main(["compile", "RR-(RR,R,R)", "-o", str(tmp_path), "--cflags", "-O2 -Wbogus-flag"]) == 2
+    assert "the C compiler failed" in capsys.readouterr().err

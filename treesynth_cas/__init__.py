@@ -15,5 +15,17 @@ def analyze(topology):
     return _analyze(topology)
 
 
-__all__ = ["Topology", "TopologyError", "analyze", "parse"]
+def compile(topology, positions=None):
+    """CasADi design equations of a topology: see :mod:`treesynth_cas.equations`."""
+    from .equations import compile as _compile
+    return _compile(topology, positions)
+
+
+def load(directory, prefer="so"):
+    """A compiled system from ``treesynth compile`` output: see :mod:`treesynth_cas.codegen`."""
+    from .codegen import load as _load
+    return _load(directory, prefer)
+
+
+__all__ = ["Topology", "TopologyError", "analyze", "compile", "load", "parse"]
 __version__ = "0.1.0"

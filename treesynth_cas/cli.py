@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
 from . import topology as topo
 from .parse import TopologyError
@@ -121,6 +122,57 @@ def cmd_analyze(args) -> int:
     return 0
 
 
+def _compile(topology: str, m):
+    from .equations import compile as compile_system
+    try:
+        return compile_system(topo.parse(topology), m)
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+
+
+def cmd_task(args) -> int:
+    import numpy as np
+    from . import task as tasks
+    system = _compile(args.topology, args.m)
+    x, poses = tasks.feasible_task(system, seed=args.seed, scale=args.scale)
+    out = Path(args.output)
+    tasks.write_json(out, tasks.task_dict(
+        str(system.topology), poses,
+        source=f"treesynth task --seed {args.seed} --scale {args.scale}: poses of a random "
+               f"mechanism, written beside it as {out.stem}.mechanism.json"))
+    r, J = system.jacobian(x, system.task_vector(poses))
+    J = np.asarray(J.full())
+    cond = float(np.linalg.cond(J)) if system.square else None
+    mech = out.with_name(out.stem + ".mechanism.json")
+    tasks.write_json(mech, tasks.solutions_dict(str(system.topology), system.m, [{
+        "residual": float(np.abs(np.asarray(r)).max()), "jacobian_condition": cond,
+        "joints": system.mechanism(x)}]))
+    print(f"wrote {out} ({system.topology}, {system.m} positions, end-effectors "
+          f"{', '.join(system.layout.end_effectors)}) and its mechanism {mech}")
+    return 0
+
+
+def cmd_compile(args) -> int:
+    import shlex
+    from .codegen import BuildError, generate
+    system = _compile(args.topology, args.m)
+    cflags = shlex.split(args.cflags) if args.cflags else ["-O2"]
+    try:
+        b = generate(system, args.output, cflags=cflags, force=args.force)
+    except BuildError as err:
+        raise UsageError(str(err)) from None
+    man = b.manifest
+    J = man["functions"]["jacobian"]["outputs"][1]
+    state = "up to date (content hash matches), nothing rebuilt" if b.skipped else (
+        f"generated in {man['seconds']['generate']:.2f} s, compiled in "
+        f"{man['seconds']['compile']:.2f} s")
+    print(f"{man['name']}: {man['topology']}, m = {man['m']}, x {len(man['x_names'])}, "
+          f"r {len(man['r_names'])}, J {J['rows']}x{J['cols']} ({J['nnz']} nonzeros)\n"
+          f"  {b.directory}/{man['files']['c']} ({man['c_bytes'] / 1e3:.0f} kB), .h, .so, .casadi, "
+          f"manifest.json: {state}\n  {' '.join(man['compiler']['command'])}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="treesynth",
@@ -141,6 +193,32 @@ def build_parser() -> argparse.ArgumentParser:
                     help=f"topology text (default: {EXAMPLE_TOPOLOGY})")
     sa.add_argument("--json", action="store_true", help="print a JSON object instead of text")
     sa.set_defaults(func=cmd_analyze)
+
+    def positions(text):
+        try:
+            m = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+        if m < 2:
+            raise argparse.ArgumentTypeError(f"at least 2 positions, not {m}")
+        return m
+
+    st = sub.add_parser("task", help="a random feasible task: a random mechanism's poses")
+    st.add_argument("topology")
+    st.add_argument("-m", type=positions, help="positions (default: the derived m)")
+    st.add_argument("--seed", type=int, default=0)
+    st.add_argument("--scale", type=float, default=1.0,
+                    help="size of the box the joint axes and poses are drawn in (default 1)")
+    st.add_argument("-o", "--output", required=True, help="task file to write")
+    st.set_defaults(func=cmd_task)
+
+    sc = sub.add_parser("compile", help="generate and build C for the design equations")
+    sc.add_argument("topology")
+    sc.add_argument("-m", type=positions, help="positions (default: the derived m)")
+    sc.add_argument("-o", "--output", required=True, help="directory to write")
+    sc.add_argument("--cflags", help="compiler flags (default: -O2)")
+    sc.add_argument("--force", action="store_true", help="regenerate even if up to date")
+    sc.set_defaults(func=cmd_compile)
     return p
 
 
@@ -153,6 +231,9 @@ def main(argv=None) -> int:
         return 2
     except UsageError as err:
         print(f"treesynth {args.command}: {err}", file=sys.stderr)
+        return 2
+    except OSError as err:
+        print(f"treesynth {args.command}: {err.filename or ''}: {err.strerror}", file=sys.stderr)
         return 2
     except BrokenPipeError:
         return 0

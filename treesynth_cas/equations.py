@@ -243,6 +243,17 @@ class DesignSystem:
         rows, cols = self.shape
         return rows == cols
 
+    @property
+    def gauge(self) -> int:
+        """Freedoms of x that change no motion: unknowns minus constraints minus the
+        rank-derived ``ns + (m - 1) nj``.  Zero for R, H, C, T, S, E joints; a run of
+        prismatic joints has one for each direction that can turn inside the span of
+        the run (``PP``: 2), since only that span is a structural parameter."""
+        if self.counts is None:
+            return None
+        n_constraints = self.shape[0] - sum(self.layout.rows_per_position) * (self.m - 1)
+        return self.layout.n_x - n_constraints - (self.counts.ns + (self.m - 1) * self.counts.nj)
+
     # -- numbers in and out ---------------------------------------------------------
     def task_vector(self, poses: dict) -> np.ndarray:
         """Absolute poses {E1: [8-vectors, m of them], ...} -> the task input."""

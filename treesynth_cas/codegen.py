@@ -1,0 +1,170 @@
+"""Generate -> build -> load: C for the design equations, with a manifest.
+
+``generate(system, DIR)`` writes
+
+    DIR/NAME.c, DIR/NAME.h     residual, Jacobian and fk (CasADi code generation)
+    DIR/NAME.so                built with the system C compiler (-O2 by default)
+    DIR/NAME.casadi            the serialized CasADi Functions
+    DIR/manifest.json          topology, m, counts, compiler command, content hash,
+                               functions with their symbols and sizes, and one name
+                               per scalar of x, task and r
+
+NAME (``treesynth_RRoRRcRcRx_m3``) is a C identifier one-to-one with the
+topology and m, and every exported C symbol starts with it, so two systems link
+into one program.  When the content hash of what would be generated matches the
+manifest, nothing is regenerated or rebuilt.  Files are written under temporary
+names and renamed into place, the manifest last: a directory with a manifest is
+complete.  ``load(DIR)`` gives back a :class:`DesignSystem` whose Functions are
+the compiled ones (``casadi.external``), or the serialized ones.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as ca
+
+from . import __version__
+from .task import write_json
+
+MANIFEST_FORMAT = "treesynth-manifest/1"
+DEFAULT_CFLAGS = ("-O2",)
+
+
+class BuildError(RuntimeError):
+    """The C compiler failed or is missing; the message has its command and output."""
+
+
+def compiler_command(name: str, cflags=DEFAULT_CFLAGS, cc: str = None) -> list:
+    cc = cc or os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc") or "cc"
+    return [cc, *cflags, "-fPIC", "-shared", f"{name}.c", "-o", f"{name}.so", "-lm"]
+
+
+def _functions_info(system) -> dict:
+    out = {}
+    for key in ("residual", "jacobian", "fk"):
+        f = getattr(system, key)
+        out[key] = {
+            "symbol": f.name(),
+            "inputs": [{"name": f.name_in(i), "rows": f.size1_in(i), "cols": f.size2_in(i)}
+                       for i in range(f.n_in())],
+            "outputs": [{"name": f.name_out(i), "rows": f.size1_out(i), "cols": f.size2_out(i),
+                         "nnz": f.nnz_out(i)} for i in range(f.n_out())],
+            "sizes": {"sz_arg": int(f.sz_arg()), "sz_res": int(f.sz_res()),
+                      "sz_iw": int(f.sz_iw()), "sz_w": int(f.sz_w())},
+        }
+    return out
+
+
+def content_hash(system, command: list) -> str:
+    """What determines the generated files: versions, topology, m, compiler command."""
+    key = {"treesynth": __version__, "casadi": ca.__version__, "name": system.name,
+           "topology": str(system.topology), "m": system.m, "command": command}
+    return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()
+
+
+@dataclass
+class Build:
+    directory: Path
+    manifest: dict
+    skipped: bool
+
+
+def generate(system, directory, cflags=DEFAULT_CFLAGS, cc: str = None, force: bool = False) -> Build:
+    """Write C, header, shared library, serialized Functions and manifest for ``system``."""
+    d = Path(directory)
+    name = system.name
+    command = compiler_command(name, tuple(cflags), cc)
+    digest = content_hash(system, command)
+    mpath = d / "manifest.json"
+    if not force and mpath.exists():
+        try:
+            old = json.loads(mpath.read_text())
+        except (OSError, json.JSONDecodeError):
+            old = {}
+        if old.get("hash") == digest and all((d / f).exists() for f in old.get("files", {}).values()):
+            return Build(d, old, True)
+
+    d.mkdir(parents=True, exist_ok=True)
+    work = Path(tempfile.mkdtemp(prefix=f".{name}.", dir=d))
+    try:
+        t0 = time.perf_counter()
+        cg = ca.CodeGenerator(f"{name}.c", {"with_header": True})
+        for f in (system.residual, system.jacobian, system.fk):
+            cg.add(f)
+        cg.generate(str(work) + os.sep)
+        t_gen = time.perf_counter() - t0
+        fs = ca.FileSerializer(str(work / f"{name}.casadi"))
+        fs.pack([system.residual, system.jacobian, system.fk])
+        del fs
+        t0 = time.perf_counter()
+        try:
+            run = subprocess.run(command, cwd=work, capture_output=True, text=True)
+        except FileNotFoundError:
+            raise BuildError(f"no C compiler: {command[0]!r} was not found (set CC)") from None
+        if run.returncode != 0:
+            raise BuildError(f"the C compiler failed ({' '.join(command)}):\n{run.stderr[-2000:]}")
+        t_cc = time.perf_counter() - t0
+        files = {"c": f"{name}.c", "h": f"{name}.h", "so": f"{name}.so", "casadi": f"{name}.casadi"}
+        for f in files.values():
+            os.replace(work / f, d / f)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+    L = system.layout
+    manifest = {
+        "format": MANIFEST_FORMAT,
+        "name": name,
+        "topology": str(system.topology),
+        "m": system.m,
+        "counts": system.counts.to_dict() if system.counts is not None else None,
+        "compiler": {"command": command, "cflags": list(cflags)},
+        "hash": digest,
+        "versions": {"treesynth_cas": __version__, "casadi": ca.__version__},
+        "files": files,
+        "c_bytes": (d / files["c"]).stat().st_size,
+        "seconds": {"generate": round(t_gen, 3), "compile": round(t_cc, 3)},
+        "functions": _functions_info(system),
+        "x_names": L.x_names,
+        "task_names": L.task_names,
+        "r_names": L.r_names,
+    }
+    write_json(mpath, manifest)
+    return Build(d, manifest, False)
+
+
+def load(directory, prefer: str = "so"):
+    """A :class:`~treesynth_cas.equations.DesignSystem` from a generated directory:
+    its Functions are the compiled C (``prefer="so"``) or the serialized ones."""
+    from .equations import DesignSystem, _layout
+    from .topology import parse as parse_topology
+
+    d = Path(directory)
+    mpath = d / "manifest.json"
+    if not mpath.exists():
+        raise FileNotFoundError(f"{d}: no manifest.json; run `treesynth compile` first")
+    man = json.loads(mpath.read_text())
+    if man.get("format") != MANIFEST_FORMAT:
+        raise ValueError(f"{mpath}: not a treesynth manifest")
+    t = parse_topology(man["topology"])
+    layout = _layout(t, man["m"])
+    layout.r_names = man["r_names"]
+    if layout.x_names != man["x_names"] or layout.task_names != man["task_names"]:
+        raise ValueError(f"{mpath}: its layout does not match this version of treesynth_cas; "
+                         "regenerate it with `treesynth compile`")
+    if prefer == "so":
+        so = str((d / man["files"]["so"]).resolve())
+        fns = [ca.external(man["functions"][k]["symbol"], so) for k in ("residual", "jacobian", "fk")]
+    else:
+        fns = ca.FileDeserializer(str(d / man["files"]["casadi"])).unpack()
+    system = DesignSystem(t, man["m"], layout, *fns, counts=None, name=man["name"])
+    system.manifest = man
+    return system
