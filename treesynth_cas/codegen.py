@@ -94,7 +94,8 @@ def generate(system, directory, cflags=DEFAULT_CFLAGS, cc: str = None, force: bo
             return Build(d, old, True)
 
     d.mkdir(parents=True, exist_ok=True)
-    work = Path(tempfile.mkdtemp(prefix=f".{name}.", dir=d))
+    # (the name must not appear in the path: CasADi reads NAME.c in it as an old-style call)
+    work = Path(tempfile.mkdtemp(prefix=".build-", dir=d))
     try:
         t0 = time.perf_counter()
         cg = ca.CodeGenerator(f"{name}.c", {"with_header": True})
