@@ -1,7 +1,12 @@
 import json
+import os
+import tempfile
 from pathlib import Path
 
 import pytest
+
+# compiled systems go to a cache private to this test session
+os.environ["TREESYNTH_CACHE"] = tempfile.mkdtemp(prefix="treesynth-test-cache-")
 
 # ../shared beside the checkout (the developers' machines and CI lay it there)
 SHARED = Path(__file__).resolve().parents[2] / "shared"

@@ -151,3 +151,56 @@ def test_compile_command(tmp_path, capsys):
     assert "up to date" in capsys.readouterr().out
     assert main(["compile", "RR-(RR,R,R)", "-o", str(tmp_path), "--cflags", "-O2 -Wbogus-flag"]) == 2
     assert "the C compiler failed" in capsys.readouterr().err
+
+
+def test_solve_default_is_table_5(tmp_path, capsys):
+    out = tmp_path / "sols.json"
+    assert main(["solve", "--starts", "96", "--jobs", "1", "-o", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert text.startswith("RR-(RR,R,R), 3 positions: ")
+    assert "solution 1: reached from" in text and "R6" in text
+    data = json.loads(out.read_text())
+    assert data["format"] == "treesynth-solutions/1" and data["positions"] == 3
+    assert len(data["solutions"]) >= 4 and data["search"]["starts"] == 96
+    # and the check command verifies them against the shipped task
+    task = Path(treesynth_cas.__file__).parent / "data" / "table5_task.json"
+    assert main(["check", "RR-(RR,R,R)", str(task), str(out)]) == 0
+    assert f"{len(data['solutions'])} of {len(data['solutions'])} solution(s) verified" in capsys.readouterr().out
+    # a damaged solution fails the check, naming where
+    data["solutions"][0]["joints"][2]["screws"][0]["values"][1] += 0.1
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(data))
+    assert main(["check", "RR-(RR,R,R)", str(task), str(bad)]) == 1
+    assert "NOT verified" in capsys.readouterr().out
+
+
+def test_solve_a_task_file(tmp_path, capsys):
+    task = tmp_path / "t.json"
+    assert main(["task", "RR", "--seed", "2", "-o", str(task)]) == 0
+    capsys.readouterr()
+    assert main(["solve", str(task), "--starts", "32", "--jobs", "1"]) == 0
+    assert "RR, 3 positions: 2 distinct solution(s)" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("argv,words", [
+    (["solve", "RR-(RR,R,R)"], "give TOPOLOGY and TASK.json"),
+    (["solve", "RR", "nope.json"], "no such task file"),
+    (["check", "RR", "nope.json", "x.json"], "no such task file"),
+])
+def test_solve_errors(argv, words, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert words in err and "Traceback" not in err
+
+
+def test_solve_warns_on_other_positions(tmp_path, capsys):
+    import numpy as np
+    from treesynth_cas.task import random_unit_dq, task_dict, write_json
+    rng = np.random.default_rng(1)
+    task = tmp_path / "t4.json"
+    write_json(task, task_dict("RR", {"E1": [random_unit_dq(rng, 1.0) for _ in range(4)]}))
+    assert main(["solve", "RR", str(task), "--starts", "8", "--jobs", "1"]) == 0
+    captured = capsys.readouterr()
+    assert "the task has 4 positions and the topology takes m = 3" in captured.err
+    assert "APPROXIMATE" in captured.out

@@ -2,7 +2,7 @@
 
 The pipeline, one module per stage: ``parse`` (text -> branches), ``topology``
 (rooted tree, re-rooting, matrices, subgraphs), ``counts`` (Sections 4-8),
-``equations`` (Eq. 35 in CasADi), ``solve``, ``codegen``; ``cli`` on top.
+``equations`` (Eq. 35 in CasADi), ``multistart`` (solve), ``codegen``; ``cli`` on top.
 """
 
 from .parse import TopologyError
@@ -27,5 +27,11 @@ def load(directory, prefer="so"):
     return _load(directory, prefer)
 
 
-__all__ = ["Topology", "TopologyError", "analyze", "compile", "load", "parse"]
+def solve(system, task, **options):
+    """Multistart synthesis of a compiled system for a task: see :mod:`treesynth_cas.multistart`."""
+    from .multistart import solve as _solve
+    return _solve(system, task, **options)
+
+
+__all__ = ["Topology", "TopologyError", "analyze", "compile", "load", "parse", "solve"]
 __version__ = "0.1.0"

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 from pathlib import Path
 
 from . import topology as topo
@@ -173,6 +174,154 @@ def cmd_compile(args) -> int:
     return 0
 
 
+def _load_task(path, topology=None):
+    from .task import TaskError, load_task
+    try:
+        return load_task(path, topology)
+    except TaskError as err:
+        raise UsageError(str(err)) from None
+
+
+def _system_for(task, topology_text):
+    """The design system for a task's number of positions, with a warning when that
+    is not the topology's m (least squares, approximate results)."""
+    from .counts import fmt, tree_counts
+    t = topo.parse(topology_text)
+    m = tree_counts(t).m
+    system = _compile(topology_text, task.m)
+    if not system.square:
+        why = (f"the topology takes m = {fmt(m)} positions (Eq. 42)" if m != task.m
+               else f"its design equations are {system.shape[0]} x {system.shape[1]}")
+        print(f"warning: the task has {task.m} positions and {why}: solving in the "
+              "least-squares sense; the results are approximate", file=sys.stderr)
+    return system
+
+
+def _fmt_vec(v, width=7, prec=3):
+    return "(" + ", ".join(f"{float(c):{width}.{prec}f}" for c in v) + ")"
+
+
+def _describe_solutions(out) -> str:
+    s = out.system
+    rate = 100.0 * out.converged / max(out.starts, 1)
+    lines = [f"{s.topology}, {s.m} positions: {len(out)} distinct solution(s) from {out.starts} "
+             f"starts ({out.converged} converged, {rate:.0f} %), {out.seconds:.2f} s "
+             f"({out.cpu_seconds:.2f} CPU-s), method {out.method}"
+             + ("" if out.stopped == "starts" else f"; stopped: {out.stopped}"),
+             "ordered by the largest link offset max |s0|, the most compact mechanism first"
+             + ("; APPROXIMATE (least squares)" if out.approximate else "")]
+    for n, sol in enumerate(out.solutions, start=1):
+        cond = (f"{sol.jacobian_condition:.1e}" if sol.jacobian_condition is not None else "n/a")
+        lines += ["", f"solution {n}: reached from {sol.hits} start(s); largest residual "
+                      f"{sol.residual:.1e}; Jacobian condition {cond}"]
+        head = "".join(f"{'d' + str(k):>9}" for k in range(2, s.m + 1))
+        lines.append(f"  {'':<7}{'s':<26}{'s0':<29}{head}   (R, H: dtheta_k in rad; P: d_k)")
+        for joint in s.mechanism(sol.x):
+            for i, sc in enumerate(joint["screws"]):
+                label = joint["name"] + (f".{sc['kind']}{i + 1}" if len(joint["screws"]) > 1 else "")
+                vals = "".join(f"{v:9.3f}" for v in sc["values"])
+                extra = f"  pitch {sc['pitch']:.4f}" if "pitch" in sc else ""
+                lines.append(f"  {label:<7}{_fmt_vec(sc['s'], 6)}  {_fmt_vec(sc['s0'], 8)}{vals}{extra}")
+    return "\n".join(lines)
+
+
+class _Progress:
+    """A one-line progress bar on a terminal: starts done, converged, distinct, rate."""
+
+    def __init__(self, total, stream):
+        self.total, self.stream, self.t0, self.last = total, stream, time.perf_counter(), 0.0
+
+    def __call__(self, col):
+        now = time.perf_counter()
+        if now - self.last < 0.1 and col.done < self.total:
+            return
+        self.last = now
+        rate = col.done / max(now - self.t0, 1e-9)
+        width = 24
+        filled = int(width * col.done / max(self.total, 1))
+        self.stream.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {col.done}/{self.total} "
+                          f"starts, {col.converged} converged, {len(col.found)} distinct, "
+                          f"{rate:.0f}/s ")
+        self.stream.flush()
+
+    def close(self):
+        self.stream.write("\n")
+
+
+def cmd_solve(args) -> int:
+    from .multistart import solve
+    from .task import builtin_task, write_json
+    if args.topology and not args.task:
+        if args.topology.endswith(".json"):
+            args.topology, args.task = None, args.topology
+        else:
+            raise UsageError("give TOPOLOGY and TASK.json, or a task file alone, or nothing "
+                             "(the paper's Table 5 task)")
+    if args.task:
+        task = _load_task(args.task, args.topology)
+    else:
+        task = builtin_task()
+    system = _system_for(task, task.topology)
+    progress = _Progress(args.starts, sys.stderr) if sys.stderr.isatty() else None
+    out = solve(system, task, starts=args.starts, time_limit=args.time_limit,
+                until_distinct=args.until_distinct, jobs=args.jobs, seed=args.seed,
+                method=args.method, progress=progress)
+    if progress:
+        progress.close()
+    if args.output:
+        write_json(args.output, out.to_dict())
+    print(_describe_solutions(out))
+    if args.output:
+        print(f"\nwrote {len(out)} solution(s) to {args.output}")
+    if out.stopped == "interrupted":
+        print("interrupted: the solutions found so far are above"
+              + (f" and in {args.output}" if args.output else ""), file=sys.stderr)
+        return 130
+    return 0
+
+
+def cmd_check(args) -> int:
+    import numpy as np
+    from .multistart import verify
+    from .task import SOLUTIONS_FORMAT, read_json
+    task = _load_task(args.task, args.topology)
+    system = _compile(args.topology, task.m)
+    try:
+        data = read_json(args.solutions, "solutions file")
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+    if data.get("format") != SOLUTIONS_FORMAT:
+        raise UsageError(f"{args.solutions}: format is {data.get('format')!r}, expected "
+                         f"{SOLUTIONS_FORMAT!r}")
+    if topo.parse(data.get("topology", args.topology)) != system.topology:
+        raise UsageError(f"{args.solutions}: the solutions are for {data.get('topology')}, "
+                         f"not {system.topology}")
+    sols = data.get("solutions")
+    if not isinstance(sols, list):
+        raise UsageError(f"{args.solutions}: 'solutions' must be a list")
+    failed = 0
+    for n, sol in enumerate(sols, start=1):
+        try:
+            x = system.x_from_mechanism(sol["joints"])
+        except (KeyError, TypeError, ValueError) as err:
+            raise UsageError(f"{args.solutions}: solution {n}: {err}") from None
+        v = verify(system, task.poses, x)
+        failed += not v["verified"]
+        cond = v["jacobian_condition"]
+        print(f"solution {n}: {'verified' if v['verified'] else 'NOT verified'}: largest residual "
+              f"{v['residual']:.2e}, joint constraints {v['constraints']:.2e}, Jacobian condition "
+              + (f"{cond:.2e}" if cond is not None else "n/a (not square)"))
+        worst = max(v["per_position"].items(), key=lambda kv: kv[1])
+        for ee in system.layout.end_effectors:
+            row = "  ".join(f"P{k} {v['per_position'][(ee, k)]:.1e}" for k in range(2, system.m + 1))
+            print(f"  {ee}: {row}")
+        if not v["verified"]:
+            print(f"  worst: {worst[0][0]} at position {worst[0][1]} ({worst[1]:.2e})")
+    print(f"{len(sols) - failed} of {len(sols)} solution(s) verified (residual <= 1e-10, "
+          "nonsingular Jacobian)")
+    return 0 if failed == 0 else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="treesynth",
@@ -219,6 +368,27 @@ def build_parser() -> argparse.ArgumentParser:
     sc.add_argument("--cflags", help="compiler flags (default: -O2)")
     sc.add_argument("--force", action="store_true", help="regenerate even if up to date")
     sc.set_defaults(func=cmd_compile)
+
+    so = sub.add_parser("solve", help="find every mechanism that reaches a task exactly "
+                                      "(default: the paper's Table 5 task)")
+    so.add_argument("topology", nargs="?", help="topology (default: the task file's)")
+    so.add_argument("task", nargs="?", help="task file (default: the paper's Table 5 task)")
+    so.add_argument("--starts", type=positions, default=256, help="random starts (default 256)")
+    so.add_argument("--time-limit", type=float, metavar="S", help="stop after S seconds")
+    so.add_argument("--until-distinct", type=int, metavar="K",
+                    help="stop once K distinct solutions are known")
+    so.add_argument("--jobs", type=int, help="processes (default: every core)")
+    so.add_argument("--seed", type=int, default=0)
+    so.add_argument("--method", choices=["lm", "ipopt"], default="lm",
+                    help="local method (default lm: measured faster)")
+    so.add_argument("-o", "--output", help="solutions file to write (written whole or not at all)")
+    so.set_defaults(func=cmd_solve)
+
+    ck = sub.add_parser("check", help="verify a solutions file against a task")
+    ck.add_argument("topology")
+    ck.add_argument("task")
+    ck.add_argument("solutions")
+    ck.set_defaults(func=cmd_check)
     return p
 
 
@@ -232,11 +402,13 @@ def main(argv=None) -> int:
     except UsageError as err:
         print(f"treesynth {args.command}: {err}", file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        import os
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second complaint at exit
+        return 0
     except OSError as err:
         print(f"treesynth {args.command}: {err.filename or ''}: {err.strerror}", file=sys.stderr)
         return 2
-    except BrokenPipeError:
-        return 0
 
 
 if __name__ == "__main__":

@@ -43,9 +43,22 @@ class BuildError(RuntimeError):
     """The C compiler failed or is missing; the message has its command and output."""
 
 
+LM_SOURCE = Path(__file__).resolve().parent / "c" / "lm.c"
+
+
 def compiler_command(name: str, cflags=DEFAULT_CFLAGS, cc: str = None) -> list:
+    """The build line, run inside the output directory: the generated code and the
+    Levenberg-Marquardt loop of ``c/lm.c`` (symbol ``NAME_lm``) in one library."""
     cc = cc or os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc") or "cc"
-    return [cc, *cflags, "-fPIC", "-shared", f"{name}.c", "-o", f"{name}.so", "-lm"]
+    return [cc, *cflags, "-fPIC", "-shared", f"-DTS_NAME={name}", f"{name}.c", "lm.c",
+            "-o", f"{name}.so", "-lm"]
+
+
+def cache_dir(system) -> Path:
+    """Where :func:`treesynth_cas.solve.solve` keeps the compiled code of a system:
+    ``$TREESYNTH_CACHE`` or ``~/.cache/treesynth_cas``, one folder per system."""
+    root = Path(os.environ.get("TREESYNTH_CACHE") or Path.home() / ".cache" / "treesynth_cas")
+    return root / system.name
 
 
 def _functions_info(system) -> dict:
@@ -67,7 +80,9 @@ def _functions_info(system) -> dict:
 def content_hash(system, command: list) -> str:
     """What determines the generated files: versions, topology, m, compiler command."""
     key = {"treesynth": __version__, "casadi": ca.__version__, "name": system.name,
-           "topology": str(system.topology), "m": system.m, "command": command}
+           "topology": str(system.topology), "m": system.m, "command": command,
+           "lm.c": hashlib.sha256(LM_SOURCE.read_bytes()).hexdigest(),
+           "graph": hashlib.sha256(system.residual.serialize().encode()).hexdigest()}
     return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()
 
 
@@ -103,6 +118,7 @@ def generate(system, directory, cflags=DEFAULT_CFLAGS, cc: str = None, force: bo
             cg.add(f)
         cg.generate(str(work) + os.sep)
         t_gen = time.perf_counter() - t0
+        shutil.copyfile(LM_SOURCE, work / "lm.c")
         fs = ca.FileSerializer(str(work / f"{name}.casadi"))
         fs.pack([system.residual, system.jacobian, system.fk])
         del fs
@@ -114,7 +130,8 @@ def generate(system, directory, cflags=DEFAULT_CFLAGS, cc: str = None, force: bo
         if run.returncode != 0:
             raise BuildError(f"the C compiler failed ({' '.join(command)}):\n{run.stderr[-2000:]}")
         t_cc = time.perf_counter() - t0
-        files = {"c": f"{name}.c", "h": f"{name}.h", "so": f"{name}.so", "casadi": f"{name}.casadi"}
+        files = {"c": f"{name}.c", "h": f"{name}.h", "so": f"{name}.so", "casadi": f"{name}.casadi",
+                 "lm": "lm.c"}
         for f in files.values():
             os.replace(work / f, d / f)
     finally:
@@ -133,7 +150,10 @@ def generate(system, directory, cflags=DEFAULT_CFLAGS, cc: str = None, force: bo
         "files": files,
         "c_bytes": (d / files["c"]).stat().st_size,
         "seconds": {"generate": round(t_gen, 3), "compile": round(t_cc, 3)},
-        "functions": _functions_info(system),
+        "functions": {**_functions_info(system), "lm": {
+            "symbol": f"{name}_lm",
+            "signature": "int NAME_lm(const double *task, double *x, long long max_iter, "
+                         "double tol, double info[4])"}},
         "x_names": L.x_names,
         "task_names": L.task_names,
         "r_names": L.r_names,
@@ -168,4 +188,5 @@ def load(directory, prefer: str = "so"):
         fns = ca.FileDeserializer(str(d / man["files"]["casadi"])).unpack()
     system = DesignSystem(t, man["m"], layout, *fns, counts=None, name=man["name"])
     system.manifest = man
+    system.library = str((d / man["files"]["so"]).resolve())
     return system

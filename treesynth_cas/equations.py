@@ -109,13 +109,39 @@ def _unknowns(block: Block, u) -> dict:
     return {name: [u[start + i] for i in range(size)] for name, start, size in block.structural}
 
 
-def _chain_motion(blocks, u, q, cos, sin):
-    """Forward kinematics of relative displacements along a path (Eq. 3)."""
+_LINES = (("s", "s0"), ("s_2", "s0_2"), ("n", None))
+
+
+def unit_lines(un: dict, sqrt) -> dict:
+    """The same lines with unit direction and a moment orthogonal to it.
+
+    Plucker coordinates are homogeneous, so (s, s0) and (s, s0)/|s| are one line;
+    the kinematics evaluated on unit lines cannot lower the residual by shrinking
+    a direction, while the constraint rows |s|^2 = 1, s.s0 = 0 still fix the scale."""
+    out = dict(un)
+    for key, partner in _LINES:
+        if key not in un:
+            continue
+        s = un[key]
+        inv = 1 / sqrt(dq.dot(s, s))
+        out[key] = dq.scale(inv, s)
+        if partner and partner in un:
+            s0 = dq.scale(inv, un[partner])
+            out[partner] = dq.sub(s0, dq.scale(dq.dot(out[key], s0), out[key]))
+    return out
+
+
+def _chain_motion(blocks, u, q, cos, sin, sqrt=None):
+    """Forward kinematics of relative displacements along a path (Eq. 3);
+    with ``sqrt`` given, on the unit lines (:func:`unit_lines`)."""
     D = (1, 0, 0, 0, 0, 0, 0, 0)
     for b in blocks:
         model = JOINTS[b.type].model
         vals = [q[b.q_offset + i] for i in range(b.per_position)]
-        D = dq.dqmul(D, model.motion(_unknowns(b, u), vals, cos, sin))
+        un = _unknowns(b, u)
+        if sqrt is not None:
+            un = unit_lines(un, sqrt)
+        D = dq.dqmul(D, model.motion(un, vals, cos, sin))
     return D
 
 
@@ -132,7 +158,7 @@ class _Kernel:
     jac: ca.Function         # (u, q, Pk, P1) -> (r, [dr/du dr/dq]^T), dense
 
 
-def _kernels(t: Topology, L: Layout) -> list:
+def _kernels(t: Topology, L: Layout, normalize: bool = False) -> list:
     """One kernel per end-effector; paths with the same joint types share one
     Function, so the generated C holds each distinct path once."""
     out, shared = [], {}
@@ -152,17 +178,17 @@ def _kernels(t: Topology, L: Layout) -> list:
             qstart += b.per_position
         signature = "".join(b.type for b in path) + f"_{nrow}"
         if signature not in shared:
-            shared[signature] = _path_functions(local, nrow, signature)
+            shared[signature] = _path_functions(local, nrow, signature, normalize)
         out.append(_Kernel(ee.name, u_index, q_rows, nrow, *shared[signature]))
     return out
 
 
-def _path_functions(local: list, nrow: int, signature: str) -> tuple:
+def _path_functions(local: list, nrow: int, signature: str, normalize: bool) -> tuple:
     n_u = sum(size for b in local for _, _, size in b.structural)
     n_q = sum(b.per_position for b in local)
     u, q = ca.SX.sym("u", n_u), ca.SX.sym("q", n_q)
     Pk, P1 = ca.SX.sym("Pk", 8), ca.SX.sym("P1", 8)
-    Q = _chain_motion(local, u, q, ca.cos, ca.sin)
+    Q = _chain_motion(local, u, q, ca.cos, ca.sin, ca.sqrt if normalize else None)
     target = dq.dqmul([Pk[i] for i in range(8)], dq.dqconj([P1[i] for i in range(8)]))
     r = dq.vector_residual(Q, target)
     r = ca.vertcat(*(r if nrow == 6 else r[3:]))
@@ -319,7 +345,8 @@ class DesignSystem:
                             self.jacobian.expand(), self.fk.expand(), self.counts, self.name)
 
 
-def compile(topology, positions: int = None, name: str = None) -> DesignSystem:
+def compile(topology, positions: int = None, name: str = None,
+            normalize: bool = False) -> DesignSystem:
     """Compile a topology into CasADi design equations at ``positions`` positions.
 
     ``positions`` defaults to the rank-derived m (Eq. 42) when it is an integer.
@@ -339,7 +366,7 @@ def compile(topology, positions: int = None, name: str = None) -> DesignSystem:
     m = int(positions)
     name = name or c_name(t, m)
     L = _layout(t, m)
-    kernels = _kernels(t, L)
+    kernels = _kernels(t, L, normalize)
     cons, pcons = _constraints(L)
 
     x = ca.MX.sym("x", L.n_x)

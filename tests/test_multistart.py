@@ -1,0 +1,123 @@
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from treesynth_cas import compile, solve
+from treesynth_cas.multistart import canonical, normal_form, same_mechanism, verify
+from treesynth_cas.task import builtin_task, feasible_task, random_unit_dq
+
+_spec = importlib.util.spec_from_file_location("helpers", Path(__file__).with_name("helpers.py"))
+helpers = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(helpers)
+
+
+@pytest.fixture(scope="module")
+def table5_run():
+    t = builtin_task()
+    s = compile(t.topology)
+    return s, t, solve(s, t, starts=192, jobs=1, seed=0)
+
+
+def test_table_5_has_eight_solutions_and_table_6_is_one(table5_run, table5, table6):
+    s, t, out = table5_run
+    assert len(out) == 8
+    assert all(sol.residual <= 1e-10 and sol.jacobian_condition < 1e12 for sol in out.solutions)
+    x6, history = helpers.newton(s, helpers.table6_x(s, table6), s.task_vector(t.poses))
+    assert history[-1] <= 1e-12
+    key6 = canonical(s, x6)
+    matches = [i for i, sol in enumerate(out.solutions)
+               if same_mechanism(canonical(s, sol.x), key6, 10.0)]
+    assert len(matches) == 1
+
+
+def test_solutions_are_ordered_and_counted(table5_run):
+    s, _, out = table5_run
+    offsets = [sol.offset(s) for sol in out.solutions]
+    assert offsets == sorted(offsets)
+    assert sum(sol.hits for sol in out.solutions) == out.converged
+    assert out.converged / out.starts > 0.3
+
+
+def test_same_set_whatever_the_number_of_jobs(table5_run):
+    s, t, one = table5_run
+    two = solve(s, t, starts=192, jobs=2, seed=0)
+    key = lambda out: sorted((round(sol.offset(s), 6), sol.hits) for sol in out.solutions)
+    assert key(one) == key(two)
+    for a, b in zip(one.solutions, two.solutions):
+        assert np.abs(a.x - b.x).max() < 1e-9
+
+
+def _line_distance_angle(s1, m1, s2, m2):
+    c = np.cross(s1, s2)
+    angle = np.arccos(np.clip(abs(s1 @ s2), 0, 1))
+    dist = abs(s1 @ m2 + s2 @ m1) / np.linalg.norm(c)
+    return dist, angle
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_rr_through_three_poses_has_two_solutions_forming_a_bennett_linkage(seed):
+    """Perez & McCarthy (2003): an RR dyad through 3 spatial poses has exactly 2
+    solutions, and the four axes form a Bennett linkage: opposite links have equal
+    length and twist."""
+    s = compile("RR")
+    rng = np.random.default_rng(100 + seed)
+    _, poses = feasible_task(s, seed=100 + seed, scale=1.0)
+    out = solve(s, poses, starts=48, jobs=1, seed=seed)
+    assert len(out) == 2
+    (a1, b1), (a2, b2) = [[(sol.x[6 * j:6 * j + 3], sol.x[6 * j + 3:6 * j + 6]) for j in (0, 1)]
+                          for sol in out.solutions]
+    # fixed axes a1, a2; moving axes b1, b2 (reference position); the loop a1-b1-b2-a2
+    l1, t1 = _line_distance_angle(*a1, *b1)
+    l3, t3 = _line_distance_angle(*a2, *b2)
+    l2, t2 = _line_distance_angle(*b1, *b2)
+    l4, t4 = _line_distance_angle(*a1, *a2)
+    assert l1 == pytest.approx(l3, rel=1e-6) and t1 == pytest.approx(t3, rel=1e-6)
+    assert l2 == pytest.approx(l4, rel=1e-6) and t2 == pytest.approx(t4, rel=1e-6)
+    assert np.sin(t1) / l1 == pytest.approx(np.sin(t2) / l2, rel=1e-5)   # Bennett's ratio
+
+
+@pytest.mark.parametrize("text", ["RR-(R,R)", "CC", "R-(RR,RR,R)", "RR-(RR,R,R)"])
+def test_random_feasible_tasks_are_solved(text):
+    s = compile(text)
+    x, poses = feasible_task(s, seed=11, scale=2.0)
+    out = solve(s, poses, starts=96, jobs=1, seed=1)
+    assert len(out) >= 1
+    keys = [canonical(s, sol.x) for sol in out.solutions]
+    for sol in out.solutions:
+        assert verify(s, poses, sol.x)["verified"]
+    # the generating mechanism is one of them, or at least a root as good
+    assert any(same_mechanism(canonical(s, normal_form(s, x)), k, 10.0) for k in keys) or len(out) > 1
+
+
+def test_stops_early_and_keeps_what_it_found():
+    t = builtin_task()
+    s = compile(t.topology)
+    out = solve(s, t, starts=400, jobs=1, until_distinct=2)
+    assert out.stopped == "distinct" and len(out) >= 2 and out.starts < 400
+    out = solve(s, t, starts=100000, jobs=1, time_limit=0.3)
+    assert out.stopped == "time limit" and out.starts < 100000
+
+    def interrupt(col):
+        if col.done >= 16:
+            raise KeyboardInterrupt
+    out = solve(s, t, starts=400, jobs=1, progress=interrupt)
+    assert out.stopped == "interrupted" and 16 <= out.starts < 400
+
+
+def test_ipopt_method_runs():
+    s = compile("RR")
+    _, poses = feasible_task(s, seed=3)
+    out = solve(s, poses, starts=16, jobs=1, method="ipopt")
+    assert out.method == "ipopt"
+    assert all(sol.residual <= 1e-10 for sol in out.solutions)
+
+
+def test_other_number_of_positions_is_approximate():
+    s = compile("RR", 4)
+    rng = np.random.default_rng(0)
+    poses = {"E1": [random_unit_dq(rng, 1.0) for _ in range(4)]}
+    out = solve(s, poses, starts=16, jobs=1)
+    assert out.approximate and all(sol.approximate for sol in out.solutions)
+    assert out.to_dict()["search"]["approximate"] is True

@@ -1,0 +1,498 @@
+"""Multistart solution of the design equations: find, verify, tell apart.
+
+Each start ``i`` draws its initial point from ``default_rng([seed, i])`` (unit
+directions uniform on the sphere, moments from points in a box sized to the
+task, angles uniform), so the set of solutions found by a given list of starts
+does not depend on how many processes ran them.  A local method takes it to a
+root -- Levenberg-Marquardt with Marquardt's diagonal scaling on the compiled
+residual and Jacobian (``lm``, the default: measured faster, see
+benchmarks/results/solve.json) or Ipopt through CasADi ``nlpsol`` (``ipopt``)
+-- and Newton polishes it to machine precision.
+
+A root counts as a solution when its largest residual (design equations and
+joint constraints) is at most ``1e-10`` and the square Jacobian is nonsingular
+(its condition number is reported: the solution is isolated).  Descriptions of
+the same mechanism merge: each joint is compared through its lines with the
+sign fixed and its motion at every position as a dual quaternion with the sign
+fixed, which absorbs ``(s, s0, theta) -> (-s, -s0, -theta)``, angles modulo 2 pi
+and ``Q -> -Q``.  Solutions are ordered by their largest link offset
+``max |s0|`` (the most compact mechanism first).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from . import dualquat as dq
+from .joints import JOINTS
+from .task import random_mechanism
+
+SOLUTION_TOL = 1e-10
+CONDITION_LIMIT = 1e12
+METHODS = ("lm", "ipopt")
+
+
+@dataclass
+class Solution:
+    x: np.ndarray
+    residual: float
+    jacobian_condition: float
+    hits: int = 1
+    first_start: int = 0
+    approximate: bool = False
+
+    def offset(self, system) -> float:
+        return _largest_offset(system, self.x)
+
+
+@dataclass
+class Solutions:
+    """What a multistart run found, with its statistics."""
+
+    system: object
+    solutions: list = field(default_factory=list)
+    starts: int = 0
+    converged: int = 0
+    seconds: float = 0.0
+    cpu_seconds: float = 0.0
+    method: str = "lm"
+    stopped: str = "starts"        # starts | time limit | distinct | interrupted
+    approximate: bool = False
+    first_found_after: list = field(default_factory=list)   # starts done when each appeared
+
+    def __len__(self):
+        return len(self.solutions)
+
+    def to_dict(self) -> dict:
+        from .task import solutions_dict
+        s = self.system
+        out = solutions_dict(str(s.topology), s.m, [{
+            "residual": sol.residual, "jacobian_condition": sol.jacobian_condition,
+            "hits": sol.hits, "approximate": sol.approximate,
+            "joints": s.mechanism(sol.x)} for sol in self.solutions])
+        out["search"] = {"method": self.method, "starts": self.starts, "converged": self.converged,
+                         "seconds": round(self.seconds, 3), "cpu_seconds": round(self.cpu_seconds, 3),
+                         "stopped": self.stopped, "approximate": self.approximate}
+        return out
+
+
+# -- building blocks ------------------------------------------------------------------
+
+def task_scale(poses: dict) -> float:
+    """The size of a task: its largest translation."""
+    t = [np.linalg.norm(dq.translation(p)) for ps in poses.values() for p in ps]
+    return max(1.0, float(max(t)))
+
+
+# Half-width of the box the initial points on the joint axes are drawn in, as a
+# fraction of the task's size; measured on the Table 5 task (benchmarks/bench_solve.py):
+# 0.1, 0.25, 0.5 of the largest translation converged from 30 %, 55 %, 41 % of starts.
+BOX_FRACTION = 0.25
+
+
+def initial_point(system, seed: int, index: int, scale: float) -> np.ndarray:
+    return random_mechanism(system, np.random.default_rng([seed, index]), scale)
+
+
+def _largest_offset(system, x) -> float:
+    best = 0.0
+    for b in system.layout.blocks:
+        for name, start, size in b.structural:
+            if name.startswith("s0") or name == "p":
+                best = max(best, float(np.linalg.norm(x[start:start + size])))
+    return best
+
+
+def _sign_fixed(v: np.ndarray) -> np.ndarray:
+    i = int(np.argmax(np.abs(v)))
+    return v if v[i] >= 0 else -v
+
+
+def canonical(system, x) -> np.ndarray:
+    """A description of the mechanism that is the same for every x describing it."""
+    parts = []
+    for name, (u, values) in system.joints_of(x).items():
+        b = system.layout.block(name)
+        model = JOINTS[b.type].model
+        for key, vec in u.items():
+            if key in ("s", "s_2", "n"):
+                partner = {"s": "s0", "s_2": "s0_2"}.get(key)
+                sign = 1.0 if vec[int(np.argmax(np.abs(vec)))] >= 0 else -1.0
+                parts.append(sign * vec)
+                if partner and partner in u:
+                    parts.append(sign * u[partner])
+            elif not key.startswith("s0"):
+                parts.append(np.asarray(vec, dtype=float))
+        for vals in values:
+            parts.append(_sign_fixed(np.array(model.motion(u, vals, np.cos, np.sin), dtype=float)))
+    return np.concatenate([np.ravel(p) for p in parts])
+
+
+# which values of a joint turn with each line, and which are angles (mod 2 pi)
+_FLIP = {"R": {"s": [0]}, "H": {"s": [0]}, "C": {"s": [0, 1]}, "P": {"s": [0]},
+         "T": {"s": [0], "s_2": [1]}, "E": {"n": [0]}, "S": {}}
+_ANGLES = {"R": [0], "C": [0], "T": [0, 1], "S": [0, 1, 2], "E": [0], "H": [], "P": []}
+
+
+def normal_form(system, x) -> np.ndarray:
+    """The same mechanism written with each line's largest direction component
+    positive (``(s, s0, theta) -> (-s, -s0, -theta)``) and revolute angles in
+    (-pi, pi] (not the helical angle: it drives the slide)."""
+    x = np.array(x, dtype=float)
+    L = system.layout
+    for b in L.blocks:
+        where = {name: (start, size) for name, start, size in b.structural}
+        for key, flips in _FLIP[b.type].items():
+            start, size = where[key]
+            s = x[start:start + size]
+            if s[int(np.argmax(np.abs(s)))] >= 0:
+                continue
+            x[start:start + size] *= -1
+            partner = {"s": "s0", "s_2": "s0_2"}.get(key)
+            if partner in where:
+                p0, n0 = where[partner]
+                x[p0:p0 + n0] *= -1
+            for k in range(2, system.m + 1):
+                for i in flips:
+                    x[L.q_index(b.joint, k, i)] *= -1
+        for k in range(2, system.m + 1):
+            for i in _ANGLES[b.type]:
+                j = L.q_index(b.joint, k, i)
+                x[j] = math.remainder(x[j], 2 * math.pi)
+    return x
+
+
+def same_mechanism(a: np.ndarray, b: np.ndarray, scale: float) -> bool:
+    return float(np.max(np.abs(a - b))) <= 1e-6 * max(1.0, scale)
+
+
+class CompiledLM:
+    """``NAME_lm`` of the generated library (``c/lm.c``), called through ctypes."""
+
+    def __init__(self, library: str, name: str):
+        import ctypes
+        self._lib = ctypes.CDLL(library)
+        self.fn = getattr(self._lib, f"{name}_lm")
+        dbl = ctypes.POINTER(ctypes.c_double)
+        self.fn.argtypes = [dbl, dbl, ctypes.c_longlong, ctypes.c_double, dbl]
+        self.fn.restype = ctypes.c_int
+        self._dbl = dbl
+
+    def __call__(self, task: np.ndarray, x0: np.ndarray, max_iter: int, tol: float):
+        x = np.ascontiguousarray(x0, dtype=float).copy()
+        info = np.zeros(4)
+        status = self.fn(task.ctypes.data_as(self._dbl), x.ctypes.data_as(self._dbl),
+                         max_iter, tol, info.ctypes.data_as(self._dbl))
+        return status, x, info
+
+
+class LocalSolver:
+    """The local methods, built once per system (and once per worker process).
+
+    ``lm`` runs the C loop of the generated library when the system was loaded
+    from one (``system.library``) and is small enough for dense normal
+    equations; otherwise the same algorithm in numpy.
+    """
+
+    def __init__(self, system, task: np.ndarray, method: str = "lm", max_iter: int = 500,
+                 graph=None):
+        if method not in METHODS:
+            raise ValueError(f"unknown method {method!r}; choose from {', '.join(METHODS)}")
+        self.system, self.task, self.method, self.max_iter = system, task, method, max_iter
+        self.square = system.square
+        self.clm = None
+        library = getattr(system, "library", None)
+        if method == "lm" and library and system.layout.n_x <= 400:
+            self.clm = CompiledLM(library, system.name)
+        if method == "ipopt":
+            # Ipopt needs derivatives: the CasADi graph, expanded to SX (20x faster here)
+            sx = (graph or system).expand()
+            X = ca.SX.sym("x", sx.layout.n_x)
+            P = ca.SX.sym("p", sx.layout.n_task)
+            r = sx.residual(X, P)
+            opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+                    "ipopt.tol": 1e-12, "ipopt.max_iter": min(max_iter, 300),
+                    "show_eval_warnings": False}
+            if self.square:
+                nlp = {"x": X, "p": P, "f": 0, "g": r}
+            else:
+                nlp = {"x": X, "p": P, "f": 0.5 * ca.sumsqr(r)}
+            self.nlp = ca.nlpsol("local", "ipopt", nlp, opts)
+
+    def rj(self, x):
+        r, J = self.system.jacobian(x, self.task)
+        return np.asarray(r).ravel(), np.asarray(J.full()) if hasattr(J, "full") else np.asarray(J)
+
+    def r(self, x):
+        return np.asarray(self.system.residual(x, self.task)).ravel()
+
+    def levenberg_marquardt(self, x, tol: float = 1e-9):
+        """Marquardt's scaling (running max of diag J^T J), Nielsen's damping update;
+        the numpy twin of ``c/lm.c``."""
+        if self.clm is not None:
+            status, x, info = self.clm(self.task, x, self.max_iter, tol)
+            return x, (self.r(x) if status != 3 else np.full(1, np.inf))
+        r, J = self.rj(x)
+        cost, lam, nu = float(r @ r), 1e-3, 2.0
+        D = np.zeros(len(x))
+        for _ in range(self.max_iter):
+            if np.max(np.abs(r)) <= tol:
+                break
+            A, g = J.T @ J, J.T @ r
+            D = np.maximum(D, np.diag(A))
+            while True:
+                try:
+                    dx = -np.linalg.solve(A + lam * np.diag(np.maximum(D, 1e-12)), g)
+                except np.linalg.LinAlgError:
+                    dx = None
+                if dx is not None and np.all(np.isfinite(dx)):
+                    xn = x + dx
+                    rn = self.r(xn)
+                    cn = float(rn @ rn)
+                    pred = -float(dx @ (2 * g + A @ dx))
+                    if np.isfinite(cn) and pred > 0 and cn < cost:
+                        rho = (cost - cn) / pred
+                        lam = max(lam * max(1 / 3, 1 - (2 * rho - 1) ** 3), 1e-15)
+                        nu, x, cost = 2.0, xn, cn
+                        r, J = self.rj(x)
+                        break
+                lam, nu = lam * nu, nu * 2
+                if lam > 1e16:
+                    return x, r
+        return x, r
+
+    def ipopt(self, x):
+        sol = self.nlp(x0=x, p=self.task, lbg=0, ubg=0) if self.square else self.nlp(x0=x, p=self.task)
+        x = np.asarray(sol["x"]).ravel()
+        return x, self.r(x)
+
+    def polish(self, x, iterations: int = 6):
+        """Newton on the square system (Gauss-Newton otherwise) to machine precision."""
+        r, J = self.rj(x)
+        for _ in range(iterations):
+            if np.max(np.abs(r)) <= 1e-14:
+                break
+            try:
+                dx = (np.linalg.solve(J, -r) if self.square
+                      else np.linalg.lstsq(J, -r, rcond=None)[0])
+            except np.linalg.LinAlgError:
+                break
+            xn = x + dx
+            rn, Jn = self.rj(xn)
+            if not np.max(np.abs(rn)) < np.max(np.abs(r)):
+                break
+            x, r, J = xn, rn, Jn
+        return x, r, J
+
+    def run(self, x0):
+        """One start: (x, largest residual, Jacobian condition) or None if it failed."""
+        with np.errstate(all="ignore"):
+            try:
+                x, r = (self.levenberg_marquardt(x0) if self.method == "lm" else self.ipopt(x0))
+                if not np.all(np.isfinite(r)) or np.max(np.abs(r)) > 1e-6:
+                    if self.square or np.max(np.abs(r)) > 1e3:
+                        return None
+                x, r, J = self.polish(x)
+            except (RuntimeError, np.linalg.LinAlgError, ValueError):
+                return None
+            res = float(np.max(np.abs(r)))
+            if not np.isfinite(res):
+                return None
+            if self.square:
+                if res > SOLUTION_TOL:
+                    return None
+                cond = float(np.linalg.cond(J))
+                if not np.isfinite(cond) or cond > CONDITION_LIMIT:
+                    return None
+            else:
+                cond = None
+            return x, res, cond
+
+
+# -- the multistart ---------------------------------------------------------------------
+
+_WORKER = {}
+
+
+def _init_worker(system, task, method, seed, scale, graph=None, worker=False):
+    if worker:   # Ctrl-C is the parent's to handle: it keeps what was found and stops
+        import signal
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    _WORKER.update(solver=LocalSolver(system, task, method, graph=graph), system=system,
+                   seed=seed, scale=scale)
+
+
+def _run_chunk(indices):
+    w = _WORKER
+    out = []
+    for i in indices:
+        res = w["solver"].run(initial_point(w["system"], w["seed"], i, w["scale"]))
+        out.append((i, res))
+    return out, time.process_time()
+
+
+class _Collector:
+    def __init__(self, system, scale, approximate):
+        self.system, self.scale, self.approximate = system, scale, approximate
+        self.found, self.keys = [], []
+        self.done = self.converged = 0
+        self.first_found_after = []
+
+    def add(self, index, result):
+        self.done += 1
+        if result is None:
+            return
+        self.converged += 1
+        x, res, cond = result
+        x = normal_form(self.system, x)
+        key = canonical(self.system, x)
+        for sol, k in zip(self.found, self.keys):
+            if same_mechanism(k, key, self.scale):
+                sol.hits += 1
+                if index < sol.first_start:     # keep the description of the earliest start
+                    sol.x, sol.residual, sol.jacobian_condition, sol.first_start = x, res, cond, index
+                return
+        self.found.append(Solution(x, res, cond, 1, index, self.approximate))
+        self.keys.append(key)
+        self.first_found_after.append(self.done)
+
+
+def prepare(system, method: str = "lm"):
+    """(system to evaluate, CasADi graph) for a method: ``lm`` runs on the generated
+    library, compiled once into :func:`~treesynth_cas.codegen.cache_dir` (and reused
+    while its content hash matches); without a C compiler it falls back to the
+    expanded SX graph."""
+    from .codegen import BuildError, cache_dir, generate, load
+    if method not in METHODS:
+        raise ValueError(f"unknown method {method!r}; choose from {', '.join(METHODS)}")
+    graph = system if hasattr(system.residual, "expand") and system.counts is not None else None
+    if method == "lm" and getattr(system, "library", None) is None:
+        try:
+            build = generate(system, cache_dir(system))
+            compiled = load(build.directory)
+            compiled.counts = system.counts
+            return compiled, graph
+        except (BuildError, OSError):
+            return system.expand(), graph
+    return system, graph
+
+
+def solve(system, poses, starts: int = 256, time_limit: float = None,
+          until_distinct: int = None, jobs: int = None, seed: int = 0, method: str = "lm",
+          chunk: int = 8, progress=None) -> Solutions:
+    """Multistart solution of ``system`` for a task (a :class:`~treesynth_cas.task.Task`
+    or poses per end-effector).
+
+    Stops after ``starts`` starts, at ``time_limit`` seconds, once
+    ``until_distinct`` distinct solutions are known, or on KeyboardInterrupt --
+    whichever comes first -- and returns what was found so far.
+    ``progress(collector)`` is called as results arrive.
+    """
+    poses = getattr(poses, "poses", poses)
+    system, graph = prepare(system, method)
+    task = system.task_vector(poses)
+    scale = BOX_FRACTION * task_scale(poses)
+    jobs = jobs or os.cpu_count() or 1
+    approximate = not system.square
+    col = _Collector(system, scale, approximate)
+    t0, c0 = time.perf_counter(), time.process_time()
+    cpu_children = 0.0
+    stopped = "starts"
+    deadline = None if time_limit is None else t0 + time_limit
+    chunks = [list(range(i, min(i + chunk, starts))) for i in range(0, starts, chunk)]
+
+    def finished() -> str:
+        if until_distinct is not None and len(col.found) >= until_distinct:
+            return "distinct"
+        if deadline is not None and time.perf_counter() >= deadline:
+            return "time limit"
+        return None
+
+    try:
+        if jobs == 1:
+            _init_worker(system, task, method, seed, scale, graph)
+            for ch in chunks:
+                results, _ = _run_chunk(ch)
+                for i, res in results:
+                    col.add(i, res)
+                if progress:
+                    progress(col)
+                why = finished()
+                if why:
+                    stopped = why
+                    break
+        else:
+            import multiprocessing as mp
+            ctx = mp.get_context("fork")
+            with ProcessPoolExecutor(jobs, mp_context=ctx, initializer=_init_worker,
+                                     initargs=(system, task, method, seed, scale, graph, True)) as pool:
+                pending, queue = set(), list(chunks)
+                try:
+                    while queue or pending:
+                        while queue and len(pending) < 2 * jobs:
+                            pending.add(pool.submit(_run_chunk, queue.pop(0)))
+                        timeout = None if deadline is None else max(0.0, deadline - time.perf_counter())
+                        done, pending = wait(pending, timeout=timeout, return_when=FIRST_COMPLETED)
+                        for fut in done:
+                            results, _ = fut.result()
+                            for i, res in results:
+                                col.add(i, res)
+                        if progress:
+                            progress(col)
+                        why = finished()
+                        if why:
+                            stopped = why
+                            break
+                finally:
+                    for fut in pending:
+                        fut.cancel()
+                    cpu_children = _children_cpu(pool)
+    except KeyboardInterrupt:
+        stopped = "interrupted"
+    out = Solutions(system, sorted(col.found, key=lambda s: (s.offset(system), s.first_start)),
+                    col.done, col.converged, time.perf_counter() - t0,
+                    time.process_time() - c0 + cpu_children, method, stopped, approximate,
+                    col.first_found_after)
+    return out
+
+
+def _children_cpu(pool) -> float:
+    """CPU time of the worker processes (Linux /proc), for honest CPU-second figures."""
+    total = 0.0
+    tick = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+    for pid in list(getattr(pool, "_processes", {}) or {}):
+        try:
+            with open(f"/proc/{pid}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+            total += (int(fields[11]) + int(fields[12])) / tick
+        except (OSError, IndexError, ValueError):
+            pass
+    return total
+
+
+def verify(system, poses: dict, x) -> dict:
+    """Residual per end-effector and position, constraints, and isolation of one x."""
+    task = system.task_vector(poses)
+    r, J = system.jacobian(x, task)
+    r = np.asarray(r).ravel()
+    L = system.layout
+    per = {}
+    row = 0
+    for ee, nrow in zip(L.end_effectors, L.rows_per_position):
+        for k in range(2, system.m + 1):
+            per[(ee, k)] = float(np.max(np.abs(r[row:row + nrow])))
+            row += nrow
+    constraints = float(np.max(np.abs(r[row:]))) if row < len(r) else 0.0
+    cond = float(np.linalg.cond(np.asarray(J.full()))) if system.square else None
+    return {"per_position": per, "constraints": constraints, "residual": float(np.max(np.abs(r))),
+            "jacobian_condition": cond,
+            "verified": bool(np.max(np.abs(r)) <= SOLUTION_TOL and
+                             (cond is None or (math.isfinite(cond) and cond <= CONDITION_LIMIT)))}
