@@ -11,21 +11,16 @@ the b (2^b - 2) + (2^b - 2) subgraphs separately, with no reuse of a mechanism
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import platform
 import time
-from pathlib import Path
 
-for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(var, "1")
+from _common import header, write_results
 
 from treesynth_cas import parse  # noqa: E402
 from treesynth_cas.counts import analyze, clear_caches  # noqa: E402
 from treesynth_cas.ranks import rank_counts  # noqa: E402
 
 HAND = "3R-(4R,4R,5R,5R,5R)"
-RESULTS = Path(__file__).resolve().parent / "results" / "analyze.json"
 
 
 def timed(fn):
@@ -59,10 +54,7 @@ def main():
     dt_base, n_sub = timed(lambda: baseline(t))
     best = min(fast)
     result = {
-        "benchmark": "treesynth analyze 3R-(4R,4R,5R,5R,5R), cold cache, one core",
-        "machine": f"{platform.machine()} {platform.python_implementation()} "
-                   f"{platform.python_version()}, {os.cpu_count()} cores",
-        "date": time.strftime("%Y-%m-%d"),
+        **header("treesynth analyze 3R-(4R,4R,5R,5R,5R), cold cache, one core"),
         "analysis_seconds_best": round(best, 3),
         "analysis_seconds_all": [round(x, 3) for x in fast],
         "baseline_seconds": round(dt_base, 3),
@@ -72,11 +64,7 @@ def main():
         "m": str(a.counts.m), "solvable": a.solvable,
         "goal_seconds": 5.0,
     }
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    tmp = RESULTS.with_suffix(".tmp")
-    tmp.write_text(json.dumps(result, indent=2) + "\n")
-    tmp.replace(RESULTS)
-    print(json.dumps(result, indent=2))
+    write_results("analyze", result)
 
 
 if __name__ == "__main__":

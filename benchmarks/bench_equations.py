@@ -11,16 +11,12 @@ Writes benchmarks/results/equations.json.   python benchmarks/bench_equations.py
 
 from __future__ import annotations
 
-import json
-import os
-import platform
 import subprocess
 import tempfile
 import time
 from pathlib import Path
 
-for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(var, "1")
+from _common import header, write_results
 
 import numpy as np  # noqa: E402
 
@@ -30,7 +26,6 @@ from treesynth_cas.counts import clear_caches  # noqa: E402
 from treesynth_cas.equations import compile  # noqa: E402
 from treesynth_cas.task import feasible_task  # noqa: E402
 
-RESULTS = Path(__file__).resolve().parent / "results" / "equations.json"
 CASES = [("RR-(RR,R,R)", 3), ("3R-(4R,4R,5R,5R,5R)", 27)]
 
 C_LOOP = r"""
@@ -114,17 +109,11 @@ def case(text, m, work: Path):
 def main():
     with tempfile.TemporaryDirectory() as d:
         results = [case(text, m, Path(d)) for text, m in CASES]
-    out = {"benchmark": "design equations: build, C size, compile, residual+Jacobian per call",
-           "machine": f"{platform.machine()} {platform.python_implementation()} "
-                      f"{platform.python_version()}, {os.cpu_count()} cores, one thread",
-           "date": time.strftime("%Y-%m-%d"), "cases": results,
+    out = {**header("design equations: build, C size, compile, residual+Jacobian per call, "
+                    "one thread"), "cases": results,
            "goals_for_the_hand": {"build_seconds": 1.0, "c_bytes": 1_000_000,
                                   "compile_seconds_O2": 10.0, "residual_jacobian_seconds_c": 1e-3}}
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    tmp = RESULTS.with_suffix(".tmp")
-    tmp.write_text(json.dumps(out, indent=2) + "\n")
-    tmp.replace(RESULTS)
-    print(json.dumps(out, indent=2))
+    write_results("equations", out)
 
 
 if __name__ == "__main__":

@@ -11,21 +11,15 @@ Writes benchmarks/results/solve.json.   python benchmarks/bench_solve.py
 
 from __future__ import annotations
 
-import json
-import os
-import platform
 import statistics
 import time
-from pathlib import Path
 
-for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(var, "1")
+from _common import header, write_results
 
 import treesynth_cas.multistart as ms  # noqa: E402
 from treesynth_cas import compile  # noqa: E402
 from treesynth_cas.task import builtin_task  # noqa: E402
 
-RESULTS = Path(__file__).resolve().parent / "results" / "solve.json"
 SEEDS = range(10)
 ALL = 8
 
@@ -74,10 +68,7 @@ def main():
         ms.BOX_FRACTION = keep
 
     result = {
-        "benchmark": "treesynth solve on the Table 5 task (RR-(RR,R,R), m 3), compile cached",
-        "machine": f"{platform.machine()} {platform.python_implementation()} "
-                   f"{platform.python_version()}, {os.cpu_count()} cores",
-        "date": time.strftime("%Y-%m-%d"),
+        **header("treesynth solve on the Table 5 task (RR-(RR,R,R), m 3), compile cached"),
         "methods": methods,
         "until_all_distinct": until,
         "throughput_1024_starts": {"jobs_1_seconds": round(through[1][0], 3),
@@ -88,11 +79,7 @@ def main():
                   "and 4.5 CPU-s to see all 8 (issue 5)",
         "goals": {"cpu_seconds_to_all_8": 0.5, "wall_seconds_jobs_2": 0.5, "speedup_jobs_2": 1.8},
     }
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    tmp = RESULTS.with_suffix(".tmp")
-    tmp.write_text(json.dumps(result, indent=2) + "\n")
-    tmp.replace(RESULTS)
-    print(json.dumps(result, indent=2))
+    write_results("solve", result)
 
 
 if __name__ == "__main__":

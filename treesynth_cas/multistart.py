@@ -332,10 +332,15 @@ def _init_worker(system, task, method, seed, scale, graph=None, worker=False):
 
 
 def _run_chunk(indices):
+    """Run starts; each result comes in normal form with its canonical key, so the
+    parent only compares keys (it shares the cores with the workers)."""
     w = _WORKER
     out = []
     for i in indices:
         res = w["solver"].run(initial_point(w["system"], w["seed"], i, w["scale"]))
+        if res is not None:
+            x = normal_form(w["system"], res[0])
+            res = (x, res[1], res[2], canonical(w["system"], x))
         out.append((i, res))
     return out, time.process_time()
 
@@ -352,9 +357,7 @@ class _Collector:
         if result is None:
             return
         self.converged += 1
-        x, res, cond = result
-        x = normal_form(self.system, x)
-        key = canonical(self.system, x)
+        x, res, cond, key = result
         for sol, k in zip(self.found, self.keys):
             if same_mechanism(k, key, self.scale):
                 sol.hits += 1
@@ -388,16 +391,19 @@ def prepare(system, method: str = "lm"):
 
 def solve(system, poses, starts: int = 256, time_limit: float = None,
           until_distinct: int = None, jobs: int = None, seed: int = 0, method: str = "lm",
-          chunk: int = 8, progress=None) -> Solutions:
+          chunk: int = None, progress=None) -> Solutions:
     """Multistart solution of ``system`` for a task (a :class:`~treesynth_cas.task.Task`
     or poses per end-effector).
 
     Stops after ``starts`` starts, at ``time_limit`` seconds, once
     ``until_distinct`` distinct solutions are known, or on KeyboardInterrupt --
     whichever comes first -- and returns what was found so far.
-    ``progress(collector)`` is called as results arrive.
+    ``progress(collector)`` is called as results arrive.  Starts go to the
+    processes in chunks (default 32, or 8 when waiting for ``until_distinct``, so
+    that few starts run past the moment enough are known).
     """
     poses = getattr(poses, "poses", poses)
+    chunk = chunk or (8 if until_distinct else 32)
     system, graph = prepare(system, method)
     task = system.task_vector(poses)
     scale = BOX_FRACTION * task_scale(poses)
@@ -405,7 +411,6 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
     approximate = not system.square
     col = _Collector(system, scale, approximate)
     t0, c0 = time.perf_counter(), time.process_time()
-    cpu_children = 0.0
     stopped = "starts"
     deadline = None if time_limit is None else t0 + time_limit
     chunks = [list(range(i, min(i + chunk, starts))) for i in range(0, starts, chunk)]
@@ -417,52 +422,55 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
             return "time limit"
         return None
 
+    pool_cpu = []
+    batches = (_serial_batches(chunks, (system, task, method, seed, scale, graph)) if jobs == 1
+               else _pool_batches(chunks, jobs, deadline, pool_cpu,
+                                  (system, task, method, seed, scale, graph, True)))
     try:
-        if jobs == 1:
-            _init_worker(system, task, method, seed, scale, graph)
-            for ch in chunks:
-                results, _ = _run_chunk(ch)
-                for i, res in results:
-                    col.add(i, res)
-                if progress:
-                    progress(col)
-                why = finished()
-                if why:
-                    stopped = why
-                    break
-        else:
-            import multiprocessing as mp
-            ctx = mp.get_context("fork")
-            with ProcessPoolExecutor(jobs, mp_context=ctx, initializer=_init_worker,
-                                     initargs=(system, task, method, seed, scale, graph, True)) as pool:
-                pending, queue = set(), list(chunks)
-                try:
-                    while queue or pending:
-                        while queue and len(pending) < 2 * jobs:
-                            pending.add(pool.submit(_run_chunk, queue.pop(0)))
-                        timeout = None if deadline is None else max(0.0, deadline - time.perf_counter())
-                        done, pending = wait(pending, timeout=timeout, return_when=FIRST_COMPLETED)
-                        for fut in done:
-                            results, _ = fut.result()
-                            for i, res in results:
-                                col.add(i, res)
-                        if progress:
-                            progress(col)
-                        why = finished()
-                        if why:
-                            stopped = why
-                            break
-                finally:
-                    for fut in pending:
-                        fut.cancel()
-                    cpu_children = _children_cpu(pool)
+        for results in batches:
+            for i, res in results:
+                col.add(i, res)
+            if progress:
+                progress(col)
+            why = finished()
+            if why:
+                stopped = why
+                break
     except KeyboardInterrupt:
         stopped = "interrupted"
+    batches.close()
     out = Solutions(system, sorted(col.found, key=lambda s: (s.offset(system), s.first_start)),
                     col.done, col.converged, time.perf_counter() - t0,
-                    time.process_time() - c0 + cpu_children, method, stopped, approximate,
+                    time.process_time() - c0 + sum(pool_cpu), method, stopped, approximate,
                     col.first_found_after)
     return out
+
+
+def _serial_batches(chunks, init_args):
+    _init_worker(*init_args)
+    for ch in chunks:
+        yield _run_chunk(ch)[0]
+
+
+def _pool_batches(chunks, jobs, deadline, cpu_out, init_args):
+    """Results of the chunks as processes finish them; on close, pending work is
+    cancelled and the workers' CPU time is added to ``cpu_out``."""
+    import multiprocessing as mp
+    with ProcessPoolExecutor(jobs, mp_context=mp.get_context("fork"),
+                             initializer=_init_worker, initargs=init_args) as pool:
+        pending, queue = set(), list(chunks)
+        try:
+            while queue or pending:
+                while queue and len(pending) < 2 * jobs:
+                    pending.add(pool.submit(_run_chunk, queue.pop(0)))
+                timeout = None if deadline is None else max(0.0, deadline - time.perf_counter())
+                done, pending = wait(pending, timeout=timeout, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    yield fut.result()[0]
+        finally:
+            for fut in pending:
+                fut.cancel()
+            cpu_out.append(_children_cpu(pool))
 
 
 def _children_cpu(pool) -> float:
