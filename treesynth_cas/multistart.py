@@ -5,7 +5,7 @@ directions uniform on the sphere, moments from points in a box sized to the
 task, angles uniform), so the set of solutions found by a given list of starts
 does not depend on how many processes ran them.  A local method takes it to a
 root -- Levenberg-Marquardt with Marquardt's diagonal scaling on the compiled
-residual and Jacobian (``lm``, the default: 53 converged solves per CPU-second
+residual and Jacobian (``lm``, the default: 66 converged solves per CPU-second
 against Ipopt's 0.6 on the Table 5 task, benchmarks/results/solve.json) or Ipopt through CasADi ``nlpsol`` (``ipopt``)
 -- and Newton polishes it to machine precision.
 
