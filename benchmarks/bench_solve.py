@@ -30,7 +30,7 @@ def main():
     ms.solve(system, task, starts=8, jobs=1)          # compile into the cache once
 
     methods = {}
-    for method, starts in (("lm", 512), ("ipopt", 48)):
+    for method, starts in (("lm", 512), ("ipopt", 48), ("continuation", 32)):
         out = ms.solve(system, task, starts=starts, jobs=1, method=method)
         methods[method] = {"starts": out.starts, "converged_fraction": round(out.converged / out.starts, 3),
                            "seconds_per_start": round(out.cpu_seconds / out.starts, 5),
@@ -49,6 +49,16 @@ def main():
             "median_cpu_seconds": round(statistics.median(r[1] for r in rows), 3),
             "median_wall_seconds": round(statistics.median(r[2] for r in rows), 3),
             "max_wall_seconds": round(max(r[2] for r in rows), 3)}
+
+    rows = []
+    for seed in range(3):
+        out = ms.solve(system, task, starts=256, jobs=1, seed=seed, until_distinct=ALL,
+                       method="continuation")
+        rows.append((out.starts, out.cpu_seconds, len(out)))
+    until["continuation_jobs_1"] = {
+        "seeds": len(rows), "found_all_every_time": all(r[2] >= ALL for r in rows),
+        "median_starts": statistics.median(r[0] for r in rows),
+        "median_cpu_seconds": round(statistics.median(r[1] for r in rows), 3)}
 
     through = {}
     for jobs in (1, 2):

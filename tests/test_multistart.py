@@ -121,3 +121,24 @@ def test_other_number_of_positions_is_approximate():
     out = solve(s, poses, starts=16, jobs=1)
     assert out.approximate and all(sol.approximate for sol in out.solutions)
     assert out.to_dict()["search"]["approximate"] is True
+
+
+def test_continuation_reaches_the_table_5_solutions():
+    """Parameter continuation from random mechanisms converges from every start here
+    (benchmarks/results/solve.json) and finds solutions the multistart also finds."""
+    t = builtin_task()
+    s = compile(t.topology)
+    out = solve(s, t, starts=6, jobs=1, seed=0, method="continuation")
+    assert out.converged >= 5 and len(out) >= 3
+    lm = solve(s, t, starts=192, jobs=1, seed=0)
+    lm_keys = [canonical(s, sol.x) for sol in lm.solutions]
+    for sol in out.solutions:
+        assert verify(s, t.poses, sol.x)["verified"]
+        assert any(same_mechanism(canonical(s, sol.x), k, 10.0) for k in lm_keys)
+
+
+def test_continuation_on_an_rr_dyad():
+    s = compile("RR")
+    _, poses = feasible_task(s, seed=5)
+    out = solve(s, poses, starts=8, jobs=1, method="continuation")
+    assert len(out) == 2

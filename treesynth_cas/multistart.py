@@ -1,6 +1,6 @@
 """Multistart solution of the design equations: find, verify, tell apart.
 
-Each start ``i`` draws its initial point from ``default_rng([seed, i])`` (unit
+Each start ``i`` draws its initial point from ``default_rng([tag, seed, i])`` (unit
 directions uniform on the sphere, moments from points in a box sized to the
 task, angles uniform), so the set of solutions found by a given list of starts
 does not depend on how many processes ran them.  A local method takes it to a
@@ -36,7 +36,7 @@ from .task import random_mechanism
 
 SOLUTION_TOL = 1e-10
 CONDITION_LIMIT = 1e12
-METHODS = ("lm", "ipopt")
+METHODS = ("lm", "ipopt", "continuation")
 
 
 @dataclass
@@ -98,8 +98,13 @@ def task_scale(poses: dict) -> float:
 BOX_FRACTION = 0.25
 
 
+START_STREAM = 0x54535354   # tags the start streams: default_rng([s, 0]) is default_rng(s)
+
+
 def initial_point(system, seed: int, index: int, scale: float) -> np.ndarray:
-    return random_mechanism(system, np.random.default_rng([seed, index]), scale)
+    """Start ``index`` of a run: its own random stream, independent of the number of
+    processes, and never the stream ``default_rng(seed)`` that made a random task."""
+    return random_mechanism(system, np.random.default_rng([START_STREAM, seed, index]), scale)
 
 
 def _largest_offset(system, x) -> float:
@@ -269,6 +274,77 @@ class LocalSolver:
                     return x, r
         return x, r
 
+    def _sparse_solver(self):
+        """J, b -> J^-1 b with CasADi's sparse QR (1.2 ms for the hand's 832 x 832
+        Jacobian, against 52 ms dense), built once."""
+        if getattr(self, "_linsolve", None) is None:
+            sp = self.system.jacobian.sparsity_out(1)
+            A = ca.MX.sym("A", sp)
+            b = ca.MX.sym("b", sp.size1())
+            self._linsolve = ca.Function("linsolve", [A, b], [ca.solve(A, b, "qr")])
+        return self._linsolve
+
+    def continuation(self, xA, max_steps: int = 4000, time_limit: float = 120.0):
+        """Parameter continuation from a random mechanism to the target task.
+
+        The mechanism x_A reaches its own poses exactly.  Its task is deformed into
+        the target: every pose k >= 2 moves from ``Q_A,k P_1`` to the target's
+        ``P_k`` along the normalised blend of the two unit dual quaternions, the
+        first pose being the target's throughout.  The root is tracked with a
+        secant predictor and a Newton corrector on the sparse Jacobian; the step
+        grows when the corrector converges fast and halves when it fails.
+        """
+        if not self.square:
+            return xA, np.full(1, np.inf)
+        L, m = self.system.layout, self.system.m
+        target = self.task.reshape(len(L.end_effectors), m, 8)
+        Q = np.asarray(self.system.fk(xA)).reshape(8, len(L.end_effectors), m - 1)  # column i (m-1) + k
+        start = target.copy()
+        for i in range(len(L.end_effectors)):
+            for k in range(1, m):
+                start[i, k] = dq.dqmul(Q[:, i, k - 1], target[i, 0])
+        aligned = np.where((np.sum(start[..., :4] * target[..., :4], axis=-1) < 0)[..., None],
+                           -target, target)
+
+        def task_at(t):
+            P = (1 - t) * start + t * aligned
+            r = P[..., :4] / np.linalg.norm(P[..., :4], axis=-1, keepdims=True)
+            d = P[..., 4:] / np.linalg.norm(P[..., :4], axis=-1, keepdims=True)
+            d = d - np.sum(r * d, axis=-1, keepdims=True) * r
+            return np.concatenate([r, d], axis=-1).ravel()
+
+        solve_lin = self._sparse_solver()
+        x, t, dt, x_prev, dt_prev = np.array(xA, dtype=float), 0.0, 1e-3, None, None
+        t0 = time.perf_counter()
+        for _ in range(max_steps):
+            if t >= 1.0 or time.perf_counter() - t0 > time_limit:
+                break
+            t1 = min(1.0, t + dt)
+            T1 = task_at(t1)
+            xp = x + (x - x_prev) * (dt / dt_prev) if x_prev is not None else x.copy()
+            r, J = self.system.jacobian(xp, T1)
+            ok, last = False, np.inf
+            for it in range(4):
+                xp = xp - np.asarray(solve_lin(J, r)).ravel()
+                r = np.asarray(self.system.residual(xp, T1)).ravel()
+                e = float(np.max(np.abs(r)))
+                if not np.isfinite(e) or (it > 0 and e > 0.5 * last):
+                    break
+                last = e
+                if e < 1e-9:
+                    ok = True
+                    break
+            if ok:
+                x_prev, dt_prev, x, t = x, dt, xp, t1
+                dt = min(0.05, dt * (1.5 if it <= 1 else 1.1))
+            else:
+                dt *= 0.5
+                if dt < 1e-9:
+                    break
+        if t < 1.0:
+            return x, np.full(1, np.inf)
+        return x, self.r(x)
+
     def ipopt(self, x):
         sol = self.nlp(x0=x, p=self.task, lbg=0, ubg=0) if self.square else self.nlp(x0=x, p=self.task)
         x = np.asarray(sol["x"]).ravel()
@@ -296,7 +372,9 @@ class LocalSolver:
         """One start: (x, largest residual, Jacobian condition) or None if it failed."""
         with np.errstate(all="ignore"):
             try:
-                x, r = (self.levenberg_marquardt(x0) if self.method == "lm" else self.ipopt(x0))
+                local = {"lm": self.levenberg_marquardt, "ipopt": self.ipopt,
+                         "continuation": self.continuation}[self.method]
+                x, r = local(x0)
                 if not np.all(np.isfinite(r)) or np.max(np.abs(r)) > 1e-6:
                     if self.square or np.max(np.abs(r)) > 1e3:
                         return None
@@ -378,7 +456,7 @@ def prepare(system, method: str = "lm"):
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; choose from {', '.join(METHODS)}")
     graph = system if hasattr(system.residual, "expand") and system.counts is not None else None
-    if method == "lm" and getattr(system, "library", None) is None:
+    if method in ("lm", "continuation") and getattr(system, "library", None) is None:
         try:
             build = generate(system, cache_dir(system))
             compiled = load(build.directory)
