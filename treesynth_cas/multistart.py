@@ -5,8 +5,8 @@ directions uniform on the sphere, moments from points in a box sized to the
 task, angles uniform), so the set of solutions found by a given list of starts
 does not depend on how many processes ran them.  A local method takes it to a
 root -- Levenberg-Marquardt with Marquardt's diagonal scaling on the compiled
-residual and Jacobian (``lm``, the default: 66 converged solves per CPU-second
-against Ipopt's 0.6 on the Table 5 task, benchmarks/results/solve.json) or Ipopt through CasADi ``nlpsol`` (``ipopt``)
+residual and Jacobian (``lm``, the default: 78 converged solves per CPU-second
+against Ipopt's 2.2 on the Table 5 task, benchmarks/results/solve.json) or Ipopt through CasADi ``nlpsol`` (``ipopt``)
 -- and Newton polishes it to machine precision.
 
 A root counts as a solution when its largest residual (design equations and
@@ -94,7 +94,7 @@ def task_scale(poses: dict) -> float:
 # Half-width of the box the initial points on the joint axes are drawn in, as a
 # fraction of the task's largest translation; measured on the Table 5 task
 # (benchmarks/bench_solve.py, 256 starts): 0.1, 0.25, 0.5, 1.0 converge from
-# 43 %, 48 %, 46 %, 42 % of starts.
+# 42 %, 54 %, 52 %, 40 % of starts.
 BOX_FRACTION = 0.25
 
 
