@@ -8,8 +8,8 @@ from fractions import Fraction
 import pytest
 import sympy as sp
 
-from treesynth_cas import analyze, parse
-from treesynth_cas.counts import INF, chain_counts, edge_vectors, fmt, per_edge_counts
+from treesynth_cas import analyze
+from treesynth_cas.counts import INF, chain_counts, edge_vectors, fmt
 
 inf = INF
 

@@ -62,7 +62,6 @@ def test_rr_through_three_poses_has_two_solutions_forming_a_bennett_linkage(seed
     solutions, and the four axes form a Bennett linkage: opposite links have equal
     length and twist."""
     s = compile("RR")
-    rng = np.random.default_rng(100 + seed)
     _, poses = feasible_task(s, seed=100 + seed, scale=1.0)
     out = solve(s, poses, starts=48, jobs=1, seed=seed)
     assert len(out) == 2
@@ -142,3 +141,30 @@ def test_continuation_on_an_rr_dyad():
     _, poses = feasible_task(s, seed=5)
     out = solve(s, poses, starts=8, jobs=1, method="continuation")
     assert len(out) == 2
+
+
+@pytest.mark.parametrize("text,m", [("E-(C,H)", 3), ("TS-(R,P)", 3)])
+def test_normal_form_absorbs_the_descriptions_of_one_mechanism(text, m):
+    s = compile(text, m)
+    x, poses = feasible_task(s, seed=4)
+    task = s.task_vector(poses)
+    y = x.copy()
+    L = s.layout
+    from treesynth_cas.joints import JOINTS
+    for b in L.blocks:                                   # flip every line with its values
+        model = JOINTS[b.type].model
+        where = {n: (st, sz) for n, st, sz in b.structural}
+        for key, partner, flips in model.lines:
+            for name in filter(None, (key, partner)):
+                st, sz = where[name]
+                y[st:st + sz] *= -1
+            for k in range(2, m + 1):
+                for i in flips:
+                    y[L.q_index(b.joint, k, i)] *= -1
+        for k in range(2, m + 1):                        # and turn every angle once more
+            for i in model.angles:
+                y[L.q_index(b.joint, k, i)] += 2 * np.pi
+    assert s.max_residual(y, task) <= 1e-12             # the same mechanism ...
+    assert np.abs(normal_form(s, y) - normal_form(s, x)).max() < 1e-9   # ... one description
+    assert same_mechanism(canonical(s, y), canonical(s, x), 1.0)
+    assert np.abs(normal_form(s, normal_form(s, x)) - normal_form(s, x)).max() == 0

@@ -281,7 +281,6 @@ def cmd_solve(args) -> int:
 
 
 def cmd_check(args) -> int:
-    import numpy as np
     from .multistart import verify
     from .task import SOLUTIONS_FORMAT, read_json
     task = _load_task(args.task, args.topology)

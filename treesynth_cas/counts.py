@@ -21,17 +21,16 @@ Two sets of counts are kept for every tree:
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from functools import lru_cache
 
 import sympy as sp
 
-from .algebra import LocusSpace, locus_space, screw_surface
+from .algebra import locus_space, screw_surface
 from .joints import JOINTS
 from .parse import Branch
 from .ranks import RankCounts, rank_at, rank_counts
-from .topology import BASE, Topology, format_chain, format_topology
+from .topology import Topology, format_chain, format_topology
 from .topology import parse as parse_topology
 
 INF = sp.oo

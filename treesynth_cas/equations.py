@@ -109,23 +109,18 @@ def _unknowns(block: Block, u) -> dict:
     return {name: [u[start + i] for i in range(size)] for name, start, size in block.structural}
 
 
-_LINES = (("s", "s0"), ("s_2", "s0_2"), ("n", None))
-
-
-def unit_lines(un: dict, sqrt) -> dict:
+def unit_lines(un: dict, sqrt, model) -> dict:
     """The same lines with unit direction and a moment orthogonal to it.
 
     Plucker coordinates are homogeneous, so (s, s0) and (s, s0)/|s| are one line;
     the kinematics evaluated on unit lines cannot lower the residual by shrinking
     a direction, while the constraint rows |s|^2 = 1, s.s0 = 0 still fix the scale."""
     out = dict(un)
-    for key, partner in _LINES:
-        if key not in un:
-            continue
+    for key, partner, _ in model.lines:
         s = un[key]
         inv = 1 / sqrt(dq.dot(s, s))
         out[key] = dq.scale(inv, s)
-        if partner and partner in un:
+        if partner:
             s0 = dq.scale(inv, un[partner])
             out[partner] = dq.sub(s0, dq.scale(dq.dot(out[key], s0), out[key]))
     return out
@@ -140,7 +135,7 @@ def _chain_motion(blocks, u, q, cos, sin, sqrt=None):
         vals = [q[b.q_offset + i] for i in range(b.per_position)]
         un = _unknowns(b, u)
         if sqrt is not None:
-            un = unit_lines(un, sqrt)
+            un = unit_lines(un, sqrt, model)
         D = dq.dqmul(D, model.motion(un, vals, cos, sin))
     return D
 

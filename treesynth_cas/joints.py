@@ -130,6 +130,10 @@ class Model:
 
     unknowns: tuple = ()          # (name, size) of the structural unknowns
     per_position: int = 1         # values at each position k = 2..m
+    # (direction, moment or None, the values that change sign with the line): the
+    # same line is (s, s0, v) and (-s, -s0, -v); a direction alone flips with its values
+    lines: tuple = ()
+    angles: tuple = ()            # values that are angles, equal modulo 2 pi
 
     def motion(self, u: dict, q: Sequence, cos, sin):
         raise NotImplementedError
@@ -164,6 +168,8 @@ def _screw(kind, s, s0, vals, **extra):
 
 class RevoluteModel(Model):
     unknowns = (("s", 3), ("s0", 3))
+    lines = (("s", "s0", (0,)),)
+    angles = (0,)
 
     def motion(self, u, q, cos, sin):
         return _rot(u["s"], u["s0"], q[0], cos, sin)
@@ -185,6 +191,7 @@ class RevoluteModel(Model):
 
 class PrismaticModel(Model):
     unknowns = (("s", 3),)
+    lines = (("s", None, (0,)),)
 
     def motion(self, u, q, cos, sin):
         return dq.screw_motion(u["s"], (0, 0, 0), 1, 0, q[0])
@@ -208,6 +215,7 @@ class PrismaticModel(Model):
 
 class HelicalModel(Model):
     unknowns = (("s", 3), ("s0", 3), ("pitch", 1))
+    lines = (("s", "s0", (0,)),)   # the angle also drives the slide: not modulo 2 pi
 
     def motion(self, u, q, cos, sin):
         return _rot(u["s"], u["s0"], q[0], cos, sin, u["pitch"][0] * q[0])
@@ -231,6 +239,8 @@ class HelicalModel(Model):
 class CylindricalModel(Model):
     unknowns = (("s", 3), ("s0", 3))
     per_position = 2              # angle, slide
+    lines = (("s", "s0", (0, 1)),)
+    angles = (0,)
 
     def motion(self, u, q, cos, sin):
         return _rot(u["s"], u["s0"], q[0], cos, sin, q[1])
@@ -258,6 +268,8 @@ class UniversalModel(Model):
 
     unknowns = (("s", 3), ("s0", 3), ("s_2", 3), ("s0_2", 3))
     per_position = 2
+    lines = (("s", "s0", (0,)), ("s_2", "s0_2", (1,)))
+    angles = (0, 1)
 
     def motion(self, u, q, cos, sin):
         return dq.dqmul(_rot(u["s"], u["s0"], q[0], cos, sin),
@@ -292,6 +304,7 @@ class SphericalModel(Model):
 
     unknowns = (("p", 3),)
     per_position = 3
+    angles = (0, 1, 2)
 
     def motion(self, u, q, cos, sin):
         out = None
@@ -329,6 +342,8 @@ class PlanarModel(Model):
 
     unknowns = (("n", 3),)
     per_position = 4              # angle, then the slide t (3) with n.t = 0
+    lines = (("n", None, (0,)),)
+    angles = (0,)
 
     def motion(self, u, q, cos, sin):
         z = 0 * q[0]

@@ -125,26 +125,16 @@ def canonical(system, x) -> np.ndarray:
     """A description of the mechanism that is the same for every x describing it."""
     parts = []
     for name, (u, values) in system.joints_of(x).items():
-        b = system.layout.block(name)
-        model = JOINTS[b.type].model
-        for key, vec in u.items():
-            if key in ("s", "s_2", "n"):
-                partner = {"s": "s0", "s_2": "s0_2"}.get(key)
-                sign = 1.0 if vec[int(np.argmax(np.abs(vec)))] >= 0 else -1.0
-                parts.append(sign * vec)
-                if partner and partner in u:
-                    parts.append(sign * u[partner])
-            elif not key.startswith("s0"):
-                parts.append(np.asarray(vec, dtype=float))
+        model = JOINTS[system.layout.block(name).type].model
+        on_a_line = set()
+        for key, partner, _ in model.lines:
+            sign = 1.0 if u[key][int(np.argmax(np.abs(u[key])))] >= 0 else -1.0
+            parts += [sign * u[key]] + ([sign * u[partner]] if partner else [])
+            on_a_line |= {key, partner}
+        parts += [np.asarray(v, dtype=float) for k, v in u.items() if k not in on_a_line]
         for vals in values:
             parts.append(_sign_fixed(np.array(model.motion(u, vals, np.cos, np.sin), dtype=float)))
     return np.concatenate([np.ravel(p) for p in parts])
-
-
-# which values of a joint turn with each line, and which are angles (mod 2 pi)
-_FLIP = {"R": {"s": [0]}, "H": {"s": [0]}, "C": {"s": [0, 1]}, "P": {"s": [0]},
-         "T": {"s": [0], "s_2": [1]}, "E": {"n": [0]}, "S": {}}
-_ANGLES = {"R": [0], "C": [0], "T": [0, 1], "S": [0, 1, 2], "E": [0], "H": [], "P": []}
 
 
 def normal_form(system, x) -> np.ndarray:
@@ -154,22 +144,22 @@ def normal_form(system, x) -> np.ndarray:
     x = np.array(x, dtype=float)
     L = system.layout
     for b in L.blocks:
+        model = JOINTS[b.type].model
         where = {name: (start, size) for name, start, size in b.structural}
-        for key, flips in _FLIP[b.type].items():
+        for key, partner, flips in model.lines:
             start, size = where[key]
             s = x[start:start + size]
             if s[int(np.argmax(np.abs(s)))] >= 0:
                 continue
             x[start:start + size] *= -1
-            partner = {"s": "s0", "s_2": "s0_2"}.get(key)
-            if partner in where:
+            if partner:
                 p0, n0 = where[partner]
                 x[p0:p0 + n0] *= -1
             for k in range(2, system.m + 1):
                 for i in flips:
                     x[L.q_index(b.joint, k, i)] *= -1
         for k in range(2, system.m + 1):
-            for i in _ANGLES[b.type]:
+            for i in model.angles:
                 j = L.q_index(b.joint, k, i)
                 x[j] = math.remainder(x[j], 2 * math.pi)
     return x

@@ -12,7 +12,7 @@ names end-effectors in the task files (DESIGN.md section 1).
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import networkx as nx
 import numpy as np
