@@ -5,7 +5,8 @@ from random starts only, with a time budget per task:
 
 * ``continuation``: parameter continuation from a random mechanism (its own poses)
   to the task, secant predictor, Newton corrector on the sparse Jacobian (CasADi QR);
-* ``lm``: Levenberg-Marquardt (the numpy twin of c/lm.c: dense normal equations).
+* ``lm``: Levenberg-Marquardt (the numpy twin of c/lm.c: dense normal equations);
+* ``oriented``: the same LM on the rotation rows and joint constraints first, then on all.
 
 Also the condition number of the square Jacobian at each task's generating
 mechanism (an exact solution), which is what makes the hand hard.
@@ -35,6 +36,8 @@ def attempt(solver, system, scale, method, budget, seed):
         tries += 1
         if method == "continuation":
             x, r = solver.continuation(x0, time_limit=budget)
+        elif method == "oriented":
+            x, r = solver.oriented(x0)
         else:
             x, r = solver.levenberg_marquardt(x0)
         if np.all(np.isfinite(r)) and np.max(np.abs(r)) <= 1e-10:
@@ -58,7 +61,7 @@ def main():
         sv = np.linalg.svd(J, compute_uv=False)
         scale = ms.BOX_FRACTION * ms.task_scale(poses)
         row = {"seed": seed, "condition_at_generating_mechanism": float(f"{sv[0] / sv[-1]:.3g}")}
-        for method in ("continuation", "lm"):
+        for method in ("oriented", "continuation", "lm"):
             solver = ms.LocalSolver(c, task, method, max_iter=200)
             row[method] = attempt(solver, c, scale, method, args.budget, seed)
         tasks.append(row)
@@ -67,7 +70,7 @@ def main():
                        "and method, one process"),
               "tasks": tasks,
               "solved_fraction": {m: sum(t[m]["first_solution_seconds"] is not None for t in tasks) / 5
-                                  for m in ("continuation", "lm")},
+                                  for m in ("oriented", "continuation", "lm")},
               "goals": {"every_task_within_seconds": 600, "first_solution_within_seconds": 120}}
     write_results("hand", result)
 

@@ -1,10 +1,11 @@
 """Multistart on the paper's Table 5 task (issue 5), compile cached, in one run:
 
-* per method (lm, ipopt): time per start and fraction of starts that converge;
+* per method (oriented, lm, ipopt, continuation): time per start and fraction of
+  starts that converge;
 * starts, CPU seconds and wall seconds until all distinct solutions are found,
-  median over seeds, with jobs = 1 and jobs = 2;
+  median over seeds, with jobs = 1 and jobs = 2 for the default method;
 * throughput of jobs = 2 against jobs = 1 on the same starts;
-* the box the initial axes are drawn in (BOX_FRACTION) against convergence.
+* the box the initial axes are drawn in (BOX_FRACTION) against convergence (plain lm).
 
 Writes benchmarks/results/solve.json.   python benchmarks/bench_solve.py
 """
@@ -30,7 +31,7 @@ def main():
     ms.solve(system, task, starts=8, jobs=1)          # compile into the cache once
 
     methods = {}
-    for method, starts in (("lm", 512), ("ipopt", 48), ("continuation", 32)):
+    for method, starts in (("oriented", 512), ("lm", 512), ("ipopt", 48), ("continuation", 32)):
         out = ms.solve(system, task, starts=starts, jobs=1, method=method)
         methods[method] = {"starts": out.starts, "converged_fraction": round(out.converged / out.starts, 3),
                            "seconds_per_start": round(out.cpu_seconds / out.starts, 5),
@@ -38,27 +39,19 @@ def main():
                            "distinct": len(out)}
 
     until = {}
-    for jobs in (1, 2):
+    for method, jobs, seeds in (("oriented", 1, SEEDS), ("oriented", 2, SEEDS), ("lm", 1, SEEDS),
+                                ("continuation", 1, range(3))):
         rows = []
-        for seed in SEEDS:
-            out = ms.solve(system, task, starts=4096, jobs=jobs, seed=seed, until_distinct=ALL)
+        for seed in seeds:
+            out = ms.solve(system, task, starts=4096, jobs=jobs, seed=seed, until_distinct=ALL,
+                           method=method)
             rows.append((out.starts, out.cpu_seconds, out.seconds, len(out)))
-        until[f"jobs_{jobs}"] = {
+        until[f"{method}_jobs_{jobs}"] = {
             "seeds": len(rows), "found_all_every_time": all(r[3] >= ALL for r in rows),
             "median_starts": statistics.median(r[0] for r in rows),
             "median_cpu_seconds": round(statistics.median(r[1] for r in rows), 3),
             "median_wall_seconds": round(statistics.median(r[2] for r in rows), 3),
             "max_wall_seconds": round(max(r[2] for r in rows), 3)}
-
-    rows = []
-    for seed in range(3):
-        out = ms.solve(system, task, starts=256, jobs=1, seed=seed, until_distinct=ALL,
-                       method="continuation")
-        rows.append((out.starts, out.cpu_seconds, len(out)))
-    until["continuation_jobs_1"] = {
-        "seeds": len(rows), "found_all_every_time": all(r[2] >= ALL for r in rows),
-        "median_starts": statistics.median(r[0] for r in rows),
-        "median_cpu_seconds": round(statistics.median(r[1] for r in rows), 3)}
 
     through = {}
     for jobs in (1, 2):
@@ -72,7 +65,7 @@ def main():
     try:
         for frac in (0.1, 0.25, 0.5, 1.0):
             ms.BOX_FRACTION = frac
-            out = ms.solve(system, task, starts=256, jobs=1, seed=5)
+            out = ms.solve(system, task, starts=256, jobs=1, seed=5, method="lm")
             box[str(frac)] = round(out.converged / out.starts, 3)
     finally:
         ms.BOX_FRACTION = keep

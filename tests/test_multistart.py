@@ -168,3 +168,14 @@ def test_normal_form_absorbs_the_descriptions_of_one_mechanism(text, m):
     assert np.abs(normal_form(s, y) - normal_form(s, x)).max() < 1e-9   # ... one description
     assert same_mechanism(canonical(s, y), canonical(s, x), 1.0)
     assert np.abs(normal_form(s, normal_form(s, x)) - normal_form(s, x)).max() == 0
+
+
+def test_orientation_first_converges_more_often_than_plain_lm():
+    """The default method matches the rotations first; on the Table 5 task it
+    converges from nearly every start where plain LM converges from about half."""
+    t = builtin_task()
+    s = compile(t.topology)
+    oriented = solve(s, t, starts=64, jobs=1, seed=3, method="oriented")
+    plain = solve(s, t, starts=64, jobs=1, seed=3, method="lm")
+    assert oriented.converged > 0.8 * 64 > plain.converged
+    assert len(oriented) >= len(plain) - 1

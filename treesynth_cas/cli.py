@@ -378,8 +378,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="stop once K distinct solutions are known")
     so.add_argument("--jobs", type=int, help="processes (default: every core)")
     so.add_argument("--seed", type=int, default=0)
-    so.add_argument("--method", choices=["lm", "ipopt", "continuation"], default="lm",
-                    help="local method (default lm: measured fastest on the Table 5 task)")
+    so.add_argument("--method", choices=["oriented", "lm", "ipopt", "continuation"],
+                    default="oriented",
+                    help="local method (default oriented: LM on the rotations first, then on "
+                         "everything; measured fastest on the Table 5 task)")
     so.add_argument("-o", "--output", help="solutions file to write (written whole or not at all)")
     so.set_defaults(func=cmd_solve)
 

@@ -4,10 +4,16 @@ Each start ``i`` draws its initial point from ``default_rng([tag, seed, i])`` (u
 directions uniform on the sphere, moments from points in a box sized to the
 task, angles uniform), so the set of solutions found by a given list of starts
 does not depend on how many processes ran them.  A local method takes it to a
-root -- Levenberg-Marquardt with Marquardt's diagonal scaling on the compiled
-residual and Jacobian (``lm``, the default: 78 converged solves per CPU-second
-against Ipopt's 2.2 on the Table 5 task, benchmarks/results/solve.json) or Ipopt through CasADi ``nlpsol`` (``ipopt``)
--- and Newton polishes it to machine precision.
+root, and Newton polishes it to machine precision:
+
+* ``oriented`` (the default): Levenberg-Marquardt on the rotation rows and joint
+  constraints first, then on all rows -- 141 converged solves per CPU-second on
+  the Table 5 task (benchmarks/results/solve.json);
+* ``lm``: Levenberg-Marquardt with Marquardt's diagonal scaling on the compiled
+  residual and Jacobian, looping in C (``c/lm.c``) -- 90 per CPU-second;
+* ``ipopt``: Ipopt through CasADi ``nlpsol`` -- 2.3 per CPU-second;
+* ``continuation``: parameter continuation from the random mechanism's own task
+  to the target -- every start converges, 6.2 per CPU-second.
 
 A root counts as a solution when its largest residual (design equations and
 joint constraints) is at most ``1e-10`` and the square Jacobian is nonsingular
@@ -36,7 +42,7 @@ from .task import random_mechanism
 
 SOLUTION_TOL = 1e-10
 CONDITION_LIMIT = 1e12
-METHODS = ("lm", "ipopt", "continuation")
+METHODS = ("lm", "oriented", "ipopt", "continuation")
 
 
 @dataclass
@@ -62,7 +68,7 @@ class Solutions:
     converged: int = 0
     seconds: float = 0.0
     cpu_seconds: float = 0.0
-    method: str = "lm"
+    method: str = "oriented"
     stopped: str = "starts"        # starts | time limit | distinct | interrupted
     approximate: bool = False
     first_found_after: list = field(default_factory=list)   # starts done when each appeared
@@ -177,15 +183,18 @@ class CompiledLM:
         self._lib = ctypes.CDLL(library)
         self.fn = getattr(self._lib, f"{name}_lm")
         dbl = ctypes.POINTER(ctypes.c_double)
-        self.fn.argtypes = [dbl, dbl, ctypes.c_longlong, ctypes.c_double, dbl]
+        self.fn.argtypes = [dbl, dbl, ctypes.c_longlong, ctypes.c_double, dbl, dbl]
         self.fn.restype = ctypes.c_int
         self._dbl = dbl
 
-    def __call__(self, task: np.ndarray, x0: np.ndarray, max_iter: int, tol: float):
+    def __call__(self, task: np.ndarray, x0: np.ndarray, max_iter: int, tol: float,
+                 weights: np.ndarray = None):
         x = np.ascontiguousarray(x0, dtype=float).copy()
         info = np.zeros(4)
+        w = None if weights is None else np.ascontiguousarray(weights, dtype=float)
         status = self.fn(task.ctypes.data_as(self._dbl), x.ctypes.data_as(self._dbl),
-                         max_iter, tol, info.ctypes.data_as(self._dbl))
+                         max_iter, tol, None if w is None else w.ctypes.data_as(self._dbl),
+                         info.ctypes.data_as(self._dbl))
         return status, x, info
 
 
@@ -205,8 +214,15 @@ class LocalSolver:
         self.square = system.square
         self.clm = None
         library = getattr(system, "library", None)
-        if method == "lm" and library and system.layout.n_x <= 400:
+        if method in ("lm", "oriented") and library and system.layout.n_x <= 400:
             self.clm = CompiledLM(library, system.name)
+        # every row but the translational ones: the rotation part of the design
+        # equations and the joint constraints, which involve no position of a line
+        L = system.layout
+        w = []
+        for nrow in L.rows_per_position:
+            w += ([1.0, 1.0, 1.0, 0.0, 0.0, 0.0] if nrow == 6 else [0.0] * nrow) * (system.m - 1)
+        self.rotation_weights = np.array(w + [1.0] * (system.shape[0] - len(w)))
         if method == "ipopt":
             # Ipopt needs derivatives: the CasADi graph, expanded to SX (20x faster here)
             sx = (graph or system).expand()
@@ -229,13 +245,20 @@ class LocalSolver:
     def r(self, x):
         return np.asarray(self.system.residual(x, self.task)).ravel()
 
-    def levenberg_marquardt(self, x, tol: float = 1e-9):
+    def levenberg_marquardt(self, x, tol: float = 1e-9, weights=None):
         """Marquardt's scaling (running max of diag J^T J), Nielsen's damping update;
-        the numpy twin of ``c/lm.c``."""
+        the numpy twin of ``c/lm.c``.  ``weights`` scale the rows (0 leaves one out);
+        the returned residual is weighted too."""
         if self.clm is not None:
-            status, x, info = self.clm(self.task, x, self.max_iter, tol)
-            return x, (self.r(x) if status != 3 else np.full(1, np.inf))
-        r, J = self.rj(x)
+            status, x, info = self.clm(self.task, x, self.max_iter, tol, weights)
+            if status == 3:
+                return x, np.full(1, np.inf)
+            r = self.r(x)
+            return x, r if weights is None else r * weights
+        rj = self.rj if weights is None else (lambda y: tuple(v * w for v, w in zip(
+            self.rj(y), (weights, weights[:, None]))))
+        rr = self.r if weights is None else (lambda y: self.r(y) * weights)
+        r, J = rj(x)
         cost, lam, nu = float(r @ r), 1e-3, 2.0
         D = np.zeros(len(x))
         for _ in range(self.max_iter):
@@ -250,14 +273,14 @@ class LocalSolver:
                     dx = None
                 if dx is not None and np.all(np.isfinite(dx)):
                     xn = x + dx
-                    rn = self.r(xn)
+                    rn = rr(xn)
                     cn = float(rn @ rn)
                     pred = -float(dx @ (2 * g + A @ dx))
                     if np.isfinite(cn) and pred > 0 and cn < cost:
                         rho = (cost - cn) / pred
                         lam = max(lam * max(1 / 3, 1 - (2 * rho - 1) ** 3), 1e-15)
                         nu, x, cost = 2.0, xn, cn
-                        r, J = self.rj(x)
+                        r, J = rj(x)
                         break
                 lam, nu = lam * nu, nu * 2
                 if lam > 1e16:
@@ -335,6 +358,15 @@ class LocalSolver:
             return x, np.full(1, np.inf)
         return x, self.r(x)
 
+    def oriented(self, x0):
+        """Orientation first: match every rotation (and the joint constraints) alone --
+        underdetermined for long chains, and free of the flat region of the residual
+        near 180-degree rotation errors -- then solve everything from there."""
+        x, r = self.levenberg_marquardt(x0, weights=self.rotation_weights)
+        if not np.all(np.isfinite(r)) or np.max(np.abs(r)) > 1e-8:
+            return x, np.full(1, np.inf)
+        return self.levenberg_marquardt(x)
+
     def ipopt(self, x):
         sol = self.nlp(x0=x, p=self.task, lbg=0, ubg=0) if self.square else self.nlp(x0=x, p=self.task)
         x = np.asarray(sol["x"]).ravel()
@@ -362,8 +394,8 @@ class LocalSolver:
         """One start: (x, largest residual, Jacobian condition) or None if it failed."""
         with np.errstate(all="ignore"):
             try:
-                local = {"lm": self.levenberg_marquardt, "ipopt": self.ipopt,
-                         "continuation": self.continuation}[self.method]
+                local = {"lm": self.levenberg_marquardt, "oriented": self.oriented,
+                         "ipopt": self.ipopt, "continuation": self.continuation}[self.method]
                 x, r = local(x0)
                 if not np.all(np.isfinite(r)) or np.max(np.abs(r)) > 1e-6:
                     if self.square or np.max(np.abs(r)) > 1e3:
@@ -437,7 +469,7 @@ class _Collector:
         self.first_found_after.append(self.done)
 
 
-def prepare(system, method: str = "lm"):
+def prepare(system, method: str = "oriented"):
     """(system to evaluate, CasADi graph) for a method: ``lm`` runs on the generated
     library, compiled once into :func:`~treesynth_cas.codegen.cache_dir` (and reused
     while its content hash matches); without a C compiler it falls back to the
@@ -446,7 +478,7 @@ def prepare(system, method: str = "lm"):
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; choose from {', '.join(METHODS)}")
     graph = system if hasattr(system.residual, "expand") and system.counts is not None else None
-    if method in ("lm", "continuation") and getattr(system, "library", None) is None:
+    if method in ("lm", "oriented", "continuation") and getattr(system, "library", None) is None:
         try:
             build = generate(system, cache_dir(system))
             compiled = load(build.directory)
@@ -458,7 +490,7 @@ def prepare(system, method: str = "lm"):
 
 
 def solve(system, poses, starts: int = 256, time_limit: float = None,
-          until_distinct: int = None, jobs: int = None, seed: int = 0, method: str = "lm",
+          until_distinct: int = None, jobs: int = None, seed: int = 0, method: str = "oriented",
           chunk: int = None, progress=None) -> Solutions:
     """Multistart solution of ``system`` for a task (a :class:`~treesynth_cas.task.Task`
     or poses per end-effector).

@@ -6,9 +6,11 @@
  * update of the damping from the gain ratio.  Dense normal equations with a
  * Cholesky factorisation: meant for systems of up to a few hundred unknowns.
  *
- *   status = TS_NAME_lm(task, x, max_iter, tol, info)
- *   x: in the start, out the last iterate; info[0..3]: iterations, max |r|,
- *   residual evaluations, Jacobian evaluations.
+ *   status = TS_NAME_lm(task, x, max_iter, tol, weights, info)
+ *   x: in the start, out the last iterate; weights: NULL, or one per residual row
+ *   (0 leaves a row out: the orientation-first stage solves the rotation rows
+ *   alone); info[0..3]: iterations, max |weighted r|, residual evaluations,
+ *   Jacobian evaluations.
  *   status 0: max |r| <= tol; 1: iterations exhausted; 2: damping diverged (stalled);
  *   3: evaluation failed; 4: out of memory.
  */
@@ -87,7 +89,12 @@ static double maxabs(const double *v, int n) {
   return m;
 }
 
-int F(_lm)(const double *task, double *x, casadi_int max_iter, double tol, double *info) {
+static void weigh(double *r, int m, const double *wt) {
+  if (wt) for (int k = 0; k < m; k++) r[k] *= wt[k];
+}
+
+int F(_lm)(const double *task, double *x, casadi_int max_iter, double tol, const double *wt,
+           double *info) {
   const casadi_int *sp = F(_jacobian_sparsity_out)(1);
   int m = (int)sp[0], n = (int)sp[1];
   const casadi_int *colind = sp + 2, *row = sp + 3 + n;
@@ -113,6 +120,8 @@ int F(_lm)(const double *task, double *x, casadi_int max_iter, double tol, doubl
   do {                                                                       \
     wk.arg[0] = (xv); wk.arg[1] = task; wk.res[0] = res; wk.res[1] = Jnz;     \
     if (F(_jacobian)(wk.arg, wk.res, wk.iw, wk.w, 0)) { status = 3; goto done; } \
+    weigh(res, m, wt);                                                       \
+    if (wt) for (casadi_int q = 0; q < nnz; q++) Jnz[q] *= wt[row[q]];       \
     njac++;                                                                  \
   } while (0)
 
@@ -152,6 +161,7 @@ int F(_lm)(const double *task, double *x, casadi_int max_iter, double tol, doubl
         for (int c = 0; c < n; c++) xn[c] = x[c] + dx[c];
         wk.arg[0] = xn; wk.arg[1] = task; wk.res[0] = rn;
         if (F(_residual)(wk.arg, wk.res, wk.iw, wk.w, 0)) { status = 3; goto done; }
+        weigh(rn, m, wt);
         nres++;
         for (int k = 0; k < m; k++) cn += rn[k] * rn[k];
         for (int c = 0; c < n; c++) {
