@@ -61,17 +61,6 @@ def fmt(x) -> str:
     return "inf" if x == INF else str(sp.nsimplify(x))
 
 
-def mixed(x) -> str:
-    """A fraction the way Table 2 prints it: ``1 4/5``."""
-    if x == INF:
-        return "inf"
-    x = sp.Rational(x)
-    if x.q == 1 or x < 0:
-        return str(x)
-    whole = x.p // x.q
-    return f"{whole} {x - whole}" if whole else str(x)
-
-
 @dataclass(frozen=True)
 class Counts:
     """The counts of one rooted tree or chain (Table 2 columns, Eqs. 28-34, 40-43)."""

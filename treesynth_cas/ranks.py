@@ -126,18 +126,11 @@ def _scale_free_rows(D, components, K: int, n: int) -> np.ndarray:
     return np.stack(rows, axis=1)
 
 
-@dataclass(frozen=True)
-class Layout:
-    """Columns of the Jacobian: structural coordinates first, then joint values."""
-
-    n_c: int
-    n_q: int
-
-
 def _design_jacobians(topology, K: int, rng: np.random.Generator, structure: np.ndarray):
     """Jacobians of all end-effector displacements at K configurations.
 
-    Returns (full rows (K, 7b, n), rotation rows (K, 3b, n), layout).
+    Returns (full rows (K, 7b, n), rotation rows (K, 3b, n)); the columns are the
+    structural coordinates first, then the joint values.
     """
     n_c = sum(JOINTS[j.type].n_coordinates for j in topology.joints)
     n_q = sum(JOINTS[j.type].freedoms for j in topology.joints)
@@ -182,7 +175,7 @@ def _design_jacobians(topology, K: int, rng: np.random.Generator, structure: np.
                            for ee in topology.end_effectors], axis=1)
     rot = np.concatenate([_scale_free_rows(at[ee.vertex], range(1, 4), K, n)
                           for ee in topology.end_effectors], axis=1)
-    return full, rot, Layout(n_c, n_q)
+    return full, rot
 
 
 def rank_mod(A: np.ndarray) -> int:
@@ -255,7 +248,7 @@ def rank_counts(topology, seed: int = 20131122) -> RankCounts:
     n_c = sum(JOINTS[j.type].n_coordinates for j in topology.joints)
     structure = rng.integers(1, PRIME, size=n_c)
 
-    full, rot, _ = _design_jacobians(topology, 2, rng, structure)
+    full, rot = _design_jacobians(topology, 2, rng, structure)
     nj_k, left = _eliminate_joint_columns(full, n_c)
     nRj_k, left_R = _eliminate_joint_columns(rot, n_c)
     per_config = max(rank_mod(left[0]) if left[0].size else 0,
@@ -265,7 +258,7 @@ def rank_counts(topology, seed: int = 20131122) -> RankCounts:
 
     K = math.ceil(n_c / per_config) + 2
     while True:
-        full, rot, _ = _design_jacobians(topology, K, rng, structure)
+        full, rot = _design_jacobians(topology, K, rng, structure)
         nj_k, left = _eliminate_joint_columns(full, n_c)
         nRj_k, left_R = _eliminate_joint_columns(rot, n_c)
         ns, ns_before = _structure_rank(left, K)
@@ -282,7 +275,7 @@ def rank_at(topology, K: int, seed: int = 20131122) -> tuple:
     rng = np.random.default_rng(seed)
     n_c = sum(JOINTS[j.type].n_coordinates for j in topology.joints)
     structure = rng.integers(1, PRIME, size=n_c)
-    full, _, _ = _design_jacobians(topology, K, rng, structure)
+    full, _ = _design_jacobians(topology, K, rng, structure)
     nj_k, left = _eliminate_joint_columns(full, n_c)
     stack = np.concatenate(left)
     return int(nj_k.sum()) + (rank_mod(stack) if stack.size else 0)
