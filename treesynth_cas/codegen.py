@@ -177,8 +177,8 @@ def load(directory, prefer: str = "so"):
         raise ValueError(f"{mpath}: not a treesynth manifest")
     t = parse_topology(man["topology"])
     layout = _layout(t, man["m"])
-    layout.r_names = man["r_names"]
-    if layout.x_names != man["x_names"] or layout.task_names != man["task_names"]:
+    if (layout.x_names, layout.task_names, layout.r_names) != (
+            man["x_names"], man["task_names"], man["r_names"]):
         raise ValueError(f"{mpath}: its layout does not match this version of treesynth_cas; "
                          "regenerate it with `treesynth compile`")
     if prefer == "so":

@@ -101,6 +101,14 @@ def _layout(t: Topology, m: int) -> Layout:
     for ee, nrow in zip(L.end_effectors, rows):
         use = comps if nrow == 6 else comps[3:]
         L.r_names += [f"{ee}.k{k}.{c}" for k in range(2, m + 1) for c in use]
+    # the constraints, counted on numbers: each model returns one expression per row
+    zeros = [0.0] * L.n_structural
+    models = [(b, JOINTS[b.type].model) for b in blocks]
+    L.r_names += [f"{b.joint}.c{i}" for b, model in models
+                  for i in range(len(model.constraints(_unknowns(b, zeros))))]
+    L.r_names += [f"{b.joint}.k{k}.c{i}" for k in range(2, m + 1) for b, model in models
+                  for i in range(len(model.position_constraints(_unknowns(b, zeros),
+                                                                [0.0] * b.per_position)))]
     return L
 
 
@@ -317,8 +325,8 @@ class DesignSystem:
 
     def mechanism(self, x) -> list:
         """x -> the joints of the solutions format (DESIGN.md section 3)."""
-        return [{"name": name, "type": name.rstrip("0123456789"),
-                 "screws": JOINTS[name.rstrip("0123456789")].model.screws(un, values)}
+        return [{"name": name, "type": self.layout.block(name).type,
+                 "screws": JOINTS[self.layout.block(name).type].model.screws(un, values)}
                 for name, (un, values) in self.joints_of(x).items()]
 
     def x_from_mechanism(self, joints: list) -> np.ndarray:
@@ -392,13 +400,6 @@ def compile(topology, positions: int = None, name: str = None,
                      for pos in range(m - 1) for _ in range(nc)])
     r = ca.vertcat(*rows)
     Jm = J.build(L.n_x)
-
-    L.r_names += [f"{b.joint}.c{i}" for b in L.blocks
-                  for i in range(len(JOINTS[b.type].model.constraints(
-                      _unknowns(b, [0.0] * L.n_structural))))]
-    L.r_names += [f"{b.joint}.k{k}.c{i}" for k in range(2, m + 1) for b in L.blocks
-                  for i in range(len(JOINTS[b.type].model.position_constraints(
-                      _unknowns(b, [0.0] * L.n_structural), [0.0] * b.per_position)))]
 
     residual = ca.Function(f"{name}_residual", [x, task], [r], ["x", "task"], ["r"])
     jacobian = ca.Function(f"{name}_jacobian", [x, task], [r, Jm], ["x", "task"], ["r", "J"])

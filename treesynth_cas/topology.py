@@ -200,28 +200,21 @@ class Topology:
 
     def subgraphs(self) -> list:
         """The 2^b - 2 proper subgraphs of this rooting (Eqs. 44-45)."""
-        T = self.path_matrix().data
-        B = self.incidence_matrix().data
-        out = []
-        for size in range(1, self.b):
-            for chosen in itertools.combinations(range(self.b), size):
-                bee = np.zeros(self.b, dtype=int)
-                bee[list(chosen)] = 1
-                E_i = (T @ bee > 0).astype(int)                  # Eq. 44
-                B_i = (B @ E_i > 0).astype(int)                  # Eq. 45
-                out.append(self._subgraph(tuple(chosen), E_i, B_i))
-        return out
+        T, B = self.path_matrix().data, self.incidence_matrix().data
+        return [self._subgraph(chosen, T, B) for size in range(1, self.b)
+                for chosen in itertools.combinations(range(self.b), size)]
 
     def subgraph(self, end_effectors) -> "Subgraph":
         """The subgraph spanned by the root and the named end-effectors."""
         names = [ee.name for ee in self.end_effectors]
         chosen = tuple(sorted(names.index(self.end_effector(n).name) for n in end_effectors))
+        return self._subgraph(chosen, self.path_matrix().data, self.incidence_matrix().data)
+
+    def _subgraph(self, chosen, T, B) -> "Subgraph":
         bee = np.zeros(self.b, dtype=int)
         bee[list(chosen)] = 1
-        E_i = (self.path_matrix().data @ bee > 0).astype(int)
-        return self._subgraph(chosen, E_i, (self.incidence_matrix().data @ E_i > 0).astype(int))
-
-    def _subgraph(self, chosen, E_i, B_i) -> "Subgraph":
+        E_i = (T @ bee > 0).astype(int)                          # Eq. 44
+        B_i = (B @ E_i > 0).astype(int)                          # Eq. 45
         edges = tuple(e.name for e, keep in zip(self.edges, E_i) if keep)
         vertices = (self.root,) + tuple(
             v for v, keep in zip([v for v in self.vertices if v != self.root], B_i) if keep)
