@@ -1,21 +1,27 @@
-"""The 26-joint hand from nothing (issue 6): what each strategy achieves today.
+"""The 26-joint hand from nothing (issue 6): what each strategy achieves.
 
 For 5 seeded random feasible tasks of 3R-(4R,4R,5R,5R,5R) at m = 27 (832 unknowns),
-from random starts only, with a time budget per task:
+from random starts only:
 
-* ``continuation``: parameter continuation from a random mechanism (its own poses)
-  to the task, secant predictor, Newton corrector on the sparse Jacobian (CasADi QR);
-* ``lm``: Levenberg-Marquardt (the numpy twin of c/lm.c: dense normal equations);
-* ``oriented``: the same LM on the rotation rows and joint constraints first, then on all.
+* ``staged`` (treesynth solve --method staged): position by position through
+  underdetermined systems, then Levenberg-Marquardt (sparse) where the square last
+  stage folds; the multistart on ``--jobs`` processes with a time budget per task,
+  stopping at the first verified solution; plus one start traced alone (how many
+  positions it reached, its final residual, its time);
+* ``oriented``, ``continuation``, ``lm``: one process, a shorter budget each.
 
 Also the condition number of the square Jacobian at each task's generating
-mechanism (an exact solution), which is what makes the hand hard.
-Writes benchmarks/results/hand.json.   python benchmarks/bench_hand.py [--budget 60]
+mechanism, and the staged method against the default on the paper's Table 5 task
+(all 8 distinct solutions, 3 seeds, one process).
+
+Writes benchmarks/results/hand.json.
+    python benchmarks/bench_hand.py [--budget 240] [--other-budget 30] [--jobs 2]
 """
 
 from __future__ import annotations
 
 import argparse
+import statistics
 import time
 
 from _common import header, write_results
@@ -24,9 +30,25 @@ import numpy as np  # noqa: E402
 
 import treesynth_cas.multistart as ms  # noqa: E402
 from treesynth_cas import compile  # noqa: E402
-from treesynth_cas.task import feasible_task  # noqa: E402
+from treesynth_cas.task import builtin_task, feasible_task  # noqa: E402
 
 HAND = "3R-(4R,4R,5R,5R,5R)"
+OTHERS = ("oriented", "continuation", "lm")
+
+
+def multistart(system, poses, method, budget, jobs):
+    """Time to the first verified solution of a multistart with a time budget."""
+    t0, first = time.perf_counter(), []
+
+    def progress(col):
+        if col.found and not first:
+            first.append(time.perf_counter() - t0)
+
+    out = ms.solve(system, poses, starts=10 ** 6, time_limit=budget, until_distinct=1,
+                   jobs=jobs, method=method, chunk=1, progress=progress)
+    return {"starts": out.starts, "converged": out.converged,
+            "seconds": round(time.perf_counter() - t0, 1),
+            "first_solution_seconds": round(first[0], 1) if first else None}
 
 
 def attempt(solver, system, scale, method, budget, seed):
@@ -47,30 +69,64 @@ def attempt(solver, system, scale, method, budget, seed):
             "first_solution_seconds": solved_at}
 
 
+def traced_start(system, task, scale, seed):
+    solver = ms.LocalSolver(system, task, "staged")
+    t0 = time.perf_counter()
+    x, r = solver.staged(ms.initial_point(system, seed, 0, scale))
+    return {"positions_reached": solver._stages.last_run["positions_reached"],
+            "staged_seconds": round(solver._stages.last_run["seconds"], 1),
+            "seconds_with_final_lm": round(time.perf_counter() - t0, 1),
+            "final_max_residual": float(f"{np.max(np.abs(r)):.3g}")}
+
+
+def table5(seeds=range(3)):
+    task = builtin_task()
+    system = compile(task.topology)
+    rows = {}
+    for method in ("oriented", "staged"):
+        runs = [ms.solve(system, task, starts=512, jobs=1, seed=s, until_distinct=8, method=method)
+                for s in seeds]
+        rows[method] = {"seeds": len(runs), "found_all_8_every_time": all(len(o) >= 8 for o in runs),
+                        "median_starts": statistics.median(o.starts for o in runs),
+                        "median_cpu_seconds": round(statistics.median(o.cpu_seconds for o in runs), 2),
+                        "converged_fraction": round(sum(o.converged for o in runs)
+                                                    / sum(o.starts for o in runs), 3)}
+    rows["staged_slower_by"] = round(rows["staged"]["median_cpu_seconds"]
+                                     / rows["oriented"]["median_cpu_seconds"], 1)
+    return rows
+
+
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--budget", type=float, default=60.0, help="seconds per task and method")
+    ap.add_argument("--budget", type=float, default=240.0, help="seconds per task, staged")
+    ap.add_argument("--other-budget", type=float, default=30.0,
+                    help="seconds per task for each other method")
+    ap.add_argument("--jobs", type=int, default=2)
     args = ap.parse_args()
     s = compile(HAND)
-    c, _ = ms.prepare(s, "continuation")
+    c, _ = ms.prepare(s, "staged")
     tasks = []
     for seed in range(5):
-        x, poses = feasible_task(s, seed=seed)
+        x, poses = feasible_task(c, seed=seed)
         task = c.task_vector(poses)
-        J = np.asarray(c.jacobian(x, task)[1].full())
-        sv = np.linalg.svd(J, compute_uv=False)
+        sv = np.linalg.svd(np.asarray(c.jacobian(x, task)[1].full()), compute_uv=False)
         scale = ms.BOX_FRACTION * ms.task_scale(poses)
-        row = {"seed": seed, "condition_at_generating_mechanism": float(f"{sv[0] / sv[-1]:.3g}")}
-        for method in ("oriented", "continuation", "lm"):
+        row = {"seed": seed, "condition_at_generating_mechanism": float(f"{sv[0] / sv[-1]:.3g}"),
+               "staged": multistart(c, poses, "staged", args.budget, args.jobs),
+               "staged_one_start": traced_start(c, task, scale, seed)}
+        for method in OTHERS:
             solver = ms.LocalSolver(c, task, method, max_iter=200)
-            row[method] = attempt(solver, c, scale, method, args.budget, seed)
+            row[method] = attempt(solver, c, scale, method, args.other_budget, seed)
         tasks.append(row)
         print(row, flush=True)
-    result = {**header(f"{HAND} at m = 27 from random starts only, {args.budget:.0f} s per task "
-                       "and method, one process"),
+    solved = {m: sum(t[m]["first_solution_seconds"] is not None for t in tasks) / 5
+              for m in ("staged",) + OTHERS}
+    result = {**header(f"{HAND} at m = 27 from random starts only: staged {args.budget:.0f} s per "
+                       f"task on {args.jobs} processes, the others {args.other_budget:.0f} s per "
+                       "task in one process"),
               "tasks": tasks,
-              "solved_fraction": {m: sum(t[m]["first_solution_seconds"] is not None for t in tasks) / 5
-                                  for m in ("oriented", "continuation", "lm")},
+              "solved_fraction": solved,
+              "table5_until_all_8": table5(),
               "goals": {"every_task_within_seconds": 600, "first_solution_within_seconds": 120}}
     write_results("hand", result)
 

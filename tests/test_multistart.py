@@ -179,3 +179,23 @@ def test_orientation_first_converges_more_often_than_plain_lm():
     plain = solve(s, t, starts=64, jobs=1, seed=3, method="lm")
     assert oriented.converged > 0.8 * 64 > plain.converged
     assert len(oriented) >= len(plain) - 1
+
+
+def test_sparse_levenberg_marquardt_follows_the_dense_one(monkeypatch):
+    import treesynth_cas.multistart as ms
+    t = builtin_task()
+    s = compile(t.topology).expand()
+    task = s.task_vector(t.poses)
+    scale = ms.BOX_FRACTION * ms.task_scale(t.poses)
+    dense = ms.LocalSolver(s, task, "lm")
+    monkeypatch.setattr(ms, "DENSE_LIMIT", 0)
+    sparse = ms.LocalSolver(s, task, "lm")
+    same = 0
+    for i in range(6):
+        x0 = ms.initial_point(s, 0, i, scale)
+        xd, rd = dense.levenberg_marquardt(x0)
+        xs, rs = sparse.levenberg_marquardt(x0)
+        if np.abs(rd).max() < 1e-9:
+            assert np.abs(rs).max() < 1e-9
+            same += np.abs(xd - xs).max() < 1e-6
+    assert same >= 2

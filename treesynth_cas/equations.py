@@ -53,6 +53,8 @@ class Layout:
     x_names: list = field(default_factory=list)
     task_names: list = field(default_factory=list)
     r_names: list = field(default_factory=list)
+    x_position: list = field(default_factory=list)   # k of each scalar of x, 0 if structural
+    r_position: list = field(default_factory=list)   # k of each row of r, 0 if structural
 
     @property
     def n_x(self) -> int:
@@ -91,6 +93,7 @@ def _layout(t: Topology, m: int) -> Layout:
         for name, _, size in b.structural:
             L.x_names += [f"{b.joint}.{name}"] if size == 1 and name == "pitch" else \
                 [f"{b.joint}.{name}[{i}]" for i in range(size)]
+    L.x_position = [0] * len(L.x_names) + [k for k in range(2, m + 1) for _ in range(q_off)]
     for k in range(2, m + 1):
         for b in blocks:
             L.x_names += ([f"{b.joint}.q{k}"] if b.per_position == 1 else
@@ -101,14 +104,18 @@ def _layout(t: Topology, m: int) -> Layout:
     for ee, nrow in zip(L.end_effectors, rows):
         use = comps if nrow == 6 else comps[3:]
         L.r_names += [f"{ee}.k{k}.{c}" for k in range(2, m + 1) for c in use]
+        L.r_position += [k for k in range(2, m + 1) for _ in use]
     # the constraints, counted on numbers: each model returns one expression per row
     zeros = [0.0] * L.n_structural
     models = [(b, JOINTS[b.type].model) for b in blocks]
     L.r_names += [f"{b.joint}.c{i}" for b, model in models
                   for i in range(len(model.constraints(_unknowns(b, zeros))))]
-    L.r_names += [f"{b.joint}.k{k}.c{i}" for k in range(2, m + 1) for b, model in models
-                  for i in range(len(model.position_constraints(_unknowns(b, zeros),
-                                                                [0.0] * b.per_position)))]
+    L.r_position += [0] * (len(L.r_names) - len(L.r_position))
+    per_k = [(b, i) for b, model in models
+             for i in range(len(model.position_constraints(_unknowns(b, zeros),
+                                                           [0.0] * b.per_position)))]
+    L.r_names += [f"{b.joint}.k{k}.c{i}" for k in range(2, m + 1) for b, i in per_k]
+    L.r_position += [k for k in range(2, m + 1) for _ in per_k]
     return L
 
 

@@ -13,7 +13,10 @@ root, and Newton polishes it to machine precision:
   residual and Jacobian, looping in C (``c/lm.c``) -- 90 per CPU-second;
 * ``ipopt``: Ipopt through CasADi ``nlpsol`` -- 2.3 per CPU-second;
 * ``continuation``: parameter continuation from the random mechanism's own task
-  to the target -- every start converges, 6.2 per CPU-second.
+  to the target -- every start converges, 6.2 per CPU-second;
+* ``staged``: position by position, through underdetermined systems
+  (:mod:`~treesynth_cas.staged`), Levenberg-Marquardt where the last, square
+  stage folds.
 
 A root counts as a solution when its largest residual (design equations and
 joint constraints) is at most ``1e-10`` and the square Jacobian is nonsingular
@@ -41,8 +44,9 @@ from .joints import JOINTS
 from .task import random_mechanism
 
 SOLUTION_TOL = 1e-10
+DENSE_LIMIT = 400       # unknowns: above, LM solves sparse systems instead of dense normal equations
 CONDITION_LIMIT = 1e12
-METHODS = ("lm", "oriented", "ipopt", "continuation")
+METHODS = ("lm", "oriented", "ipopt", "continuation", "staged")
 
 
 @dataclass
@@ -214,7 +218,7 @@ class LocalSolver:
         self.square = system.square
         self.clm = None
         library = getattr(system, "library", None)
-        if method in ("lm", "oriented") and library and system.layout.n_x <= 400:
+        if method in ("lm", "oriented", "staged") and library and system.layout.n_x <= DENSE_LIMIT:
             self.clm = CompiledLM(library, system.name)
         # every row but the translational ones: the rotation part of the design
         # equations and the joint constraints, which involve no position of a line
@@ -255,6 +259,8 @@ class LocalSolver:
                 return x, np.full(1, np.inf)
             r = self.r(x)
             return x, r if weights is None else r * weights
+        if self.system.layout.n_x > DENSE_LIMIT:
+            return self._sparse_lm(x, tol, weights)
         rj = self.rj if weights is None else (lambda y: tuple(v * w for v, w in zip(
             self.rj(y), (weights, weights[:, None]))))
         rr = self.r if weights is None else (lambda y: self.r(y) * weights)
@@ -286,6 +292,59 @@ class LocalSolver:
                 if lam > 1e16:
                     return x, r
         return x, r
+
+    def _sparse_lm(self, x, tol, weights):
+        """The same iteration on the sparse Jacobian: each step solves the augmented
+        system of :func:`~treesynth_cas.sparse.damped_solver` (no J^T J formed)."""
+        from .sparse import column_sumsq, damped_solver, matvec
+        if getattr(self, "_damped", None) is None:
+            self._damped = damped_solver(self.system.jacobian.sparsity_out(1))
+        w = None if weights is None else ca.DM(weights)
+
+        def rj(y):
+            r, J = self.system.jacobian(y, self.task)
+            if w is not None:
+                r, J = r * w, ca.diag(w) @ J
+            return np.asarray(r).ravel(), J
+
+        r, J = rj(x)
+        cost, lam, nu = float(r @ r), 1e-3, 2.0
+        D = np.zeros(len(x))
+        for _ in range(self.max_iter):
+            if np.max(np.abs(r)) <= tol:
+                break
+            D = np.maximum(D, column_sumsq(J))
+            while True:
+                try:
+                    dx = np.asarray(self._damped(J, r, lam * np.maximum(D, 1e-12))).ravel()
+                except RuntimeError:
+                    dx = None
+                if dx is not None and np.all(np.isfinite(dx)):
+                    xn = x + dx
+                    rn = self.r(xn) if weights is None else self.r(xn) * weights
+                    cn = float(rn @ rn)
+                    lin = r + matvec(J, dx)
+                    pred = cost - float(lin @ lin)
+                    if np.isfinite(cn) and pred > 0 and cn < cost:
+                        rho = (cost - cn) / pred
+                        lam = max(lam * max(1 / 3, 1 - (2 * rho - 1) ** 3), 1e-15)
+                        nu, x, cost = 2.0, xn, cn
+                        r, J = rj(x)
+                        break
+                lam, nu = lam * nu, nu * 2
+                if lam > 1e16:
+                    return x, r
+        return x, r
+
+    def staged(self, x0):
+        """Position by position (:mod:`~treesynth_cas.staged`); Levenberg-Marquardt
+        from the fitted point where the last, square stage folds."""
+        if self.system.shape[0] > self.system.shape[1]:
+            return self.levenberg_marquardt(x0)
+        if getattr(self, "_stages", None) is None:
+            from .staged import Stages
+            self._stages = Stages(self.system, self.task, final=self.levenberg_marquardt)
+        return self._stages.run(x0)
 
     def _sparse_solver(self):
         """J, b -> J^-1 b with CasADi's sparse QR (1.2 ms for the hand's 832 x 832
@@ -375,12 +434,17 @@ class LocalSolver:
     def polish(self, x, iterations: int = 6):
         """Newton on the square system (Gauss-Newton otherwise) to machine precision."""
         r, J = self.rj(x)
+        sparse = self.square and len(x) > DENSE_LIMIT
         for _ in range(iterations):
             if np.max(np.abs(r)) <= 1e-14:
                 break
             try:
-                dx = (np.linalg.solve(J, -r) if self.square
-                      else np.linalg.lstsq(J, -r, rcond=None)[0])
+                if sparse:
+                    dx = -np.asarray(self._sparse_solver()(
+                        self.system.jacobian(x, self.task)[1], r)).ravel()
+                else:
+                    dx = (np.linalg.solve(J, -r) if self.square
+                          else np.linalg.lstsq(J, -r, rcond=None)[0])
             except np.linalg.LinAlgError:
                 break
             xn = x + dx
@@ -395,7 +459,8 @@ class LocalSolver:
         with np.errstate(all="ignore"):
             try:
                 local = {"lm": self.levenberg_marquardt, "oriented": self.oriented,
-                         "ipopt": self.ipopt, "continuation": self.continuation}[self.method]
+                         "ipopt": self.ipopt, "continuation": self.continuation,
+                         "staged": self.staged}[self.method]
                 x, r = local(x0)
                 if not np.all(np.isfinite(r)) or np.max(np.abs(r)) > 1e-6:
                     if self.square or np.max(np.abs(r)) > 1e3:
@@ -478,7 +543,7 @@ def prepare(system, method: str = "oriented"):
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; choose from {', '.join(METHODS)}")
     graph = system if hasattr(system.residual, "expand") and system.counts is not None else None
-    if method in ("lm", "oriented", "continuation") and getattr(system, "library", None) is None:
+    if method != "ipopt" and getattr(system, "library", None) is None:
         try:
             build = generate(system, cache_dir(system))
             compiled = load(build.directory)

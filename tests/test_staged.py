@@ -1,0 +1,70 @@
+import re
+
+import numpy as np
+import pytest
+
+from treesynth_cas import compile, solve
+from treesynth_cas.multistart import LocalSolver, initial_point, prepare, task_scale
+from treesynth_cas.staged import Stages
+from treesynth_cas.task import builtin_task, feasible_task
+
+
+@pytest.mark.parametrize("topology, m", [("RR-(RR,R,R)", None), ("E-(R,S)", 3), ("C-(T,H)", 3),
+                                         ("3R-(4R,4R,5R,5R,5R)", None)])
+def test_positions_of_unknowns_and_rows_follow_their_names(topology, m):
+    L = compile(topology, m).layout
+
+    def position(name):
+        g = re.search(r"\.(?:k|q)(\d+)", name)
+        return int(g.group(1)) if g else 0
+
+    assert L.x_position == [position(n) for n in L.x_names]
+    assert L.r_position == [position(n) for n in L.r_names]
+
+
+@pytest.mark.parametrize("topology, m", [("3R-(4R,4R,5R,5R,5R)", None), ("RR-(RR,R,R)", None)])
+def test_every_stage_below_m_is_underdetermined(topology, m):
+    s = compile(topology, m)
+    st = Stages(s, np.zeros(s.layout.n_task))
+    for k in range(2, s.m):
+        rows, cols = st.active(k)
+        assert len(rows) < len(cols)
+    rows, cols = st.active(s.m)
+    assert len(rows) == len(cols) == s.layout.n_x
+
+
+def test_a_stage_reaches_its_positions_and_keeps_the_earlier_ones():
+    s = compile("3R-(4R,5R)", 9)
+    c, _ = prepare(s, "staged")
+    _, poses = feasible_task(c, seed=2)
+    task = c.task_vector(poses)
+    st = Stages(c, task)
+    x = initial_point(c, 0, 0, 0.3)
+    rng = np.random.default_rng(0)
+    for k in range(2, 6):
+        y, _ = st.fit(x, k, rng)
+        z = st.track(y, k)
+        assert z is not None, k
+        r = np.asarray(c.residual(z, task)).ravel()
+        assert np.abs(r[np.asarray(c.layout.r_position) <= k]).max() < 1e-9
+        assert np.abs(r[np.asarray(c.layout.r_position) == k + 1]).max() > 1e-6
+        x = z
+
+
+def test_staged_finds_table_5_solutions():
+    t = builtin_task()
+    s = compile(t.topology)
+    out = solve(s, t, starts=12, jobs=1, seed=0, method="staged")
+    assert out.method == "staged"
+    assert len(out) >= 3 and out.converged >= 10
+    assert all(sol.residual <= 1e-10 for sol in out.solutions)
+
+
+def test_staged_start_reports_how_far_it_went():
+    t = builtin_task()
+    s, _ = prepare(compile(t.topology), "staged")
+    task = s.task_vector(t.poses)
+    solver = LocalSolver(s, task, "staged")
+    x, r = solver.staged(initial_point(s, 0, 3, 0.25 * task_scale(t.poses)))
+    assert solver._stages.last_run["positions_reached"] == s.m
+    assert np.abs(r).max() < 1e-9
