@@ -4,8 +4,9 @@ For 5 seeded random feasible tasks of 3R-(4R,4R,5R,5R,5R) at m = 27 (832 unknown
 from random starts only:
 
 * ``staged`` (treesynth solve --method staged): position by position through
-  underdetermined systems, then Levenberg-Marquardt (sparse) where the square last
-  stage folds; the multistart on ``--jobs`` processes with a time budget per task,
+  underdetermined systems, the last stage by a sweep of the curve left when one
+  rotational row is left out, Levenberg-Marquardt (sparse) where that finds nothing;
+  the multistart on ``--jobs`` processes with a time budget per task,
   stopping at the first verified solution; plus one start traced alone (how many
   positions it reached, its final residual, its time);
 * ``oriented``, ``continuation``, ``lm``: one process, a shorter budget each.
@@ -72,11 +73,12 @@ def attempt(solver, system, scale, method, budget, seed):
 def traced_start(system, task, scale, seed):
     solver = ms.LocalSolver(system, task, "staged")
     t0 = time.perf_counter()
-    x, r = solver.staged(ms.initial_point(system, seed, 0, scale))
+    found = solver.staged(ms.initial_point(system, seed, 0, scale))
+    best = min((float(np.max(np.abs(r))) for _, r in found), default=float("inf"))
     return {"positions_reached": solver._stages.last_run["positions_reached"],
-            "staged_seconds": round(solver._stages.last_run["seconds"], 1),
-            "seconds_with_final_lm": round(time.perf_counter() - t0, 1),
-            "final_max_residual": float(f"{np.max(np.abs(r)):.3g}")}
+            "solutions": solver._stages.last_run["solutions"],
+            "seconds": round(time.perf_counter() - t0, 1),
+            "final_max_residual": float(f"{best:.3g}")}
 
 
 def table5(seeds=range(3)):

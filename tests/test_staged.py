@@ -65,6 +65,31 @@ def test_staged_start_reports_how_far_it_went():
     s, _ = prepare(compile(t.topology), "staged")
     task = s.task_vector(t.poses)
     solver = LocalSolver(s, task, "staged")
-    x, r = solver.staged(initial_point(s, 0, 3, 0.25 * task_scale(t.poses)))
+    found = solver.staged(initial_point(s, 0, 3, 0.25 * task_scale(t.poses)))
     assert solver._stages.last_run["positions_reached"] == s.m
-    assert np.abs(r).max() < 1e-9
+    assert found and all(np.abs(r).max() < 1e-10 for _, r in found)
+    assert solver._stages.last_run["solutions"] == len(found)
+
+
+def test_the_last_stage_sweep_brackets_solutions_of_table_5():
+    t = builtin_task()
+    s, _ = prepare(compile(t.topology), "staged")
+    task = s.task_vector(t.poses)
+    st = Stages(s, task)
+    rng = np.random.default_rng(0)
+    y, _ = st.fit(initial_point(s, 0, 0, 0.25 * task_scale(t.poses)), 2, rng)
+    x = st.track(y, 2)
+    solved = 0
+    for omit in st.rotation_rows()[:3]:
+        assert omit in st.active(s.m)[0] and omit not in st.active(s.m, omit)[0]
+        y, _ = st.fit(x, s.m, rng)
+        z = st.track(y, s.m, omit=omit)
+        if z is None:
+            continue
+        r = np.asarray(s.residual(z, task)).ravel()
+        assert np.abs(np.delete(r, omit)).max() < 1e-9 and abs(r[omit]) > 1e-8
+        for direction in (1, -1):
+            brackets, (smallest, _) = st.sweep(z, omit, direction)
+            assert smallest <= abs(r[omit])
+            solved += sum(np.abs(st.newton(w)[1]).max() < 1e-12 for w in brackets)
+    assert solved >= 1

@@ -336,11 +336,12 @@ class LocalSolver:
                     return x, r
         return x, r
 
-    def staged(self, x0):
-        """Position by position (:mod:`~treesynth_cas.staged`); Levenberg-Marquardt
-        from the fitted point where the last, square stage folds."""
+    def staged(self, x0) -> list:
+        """Position by position (:mod:`~treesynth_cas.staged`): a list of (x, r), as the
+        sweep of the last stage can give several solutions; Levenberg-Marquardt where
+        it gives none."""
         if self.system.shape[0] > self.system.shape[1]:
-            return self.levenberg_marquardt(x0)
+            return [self.levenberg_marquardt(x0)]
         if getattr(self, "_stages", None) is None:
             from .staged import Stages
             self._stages = Stages(self.system, self.task, final=self.levenberg_marquardt)
@@ -456,30 +457,44 @@ class LocalSolver:
 
     def run(self, x0):
         """One start: (x, largest residual, Jacobian condition) or None if it failed."""
+        found = self.run_all(x0)
+        return found[0] if found else None
+
+    def run_all(self, x0) -> list:
+        """Every verified solution one start gives (several for ``staged``)."""
         with np.errstate(all="ignore"):
             try:
-                local = {"lm": self.levenberg_marquardt, "oriented": self.oriented,
-                         "ipopt": self.ipopt, "continuation": self.continuation,
-                         "staged": self.staged}[self.method]
-                x, r = local(x0)
-                if not np.all(np.isfinite(r)) or np.max(np.abs(r)) > 1e-6:
-                    if self.square or np.max(np.abs(r)) > 1e3:
-                        return None
-                x, r, J = self.polish(x)
+                if self.method == "staged":
+                    candidates = self.staged(x0)
+                else:
+                    local = {"lm": self.levenberg_marquardt, "oriented": self.oriented,
+                             "ipopt": self.ipopt, "continuation": self.continuation}[self.method]
+                    candidates = [local(x0)]
             except (RuntimeError, np.linalg.LinAlgError, ValueError):
-                return None
-            res = float(np.max(np.abs(r)))
-            if not np.isfinite(res):
-                return None
-            if self.square:
-                if res > SOLUTION_TOL:
+                return []
+            out = [v for v in (self._verified(x, r) for x, r in candidates) if v is not None]
+        return out
+
+    def _verified(self, x, r):
+        try:
+            if not np.all(np.isfinite(r)) or np.max(np.abs(r)) > 1e-6:
+                if self.square or np.max(np.abs(r)) > 1e3:
                     return None
-                cond = float(np.linalg.cond(J))
-                if not np.isfinite(cond) or cond > CONDITION_LIMIT:
-                    return None
-            else:
-                cond = None
-            return x, res, cond
+            x, r, J = self.polish(x)
+        except (RuntimeError, np.linalg.LinAlgError, ValueError):
+            return None
+        res = float(np.max(np.abs(r)))
+        if not np.isfinite(res):
+            return None
+        if self.square:
+            if res > SOLUTION_TOL:
+                return None
+            cond = float(np.linalg.cond(J))
+            if not np.isfinite(cond) or cond > CONDITION_LIMIT:
+                return None
+        else:
+            cond = None
+        return x, res, cond
 
 
 # -- the multistart ---------------------------------------------------------------------
@@ -502,11 +517,11 @@ def _run_chunk(indices):
     w = _WORKER
     out = []
     for i in indices:
-        res = w["solver"].run(initial_point(w["system"], w["seed"], i, w["scale"]))
-        if res is not None:
-            x = normal_form(w["system"], res[0])
-            res = (x, res[1], res[2], canonical(w["system"], x))
-        out.append((i, res))
+        found = []
+        for x, res, cond in w["solver"].run_all(initial_point(w["system"], w["seed"], i, w["scale"])):
+            x = normal_form(w["system"], x)
+            found.append((x, res, cond, canonical(w["system"], x)))
+        out.append((i, found))
     return out, time.process_time()
 
 
@@ -517,12 +532,16 @@ class _Collector:
         self.done = self.converged = 0
         self.first_found_after = []
 
-    def add(self, index, result):
+    def add(self, index, results):
+        """The solutions of start ``index`` (none if it failed)."""
         self.done += 1
-        if result is None:
+        if not results:
             return
         self.converged += 1
-        x, res, cond, key = result
+        for x, res, cond, key in results:
+            self._merge(index, x, res, cond, key)
+
+    def _merge(self, index, x, res, cond, key):
         for sol, k in zip(self.found, self.keys):
             if same_mechanism(k, key, self.scale):
                 sol.hits += 1

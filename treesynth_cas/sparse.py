@@ -100,6 +100,25 @@ def min_norm_solver(sparsity: ca.Sparsity, rows, cols) -> _Kept:
     return _keep(ca.Function("min_norm", [J, r], [sol[:n]]))
 
 
+def bordered_solver(sparsity: ca.Sparsity, rows, cols) -> _Kept:
+    """(J, b, tau, c) -> z solving ``[J[rows, cols]; tau^T] z = [b; c]``: with one row
+    fewer than columns, the tangent of the solution curve (b = 0, c = 1) and the
+    corrector orthogonal to it (pseudo-arclength)."""
+    J = ca.MX.sym("J", sparsity)
+    b = ca.MX.sym("b", len(rows))
+    tau = ca.MX.sym("tau", len(cols))
+    c = ca.MX.sym("c")
+    K = ca.vertcat(J[list(rows), list(cols)], tau.T)
+    return _keep(ca.Function("bordered", [J, b, tau, c], [ca.solve(K, ca.vertcat(b, c), plugin())]))
+
+
+def square_solver(sparsity: ca.Sparsity) -> _Kept:
+    """(J, r) -> J^-1 r for the square Jacobian."""
+    J = ca.MX.sym("J", sparsity)
+    r = ca.MX.sym("r", sparsity.size1())
+    return _keep(ca.Function("square", [J, r], [ca.solve(J, r, plugin())]))
+
+
 def damped_solver(sparsity: ca.Sparsity) -> _Kept:
     """(J, r, d) -> dx minimising ``|J dx + r|^2 + dx^T diag(d) dx`` (a
     Levenberg-Marquardt step), from ``[[I, J], [J^T, -diag(d)]] [y; dx] = [-r; 0]``

@@ -17,8 +17,17 @@ already reaches positions 1..k-1:
 While the system is underdetermined the path is generically free of singular
 points (a wide matrix loses row rank in codimension excess + 1), which is what
 plain continuation from a random mechanism's task lacks: on the hand its paths fold
-near t = 1e-3.  The last stage is square; where its path folds, the local solver
-(Levenberg-Marquardt) takes over from the fitted point.
+near t = 1e-3.
+
+The last stage is square, and a path of a square real system folds.  So the last
+stage leaves one rotational row out: it reaches a point of the curve C on which
+every other row vanishes, and C is swept both ways by pseudo-arclength (bordered
+systems of :func:`~treesynth_cas.sparse.bordered_solver`) while the left-out row's
+value is watched.  Each change of its sign brackets a solution of the whole
+system, which Newton finishes; one start can give several distinct solutions.
+(Leaving a translational row out lets a line escape to infinity along C.)  Where
+the sweep finds nothing, Levenberg-Marquardt takes over from the point of C where
+the left-out row is smallest.
 
 What this achieves is measured in benchmarks/bench_hand.py and told in the README.
 """
@@ -31,10 +40,12 @@ import zlib
 import numpy as np
 
 from . import dualquat as dq
-from .sparse import min_norm_solver
+from .sparse import bordered_solver, min_norm_solver, square_solver
 
 FIT_TRIES = 4          # initial values for the fit of a new position (the best is kept)
 STAGE_TRIES = 3        # fits and paths per stage before the start is given up
+SWEEP_STEPS = 300      # pseudo-arclength steps along the last stage's curve, each way
+SWEEP_STEP = 0.2       # largest step along it (unknowns are angles and O(1) lines)
 
 
 class Stages:
@@ -52,15 +63,28 @@ class Stages:
         self._solvers = {}
         self.last_run = {}       # stages completed and seconds of the last start
 
-    def active(self, k: int):
-        """Rows and columns of positions 1..k (and every structural one)."""
-        return (np.flatnonzero(self.r_position <= k), np.flatnonzero(self.x_position <= k))
+    def active(self, k: int, omit: int = None):
+        """Rows and columns of positions 1..k (and every structural one), without row
+        ``omit``."""
+        rows = np.flatnonzero(self.r_position <= k)
+        return (rows[rows != omit], np.flatnonzero(self.x_position <= k))
 
-    def solver(self, k: int):
-        if k not in self._solvers:
-            rows, cols = self.active(k)
-            self._solvers[k] = (rows, cols, min_norm_solver(self.sparsity, rows, cols))
-        return self._solvers[k]
+    def solver(self, k: int, omit: int = None):
+        if (k, omit) not in self._solvers:
+            rows, cols = self.active(k, omit)
+            self._solvers[k, omit] = (rows, cols, min_norm_solver(self.sparsity, rows, cols))
+        return self._solvers[k, omit]
+
+    def rotation_rows(self) -> list:
+        """The rotational design rows of the last position, the last end-effector's
+        first: the candidates to leave out of the last stage."""
+        L, out, start = self.system.layout, [], 0
+        for nrow in L.rows_per_position:
+            if nrow == 6:
+                base = start + (self.m - 2) * 6
+                out = [base + 2, base + 1, base] + out
+            start += nrow * (self.m - 1)
+        return out
 
     def _rj(self, x, task, rows, cols):
         r, J = self.system.jacobian(x, task)
@@ -113,11 +137,11 @@ class Stages:
         T[:, k - 1] = np.concatenate([rot, dual], axis=-1)
         return T.ravel()
 
-    def track(self, x, k: int, time_limit: float = 60.0, max_steps: int = 2000):
-        """Move position k's poses from the mechanism's own to the target's; the
-        mechanism at the end, or None where the path is lost (a fold, a singular
-        point, the time limit)."""
-        rows, cols, solve = self.solver(k)
+    def track(self, x, k: int, time_limit: float = 60.0, max_steps: int = 2000, omit=None):
+        """Move position k's poses from the mechanism's own to the target's (row
+        ``omit`` left out); the mechanism at the end, or None where the path is lost
+        (a fold, a singular point, the time limit)."""
+        rows, cols, solve = self.solver(k, omit)
         Q = np.asarray(self.system.fk(x)).reshape(8, self.n_ee, self.m - 1)
         start = np.array([dq.dqmul(Q[:, i, k - 2], self.target[i, 0]) for i in range(self.n_ee)])
         t, dt, x_prev, dt_prev = 0.0, 0.05, None, None
@@ -154,26 +178,131 @@ class Stages:
                     break
         return x if t >= 1.0 else None
 
-    def run(self, x0, time_limit: float = 300.0):
-        """One start, stage by stage: (x, residual of all rows) or (x, inf)."""
+    def _residual(self, x) -> np.ndarray:
+        return np.asarray(self.system.residual(x, self.task)).ravel()
+
+    def newton(self, x, iterations: int = 12):
+        """Newton on the whole square system (sparse); (x, residual)."""
+        if getattr(self, "_square", None) is None:
+            self._square = square_solver(self.sparsity)
+        r = self._residual(x)
+        for _ in range(iterations):
+            if not np.all(np.isfinite(r)) or np.max(np.abs(r)) <= 1e-13:
+                break
+            try:
+                xn = x - np.asarray(self._square(self.system.jacobian(x, self.task)[1], r)).ravel()
+            except RuntimeError:
+                break
+            rn = self._residual(xn)
+            if not np.max(np.abs(rn)) < np.max(np.abs(r)):
+                break
+            x, r = xn, rn
+        return x, r
+
+    def sweep(self, x, omit: int, direction: int, max_steps: int = SWEEP_STEPS,
+              time_limit: float = 60.0):
+        """Follow the curve on which every active row but ``omit`` vanishes; returns
+        the points where row ``omit`` changes sign (interpolated between the two
+        sides) and the point where it is smallest."""
+        rows, cols = self.active(self.m, omit)
+        key = ("bordered", omit)
+        if key not in self._solvers:
+            self._solvers[key] = bordered_solver(self.sparsity, rows, cols)
+        bordered = self._solvers[key]
+        zeros = np.zeros(len(rows))
+        r, J = self.system.jacobian(x, self.task)
+        rho = float(np.asarray(r).ravel()[omit])
+        seed = np.random.default_rng(omit).normal(size=len(cols))
+        tau = np.asarray(bordered(J, zeros, seed / np.linalg.norm(seed), 1.0)).ravel()
+        tau *= direction / np.linalg.norm(tau)
+        brackets, best, h, t0 = [], (abs(rho), x), SWEEP_STEP / 4, time.perf_counter()
+        origin = x
+        for step in range(max_steps):
+            if time.perf_counter() - t0 > time_limit:
+                break
+            ok = False
+            while h > 1e-6 and not ok:
+                y = x + h * tau
+                for it in range(6):
+                    ry, Jy = self.system.jacobian(y, self.task)
+                    ry = np.asarray(ry).ravel()
+                    e = float(np.max(np.abs(ry[rows])))
+                    if e < 1e-10:
+                        ok = True
+                        break
+                    if not np.isfinite(e):
+                        break
+                    try:
+                        y = y + np.asarray(bordered(Jy, -ry[rows], tau, 0.0)).ravel()
+                    except RuntimeError:
+                        break
+                if not ok:
+                    h *= 0.5
+            if not ok:
+                break
+            try:
+                tn = np.asarray(bordered(Jy, zeros, tau, 1.0)).ravel()
+            except RuntimeError:
+                break
+            tn /= np.linalg.norm(tn)
+            rn = float(ry[omit])
+            if np.sign(rn) != np.sign(rho):
+                brackets.append(x + (y - x) * (rho / (rho - rn)))
+            if abs(rn) < best[0]:
+                best = (abs(rn), y)
+            x, tau, rho = y, (tn if tn @ tau >= 0 else -tn), rn
+            if step > 4 and np.linalg.norm(x - origin) < h:
+                break       # a closed curve, swept whole
+            h = min(h * (1.5 if it <= 2 else 1.0), SWEEP_STEP)
+        return brackets, best
+
+    def run(self, x0, time_limit: float = 300.0) -> list:
+        """One start, stage by stage: a list of (x, residual of all rows), empty if the
+        start failed."""
         rng = np.random.default_rng(zlib.crc32(np.ascontiguousarray(x0).tobytes()))
         x, t0 = np.array(x0, dtype=float), time.perf_counter()
-        for k in range(2, self.m + 1):
-            fitted = None
+
+        def left():
+            return max(1.0, time_limit - (time.perf_counter() - t0))
+
+        def done(k, out):
+            self.last_run = {"positions_reached": k, "seconds": time.perf_counter() - t0,
+                             "solutions": len(out)}
+            return out
+
+        for k in range(2, self.m):
+            z = None
             for _ in range(STAGE_TRIES):
-                y, e = self.fit(x, k, rng)
-                fitted = y if fitted is None else fitted
-                z = self.track(y, k, time_limit=max(1.0, time_limit - (time.perf_counter() - t0)))
-                if z is not None:
-                    break
-                if time.perf_counter() - t0 > time_limit:
+                y, _ = self.fit(x, k, rng)
+                z = self.track(y, k, time_limit=left())
+                if z is not None or time.perf_counter() - t0 > time_limit:
                     break
             if z is None:
-                self.last_run = {"positions_reached": k - 1,
-                                 "seconds": time.perf_counter() - t0}
-                if k == self.m and self.final is not None:
-                    return self.final(fitted)
-                return x, np.full(1, np.inf)
+                return done(k - 1, [])
             x = z
-        self.last_run = {"positions_reached": self.m, "seconds": time.perf_counter() - t0}
-        return x, np.asarray(self.system.residual(x, self.task)).ravel()
+        # the last, square stage: onto the curve without one rotational row, then along it
+        fallback, reached = None, self.m - 1
+        for omit in (self.rotation_rows() or [None])[:STAGE_TRIES]:
+            y, _ = self.fit(x, self.m, rng)
+            fallback = y if fallback is None else fallback
+            z = self.track(y, self.m, time_limit=left(), omit=omit)
+            if z is None:
+                continue
+            if omit is None:
+                return done(self.m, [(z, self._residual(z))])
+            reached = self.m
+            found, best = [], (np.inf, z)
+            for direction in (1, -1):
+                brackets, b = self.sweep(z, omit, direction, time_limit=left() / 2)
+                best = min(best, b, key=lambda p: p[0])
+                for w in brackets:
+                    xs, r = self.newton(w)
+                    if np.max(np.abs(r)) <= 1e-10:
+                        found.append((xs, r))
+            if found:
+                return done(self.m, found)
+            fallback = best[1]
+            break
+        if self.final is not None:
+            return done(reached, [self.final(fallback)])
+        return done(reached, [])
