@@ -76,9 +76,9 @@ def traced_start(system, task, scale, seed):
     found = solver.staged(ms.initial_point(system, seed, 0, scale))
     best = min((float(np.max(np.abs(r))) for _, r in found), default=float("inf"))
     return {"positions_reached": solver._stages.last_run["positions_reached"],
-            "solutions": solver._stages.last_run["solutions"],
+            "roots_found": int(solver._stages.last_run["roots"]),
             "seconds": round(time.perf_counter() - t0, 1),
-            "final_max_residual": float(f"{best:.3g}")}
+            "final_max_residual": float(f"{best:.3g}") if np.isfinite(best) else None}
 
 
 def table5(seeds=range(3)):

@@ -182,6 +182,17 @@ def test_solve_a_task_file(tmp_path, capsys):
     assert "RR, 3 positions: 2 distinct solution(s)" in capsys.readouterr().out
 
 
+def test_solve_with_the_staged_method(tmp_path, capsys):
+    out = tmp_path / "sols.json"
+    assert main(["solve", "--method", "staged", "--starts", "6", "--jobs", "1", "-o", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "method staged" in text
+    data = json.loads(out.read_text())
+    assert len(data["solutions"]) >= 2
+    task = Path(treesynth_cas.__file__).parent / "data" / "table5_task.json"
+    assert main(["check", "RR-(RR,R,R)", str(task), str(out)]) == 0
+
+
 @pytest.mark.parametrize("argv,words", [
     (["solve", "RR-(RR,R,R)"], "give TOPOLOGY and TASK.json"),
     (["solve", "RR", "nope.json"], "no such task file"),

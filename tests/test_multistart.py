@@ -199,3 +199,13 @@ def test_sparse_levenberg_marquardt_follows_the_dense_one(monkeypatch):
             assert np.abs(rs).max() < 1e-9
             same += np.abs(xd - xs).max() < 1e-6
     assert same >= 2
+
+
+def test_the_time_limit_holds_while_starts_are_still_running():
+    import time
+    t = builtin_task()
+    s = compile(t.topology)
+    t0 = time.perf_counter()
+    out = solve(s, t, starts=10 ** 6, time_limit=4.0, jobs=2, method="staged", chunk=64)
+    assert time.perf_counter() - t0 < 4.0 + 3.0       # a chunk of 64 staged starts takes ~50 s
+    assert out.stopped == "time limit" and out.starts < 64 * 2

@@ -68,7 +68,7 @@ def test_staged_start_reports_how_far_it_went():
     found = solver.staged(initial_point(s, 0, 3, 0.25 * task_scale(t.poses)))
     assert solver._stages.last_run["positions_reached"] == s.m
     assert found and all(np.abs(r).max() < 1e-10 for _, r in found)
-    assert solver._stages.last_run["solutions"] == len(found)
+    assert solver._stages.last_run["roots"] == len(found)
 
 
 def test_the_last_stage_sweep_brackets_solutions_of_table_5():

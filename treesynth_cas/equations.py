@@ -168,25 +168,32 @@ class _Kernel:
     jac: ca.Function         # (u, q, Pk, P1) -> (r, [dr/du dr/dq]^T), dense
 
 
+def path_blocks(L: Layout, ee) -> tuple:
+    """The joints on the path root -> ``ee``: where their structural unknowns sit in x
+    (``u_index``), their rows in one position's column of values (``q_rows``), and
+    their blocks renumbered from 0 on the path alone (``local``)."""
+    path = [L.block(j.name) for j in ee.joints]
+    u_index = np.array([start + i for b in path for _, start, size in b.structural
+                        for i in range(size)], dtype=int)
+    q_rows = np.array([b.q_offset + i for b in path for i in range(b.per_position)], dtype=int)
+    local, ustart, qstart = [], 0, 0
+    for b in path:
+        structural = []
+        for name, _, size in b.structural:
+            structural.append((name, ustart, size))
+            ustart += size
+        local.append(Block(b.joint, b.type, tuple(structural), b.per_position, qstart))
+        qstart += b.per_position
+    return u_index, q_rows, local
+
+
 def _kernels(t: Topology, L: Layout, normalize: bool = False) -> list:
     """One kernel per end-effector; paths with the same joint types share one
     Function, so the generated C holds each distinct path once."""
     out, shared = [], {}
     for ee, nrow in zip(t.end_effectors, L.rows_per_position):
-        path = [L.block(j.name) for j in ee.joints]
-        u_index = np.array([start + i for b in path for _, start, size in b.structural
-                            for i in range(size)], dtype=int)
-        q_rows = np.array([b.q_offset + i for b in path for i in range(b.per_position)], dtype=int)
-        # local blocks: the path's unknowns renumbered from 0
-        local, ustart, qstart = [], 0, 0
-        for b in path:
-            structural = []
-            for name, _, size in b.structural:
-                structural.append((name, ustart, size))
-                ustart += size
-            local.append(Block(b.joint, b.type, tuple(structural), b.per_position, qstart))
-            qstart += b.per_position
-        signature = "".join(b.type for b in path) + f"_{nrow}"
+        u_index, q_rows, local = path_blocks(L, ee)
+        signature = "".join(b.type for b in local) + f"_{nrow}"
         if signature not in shared:
             shared[signature] = _path_functions(local, nrow, signature, normalize)
         out.append(_Kernel(ee.name, u_index, q_rows, nrow, *shared[signature]))
@@ -209,17 +216,24 @@ def _path_functions(local: list, nrow: int, signature: str, normalize: bool) -> 
                         ["u", "q", "Pk", "P1"], ["r", "JT"]))
 
 
-def _constraints(L: Layout):
-    """SX functions: structural constraints c(u) with their Jacobian, and the
-    per-position ones cq(u, q) with theirs."""
-    u = ca.SX.sym("u", L.n_structural)
-    q = ca.SX.sym("q", L.n_q)
+def constraint_rows(L: Layout, u, q) -> tuple:
+    """Every joint's constraints on the structural unknowns ``u`` and, at one position,
+    on its values ``q`` (any scalar type): two lists, in the layout's row order."""
     c, cq = [], []
     for b in L.blocks:
         model = JOINTS[b.type].model
         un = _unknowns(b, u)
         c += model.constraints(un)
         cq += model.position_constraints(un, [q[b.q_offset + i] for i in range(b.per_position)])
+    return c, cq
+
+
+def _constraints(L: Layout):
+    """SX functions: structural constraints c(u) with their Jacobian, and the
+    per-position ones cq(u, q) with theirs."""
+    u = ca.SX.sym("u", L.n_structural)
+    q = ca.SX.sym("q", L.n_q)
+    c, cq = constraint_rows(L, u, q)
     c = ca.vertcat(*c) if c else ca.SX(0, 1)
     cq = ca.vertcat(*cq) if cq else ca.SX(0, 1)
     return (ca.Function("constraints", [u], [c, ca.jacobian(c, u).T]),

@@ -42,6 +42,7 @@ import numpy as np
 from . import dualquat as dq
 from .joints import JOINTS
 from .task import random_mechanism
+from .tracking import blend, follow
 
 SOLUTION_TOL = 1e-10
 DENSE_LIMIT = 400       # unknowns: above, LM solves sparse systems instead of dense normal equations
@@ -202,6 +203,27 @@ class CompiledLM:
         return status, x, info
 
 
+def _dense_steps(J, r, D):
+    """LM steps from the dense normal equations, Marquardt's scaling by the running
+    maximum ``D`` of diag J^T J: (D, lam -> (step, predicted decrease))."""
+    A, g = J.T @ J, J.T @ r
+    D = np.maximum(D, np.diag(A))
+
+    def step(lam):
+        dx = -np.linalg.solve(A + lam * np.diag(np.maximum(D, 1e-12)), g)
+        return dx, -float(dx @ (2 * g + A @ dx))
+    return D, step
+
+
+def _nielsen(lam: float, cost: float, new_cost: float, predicted: float):
+    """The damping after a step that lowered the cost (Nielsen's update from the gain
+    ratio), or None: the step is refused."""
+    if np.isfinite(new_cost) and predicted > 0 and new_cost < cost:
+        rho = (cost - new_cost) / predicted
+        return max(lam * max(1 / 3, 1 - (2 * rho - 1) ** 3), 1e-15)
+    return None
+
+
 class LocalSolver:
     """The local methods, built once per system (and once per worker process).
 
@@ -259,33 +281,32 @@ class LocalSolver:
                 return x, np.full(1, np.inf)
             r = self.r(x)
             return x, r if weights is None else r * weights
-        if self.system.layout.n_x > DENSE_LIMIT:
-            return self._sparse_lm(x, tol, weights)
-        rj = self.rj if weights is None else (lambda y: tuple(v * w for v, w in zip(
-            self.rj(y), (weights, weights[:, None]))))
         rr = self.r if weights is None else (lambda y: self.r(y) * weights)
+        if self.system.layout.n_x > DENSE_LIMIT:
+            rj, steps = self._sparse_rj(weights), self._sparse_steps
+        else:
+            rj = self.rj if weights is None else (lambda y: tuple(v * w for v, w in zip(
+                self.rj(y), (weights, weights[:, None]))))
+            steps = _dense_steps
         r, J = rj(x)
         cost, lam, nu = float(r @ r), 1e-3, 2.0
         D = np.zeros(len(x))
         for _ in range(self.max_iter):
             if np.max(np.abs(r)) <= tol:
                 break
-            A, g = J.T @ J, J.T @ r
-            D = np.maximum(D, np.diag(A))
+            D, step = steps(J, r, D)
             while True:
                 try:
-                    dx = -np.linalg.solve(A + lam * np.diag(np.maximum(D, 1e-12)), g)
-                except np.linalg.LinAlgError:
+                    dx, pred = step(lam)
+                except (np.linalg.LinAlgError, RuntimeError):
                     dx = None
                 if dx is not None and np.all(np.isfinite(dx)):
                     xn = x + dx
                     rn = rr(xn)
                     cn = float(rn @ rn)
-                    pred = -float(dx @ (2 * g + A @ dx))
-                    if np.isfinite(cn) and pred > 0 and cn < cost:
-                        rho = (cost - cn) / pred
-                        lam = max(lam * max(1 / 3, 1 - (2 * rho - 1) ** 3), 1e-15)
-                        nu, x, cost = 2.0, xn, cn
+                    accepted = _nielsen(lam, cost, cn, pred)
+                    if accepted is not None:
+                        lam, nu, x, cost = accepted, 2.0, xn, cn
                         r, J = rj(x)
                         break
                 lam, nu = lam * nu, nu * 2
@@ -293,12 +314,7 @@ class LocalSolver:
                     return x, r
         return x, r
 
-    def _sparse_lm(self, x, tol, weights):
-        """The same iteration on the sparse Jacobian: each step solves the augmented
-        system of :func:`~treesynth_cas.sparse.damped_solver` (no J^T J formed)."""
-        from .sparse import column_sumsq, damped_solver, matvec
-        if getattr(self, "_damped", None) is None:
-            self._damped = damped_solver(self.system.jacobian.sparsity_out(1))
+    def _sparse_rj(self, weights):
         w = None if weights is None else ca.DM(weights)
 
         def rj(y):
@@ -306,35 +322,22 @@ class LocalSolver:
             if w is not None:
                 r, J = r * w, ca.diag(w) @ J
             return np.asarray(r).ravel(), J
+        return rj
 
-        r, J = rj(x)
-        cost, lam, nu = float(r @ r), 1e-3, 2.0
-        D = np.zeros(len(x))
-        for _ in range(self.max_iter):
-            if np.max(np.abs(r)) <= tol:
-                break
-            D = np.maximum(D, column_sumsq(J))
-            while True:
-                try:
-                    dx = np.asarray(self._damped(J, r, lam * np.maximum(D, 1e-12))).ravel()
-                except RuntimeError:
-                    dx = None
-                if dx is not None and np.all(np.isfinite(dx)):
-                    xn = x + dx
-                    rn = self.r(xn) if weights is None else self.r(xn) * weights
-                    cn = float(rn @ rn)
-                    lin = r + matvec(J, dx)
-                    pred = cost - float(lin @ lin)
-                    if np.isfinite(cn) and pred > 0 and cn < cost:
-                        rho = (cost - cn) / pred
-                        lam = max(lam * max(1 / 3, 1 - (2 * rho - 1) ** 3), 1e-15)
-                        nu, x, cost = 2.0, xn, cn
-                        r, J = rj(x)
-                        break
-                lam, nu = lam * nu, nu * 2
-                if lam > 1e16:
-                    return x, r
-        return x, r
+    def _sparse_steps(self, J, r, D):
+        """LM steps on the sparse Jacobian: each solves the augmented system of
+        :func:`~treesynth_cas.sparse.damped_solver` (no J^T J formed)."""
+        from .sparse import column_sumsq, damped_solver, matvec
+        if getattr(self, "_damped", None) is None:
+            self._damped = damped_solver(self.system.jacobian.sparsity_out(1))
+        D = np.maximum(D, column_sumsq(J))
+        cost = float(r @ r)
+
+        def step(lam):
+            dx = np.asarray(self._damped(J, r, lam * np.maximum(D, 1e-12))).ravel()
+            lin = r + matvec(J, dx)
+            return dx, cost - float(lin @ lin)
+        return D, step
 
     def staged(self, x0) -> list:
         """Position by position (:mod:`~treesynth_cas.staged`): a list of (x, r), as the
@@ -376,44 +379,26 @@ class LocalSolver:
         for i in range(len(L.end_effectors)):
             for k in range(1, m):
                 start[i, k] = dq.dqmul(Q[:, i, k - 1], target[i, 0])
-        aligned = np.where((np.sum(start[..., :4] * target[..., :4], axis=-1) < 0)[..., None],
-                           -target, target)
-
-        def task_at(t):
-            P = (1 - t) * start + t * aligned
-            r = P[..., :4] / np.linalg.norm(P[..., :4], axis=-1, keepdims=True)
-            d = P[..., 4:] / np.linalg.norm(P[..., :4], axis=-1, keepdims=True)
-            d = d - np.sum(r * d, axis=-1, keepdims=True) * r
-            return np.concatenate([r, d], axis=-1).ravel()
-
         solve_lin = self._sparse_solver()
-        x, t, dt, x_prev, dt_prev = np.array(xA, dtype=float), 0.0, 1e-3, None, None
-        t0 = time.perf_counter()
-        for _ in range(max_steps):
-            if t >= 1.0 or time.perf_counter() - t0 > time_limit:
-                break
-            t1 = min(1.0, t + dt)
-            T1 = task_at(t1)
-            xp = x + (x - x_prev) * (dt / dt_prev) if x_prev is not None else x.copy()
-            r, J = self.system.jacobian(xp, T1)
-            ok, last = False, np.inf
+
+        def correct(xp, t):
+            # Newton with the Jacobian of the predicted point (chord steps)
+            task = blend(start, target, t).ravel()
+            r, J = self.system.jacobian(xp, task)
+            last, it = np.inf, 0
             for it in range(4):
                 xp = xp - np.asarray(solve_lin(J, r)).ravel()
-                r = np.asarray(self.system.residual(xp, T1)).ravel()
+                r = np.asarray(self.system.residual(xp, task)).ravel()
                 e = float(np.max(np.abs(r)))
                 if not np.isfinite(e) or (it > 0 and e > 0.5 * last):
                     break
                 last = e
                 if e < 1e-9:
-                    ok = True
-                    break
-            if ok:
-                x_prev, dt_prev, x, t = x, dt, xp, t1
-                dt = min(0.05, dt * (1.5 if it <= 1 else 1.1))
-            else:
-                dt *= 0.5
-                if dt < 1e-9:
-                    break
+                    return xp, it
+            return None, it
+
+        x, t = follow(np.array(xA, dtype=float), correct, step=1e-3, max_step=0.05, min_step=1e-9,
+                      grow=1.5, fast=1, slow_grow=1.1, time_limit=time_limit, max_steps=max_steps)
         if t < 1.0:
             return x, np.full(1, np.inf)
         return x, self.r(x)
@@ -581,7 +566,10 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
 
     Stops after ``starts`` starts, at ``time_limit`` seconds, once
     ``until_distinct`` distinct solutions are known, or on KeyboardInterrupt --
-    whichever comes first -- and returns what was found so far.
+    whichever comes first -- and returns what was found so far (at the time limit
+    the chunks still running are stopped, and their starts do not count).
+    ``converged`` counts the starts that gave at least one solution (``staged`` can
+    give several).
     ``progress(collector)`` is called as results arrive.  Starts go to the
     processes in chunks (default 32, or 8 when waiting for ``until_distinct``, so
     that few starts run past the moment enough are known).
@@ -620,6 +608,8 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
             if why:
                 stopped = why
                 break
+        else:
+            stopped = finished() or stopped     # the pool stops itself at the deadline
     except KeyboardInterrupt:
         stopped = "interrupted"
     batches.close()
@@ -637,24 +627,33 @@ def _serial_batches(chunks, init_args):
 
 
 def _pool_batches(chunks, jobs, deadline, cpu_out, init_args):
-    """Results of the chunks as processes finish them; on close, pending work is
-    cancelled and the workers' CPU time is added to ``cpu_out``."""
+    """Results of the chunks as processes finish them.  At the deadline, or when the
+    consumer stops, pending work is cancelled and the workers still running a start
+    are stopped (a start of a large tree can take minutes: the time limit is kept);
+    the workers' CPU time is added to ``cpu_out``."""
     import multiprocessing as mp
-    with ProcessPoolExecutor(jobs, mp_context=mp.get_context("fork"),
-                             initializer=_init_worker, initargs=init_args) as pool:
-        pending, queue = set(), list(chunks)
-        try:
-            while queue or pending:
-                while queue and len(pending) < 2 * jobs:
-                    pending.add(pool.submit(_run_chunk, queue.pop(0)))
-                timeout = None if deadline is None else max(0.0, deadline - time.perf_counter())
-                done, pending = wait(pending, timeout=timeout, return_when=FIRST_COMPLETED)
-                for fut in done:
-                    yield fut.result()[0]
-        finally:
-            for fut in pending:
-                fut.cancel()
-            cpu_out.append(_children_cpu(pool))
+    pool = ProcessPoolExecutor(jobs, mp_context=mp.get_context("fork"),
+                               initializer=_init_worker, initargs=init_args)
+    pending, queue = set(), list(chunks)
+    try:
+        while queue or pending:
+            while queue and len(pending) < 2 * jobs:
+                pending.add(pool.submit(_run_chunk, queue.pop(0)))
+            timeout = None if deadline is None else max(0.0, deadline - time.perf_counter())
+            done, pending = wait(pending, timeout=timeout, return_when=FIRST_COMPLETED)
+            for fut in done:
+                yield fut.result()[0]
+            if not done and deadline is not None and time.perf_counter() >= deadline:
+                return
+    finally:
+        for fut in pending:
+            fut.cancel()
+        cpu_out.append(_children_cpu(pool))
+        running = [p for p in (getattr(pool, "_processes", None) or {}).values()]
+        if any(not f.done() for f in pending):
+            for proc in running:
+                proc.terminate()
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _children_cpu(pool) -> float:

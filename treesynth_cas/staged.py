@@ -27,9 +27,13 @@ value is watched.  Each change of its sign brackets a solution of the whole
 system, which Newton finishes; one start can give several distinct solutions.
 (Leaving a translational row out lets a line escape to infinity along C.)  Where
 the sweep finds nothing, Levenberg-Marquardt takes over from the point of C where
-the left-out row is smallest.
+the left-out row is smallest, or from the fitted point where C was not reached,
+and then from fresh fits of the last position.
 
-What this achieves is measured in benchmarks/bench_hand.py and told in the README.
+Measured (benchmarks/bench_hand.py, README "Large trees"): on the hand every start
+reaches position 26; there the path onto C meets a pinch of C, and LM mostly
+stops at near-misses but now and then reaches a root; on the Table 5 task every
+start converges, far more slowly than the default ``oriented``.
 """
 
 from __future__ import annotations
@@ -41,11 +45,13 @@ import numpy as np
 
 from . import dualquat as dq
 from .sparse import bordered_solver, min_norm_solver, square_solver
+from .tracking import blend, follow
 
 FIT_TRIES = 4          # initial values for the fit of a new position (the best is kept)
 STAGE_TRIES = 3        # fits and paths per stage before the start is given up
 SWEEP_STEPS = 300      # pseudo-arclength steps along the last stage's curve, each way
 SWEEP_STEP = 0.2       # largest step along it (unknowns are angles and O(1) lines)
+FINAL_TRIES = 4        # Levenberg-Marquardt attempts where the last stage's sweep finds nothing
 
 
 class Stages:
@@ -61,7 +67,7 @@ class Stages:
         self.r_position = np.asarray(L.r_position)
         self.sparsity = system.jacobian.sparsity_out(1)
         self._solvers = {}
-        self.last_run = {}       # stages completed and seconds of the last start
+        self.last_run = {}       # the last start: positions reached, seconds, roots found
 
     def active(self, k: int, omit: int = None):
         """Rows and columns of positions 1..k (and every structural one), without row
@@ -127,14 +133,8 @@ class Stages:
         return best if best is not None else (x, np.inf)
 
     def _task_at(self, k: int, start: np.ndarray, t: float) -> np.ndarray:
-        goal = self.target[:, k - 1]
-        goal = np.where((np.sum(start[:, :4] * goal[:, :4], axis=-1) < 0)[:, None], -goal, goal)
-        P = (1 - t) * start + t * goal
-        n = np.linalg.norm(P[:, :4], axis=-1, keepdims=True)
-        rot, dual = P[:, :4] / n, P[:, 4:] / n
-        dual = dual - np.sum(rot * dual, axis=-1, keepdims=True) * rot
         T = self.target.copy()
-        T[:, k - 1] = np.concatenate([rot, dual], axis=-1)
+        T[:, k - 1] = blend(start, self.target[:, k - 1], t)
         return T.ravel()
 
     def track(self, x, k: int, time_limit: float = 60.0, max_steps: int = 2000, omit=None):
@@ -144,22 +144,16 @@ class Stages:
         rows, cols, solve = self.solver(k, omit)
         Q = np.asarray(self.system.fk(x)).reshape(8, self.n_ee, self.m - 1)
         start = np.array([dq.dqmul(Q[:, i, k - 2], self.target[i, 0]) for i in range(self.n_ee)])
-        t, dt, x_prev, dt_prev = 0.0, 0.05, None, None
-        t0 = time.perf_counter()
-        for _ in range(max_steps):
-            if t >= 1.0 or time.perf_counter() - t0 > time_limit:
-                break
-            t1 = min(1.0, t + dt)
-            T1 = self._task_at(k, start, t1)
-            xp = x + (x - x_prev) * (dt / dt_prev) if x_prev is not None else x.copy()
-            ok, last, it = False, np.inf, 0
+
+        def correct(xp, t):
+            task = self._task_at(k, start, t)
+            last, it = np.inf, 0
             for it in range(5):
-                r, J = self.system.jacobian(xp, T1)
+                r, J = self.system.jacobian(xp, task)
                 r = np.asarray(r).ravel()
                 e = float(np.max(np.abs(r[rows])))
                 if e < 1e-10:
-                    ok = True
-                    break
+                    return xp, it
                 if not np.isfinite(e) or (it > 0 and e > 0.3 * last):
                     break
                 last = e
@@ -169,13 +163,10 @@ class Stages:
                     break
                 xp = xp.copy()
                 xp[cols] += d
-            if ok:
-                x_prev, dt_prev, x, t = x, dt, xp, t1
-                dt = min(0.25, dt * (1.6 if it <= 2 else 1.0))
-            else:
-                dt *= 0.5
-                if dt < 1e-7:
-                    break
+            return None, it
+
+        x, t = follow(x, correct, step=0.05, max_step=0.25, min_step=1e-7, grow=1.6, fast=2,
+                      time_limit=time_limit, max_steps=max_steps)
         return x if t >= 1.0 else None
 
     def _residual(self, x) -> np.ndarray:
@@ -267,7 +258,7 @@ class Stages:
 
         def done(k, out):
             self.last_run = {"positions_reached": k, "seconds": time.perf_counter() - t0,
-                             "solutions": len(out)}
+                             "roots": sum(np.max(np.abs(r)) <= 1e-10 for _, r in out)}
             return out
 
         for k in range(2, self.m):
@@ -303,6 +294,19 @@ class Stages:
                 return done(self.m, found)
             fallback = best[1]
             break
-        if self.final is not None:
-            return done(reached, [self.final(fallback)])
-        return done(reached, [])
+        if self.final is None:
+            return done(reached, [])
+        # Levenberg-Marquardt from the best point so far, then from fresh fits of the last
+        # position: on the hand one such attempt in about 40 reaches a root
+        best = None
+        for attempt in range(FINAL_TRIES):
+            if attempt and time.perf_counter() - t0 > time_limit:
+                break
+            y = fallback if attempt == 0 else self.fit(x, self.m, rng)[0]
+            xs, r = self.final(y)
+            e = float(np.max(np.abs(r))) if np.all(np.isfinite(r)) else np.inf
+            if best is None or e < best[0]:
+                best = (e, xs, r)
+            if e <= 1e-10:
+                break
+        return done(reached, [best[1:]])
