@@ -17,6 +17,7 @@ mechanism, and the staged method against the default on the paper's Table 5 task
 
 Writes benchmarks/results/hand.json.
     python benchmarks/bench_hand.py [--budget 240] [--other-budget 30] [--jobs 2]
+    python benchmarks/bench_hand.py --seeds 0 --budget 600 --staged-only --name hand_long
 """
 
 from __future__ import annotations
@@ -104,33 +105,41 @@ def main():
     ap.add_argument("--other-budget", type=float, default=30.0,
                     help="seconds per task for each other method")
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--seeds", type=int, nargs="*", default=list(range(5)), help="task seeds")
+    ap.add_argument("--name", default="hand", help="results file name (benchmarks/results/NAME.json)")
+    ap.add_argument("--staged-only", action="store_true",
+                    help="only the staged multistart (no traced start, other methods, Table 5)")
     args = ap.parse_args()
     s = compile(HAND)
     c, _ = ms.prepare(s, "staged")
     tasks = []
-    for seed in range(5):
+    methods = () if args.staged_only else OTHERS
+    for seed in args.seeds:
         x, poses = feasible_task(c, seed=seed)
         task = c.task_vector(poses)
         sv = np.linalg.svd(np.asarray(c.jacobian(x, task)[1].full()), compute_uv=False)
         scale = ms.BOX_FRACTION * ms.task_scale(poses)
         row = {"seed": seed, "condition_at_generating_mechanism": float(f"{sv[0] / sv[-1]:.3g}"),
-               "staged": multistart(c, poses, "staged", args.budget, args.jobs),
-               "staged_one_start": traced_start(c, task, scale, seed)}
-        for method in OTHERS:
+               "staged": multistart(c, poses, "staged", args.budget, args.jobs)}
+        if not args.staged_only:
+            row["staged_one_start"] = traced_start(c, task, scale, seed)
+        for method in methods:
             solver = ms.LocalSolver(c, task, method, max_iter=200)
             row[method] = attempt(solver, c, scale, method, args.other_budget, seed)
         tasks.append(row)
         print(row, flush=True)
-    solved = {m: sum(t[m]["first_solution_seconds"] is not None for t in tasks) / 5
-              for m in ("staged",) + OTHERS}
+    solved = {m: sum(t[m]["first_solution_seconds"] is not None for t in tasks) / len(tasks)
+              for m in ("staged",) + methods}
     result = {**header(f"{HAND} at m = 27 from random starts only: staged {args.budget:.0f} s per "
-                       f"task on {args.jobs} processes, the others {args.other_budget:.0f} s per "
-                       "task in one process"),
+                       f"task on {args.jobs} processes"
+                       + ("" if args.staged_only else f", the others {args.other_budget:.0f} s per "
+                          "task in one process")),
               "tasks": tasks,
               "solved_fraction": solved,
-              "table5_until_all_8": table5(),
               "goals": {"every_task_within_seconds": 600, "first_solution_within_seconds": 120}}
-    write_results("hand", result)
+    if not args.staged_only:
+        result["table5_until_all_8"] = table5()
+    write_results(args.name, result)
 
 
 if __name__ == "__main__":

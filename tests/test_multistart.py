@@ -209,3 +209,10 @@ def test_the_time_limit_holds_while_starts_are_still_running():
     out = solve(s, t, starts=10 ** 6, time_limit=4.0, jobs=2, method="staged", chunk=64)
     assert time.perf_counter() - t0 < 4.0 + 3.0       # a chunk of 64 staged starts takes ~50 s
     assert out.stopped == "time limit" and out.starts < 64 * 2
+
+
+@pytest.mark.parametrize("topology, method", [("RR-(RR,R,R)", "oriented"),
+                                              ("3R-(4R,4R,5R,5R,5R)", "staged")])
+def test_the_default_method_is_the_one_measured_best_for_the_size(topology, method):
+    from treesynth_cas.multistart import default_method
+    assert default_method(compile(topology)) == method

@@ -2,11 +2,20 @@
 
 The pipeline, one module per stage: ``parse`` (text -> branches), ``topology``
 (rooted tree, re-rooting, matrices, subgraphs), ``counts`` (Sections 4-8),
-``equations`` (Eq. 35 in CasADi), ``multistart`` (solve), ``codegen``; ``cli`` on top.
+``equations`` (Eq. 35 in CasADi), ``multistart`` (solve, with ``staged``, ``sparse``,
+``tracking`` and ``homotopy`` beneath it), ``codegen``; ``cli`` on top.
 """
 
-from .parse import TopologyError
-from .topology import Topology, parse
+import os as _os
+
+# MUMPS (in casadi's Ipopt and linear-solver plugins) writes through the Fortran
+# runtime, which reads this when a plugin first loads: unbuffered, what MUMPS prints
+# when a solver is freed goes where treesynth_cas.sparse sends it (nowhere), and
+# cannot surface later on standard output
+_os.environ.setdefault("GFORTRAN_UNBUFFERED_PRECONNECTED", "y")
+
+from .parse import TopologyError  # noqa: E402
+from .topology import Topology, parse  # noqa: E402
 
 
 def analyze(topology):

@@ -378,11 +378,11 @@ def build_parser() -> argparse.ArgumentParser:
                     help="stop once K distinct solutions are known")
     so.add_argument("--jobs", type=int, help="processes (default: every core)")
     so.add_argument("--seed", type=int, default=0)
-    so.add_argument("--method", choices=["oriented", "lm", "ipopt", "continuation", "staged"],
-                    default="oriented",
-                    help="local method (default oriented: LM on the rotations first, then on "
-                         "everything; measured fastest on the Table 5 task; staged: position "
-                         "by position through underdetermined systems)")
+    so.add_argument("--method", choices=["auto", "oriented", "lm", "ipopt", "continuation", "staged"],
+                    default="auto",
+                    help="local method (default auto: oriented -- LM on the rotations first, then "
+                         "on everything -- up to 400 unknowns, staged -- position by position "
+                         "through underdetermined systems -- above; each measured best there)")
     so.add_argument("-o", "--output", help="solutions file to write (written whole or not at all)")
     so.set_defaults(func=cmd_solve)
 

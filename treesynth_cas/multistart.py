@@ -538,6 +538,13 @@ class _Collector:
         self.first_found_after.append(self.done)
 
 
+def default_method(system) -> str:
+    """``oriented`` up to DENSE_LIMIT unknowns, ``staged`` above, by measurement: on the
+    Table 5 task (48 unknowns) ``oriented`` finds all 8 solutions about 200x faster; on
+    the hand (832) it solves none of 5 tasks, ``staged`` 4 (benchmarks/results/hand.json)."""
+    return "oriented" if system.layout.n_x <= DENSE_LIMIT else "staged"
+
+
 def prepare(system, method: str = "oriented"):
     """(system to evaluate, CasADi graph) for a method: ``lm`` runs on the generated
     library, compiled once into :func:`~treesynth_cas.codegen.cache_dir` (and reused
@@ -559,7 +566,7 @@ def prepare(system, method: str = "oriented"):
 
 
 def solve(system, poses, starts: int = 256, time_limit: float = None,
-          until_distinct: int = None, jobs: int = None, seed: int = 0, method: str = "oriented",
+          until_distinct: int = None, jobs: int = None, seed: int = 0, method: str = "auto",
           chunk: int = None, progress=None) -> Solutions:
     """Multistart solution of ``system`` for a task (a :class:`~treesynth_cas.task.Task`
     or poses per end-effector).
@@ -575,6 +582,7 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
     that few starts run past the moment enough are known).
     """
     poses = getattr(poses, "poses", poses)
+    method = default_method(system) if method == "auto" else method
     chunk = chunk or (8 if until_distinct else 32)
     system, graph = prepare(system, method)
     task = system.task_vector(poses)

@@ -23,10 +23,6 @@ from contextlib import contextmanager
 import casadi as ca
 import numpy as np
 
-# MUMPS writes through the Fortran runtime; unbuffered, its output cannot land
-# after standard output has been restored
-os.environ.setdefault("GFORTRAN_UNBUFFERED_PRECONNECTED", "y")
-
 _ALIVE: list = []
 _PLUGIN = None
 
