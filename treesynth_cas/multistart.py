@@ -579,11 +579,12 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
     give several).
     ``progress(collector)`` is called as results arrive.  Starts go to the
     processes in chunks (default 32, or 8 when waiting for ``until_distinct``, so
-    that few starts run past the moment enough are known).
+    that few starts run past the moment enough are known; 1 for ``staged``).
     """
     poses = getattr(poses, "poses", poses)
     method = default_method(system) if method == "auto" else method
-    chunk = chunk or (8 if until_distinct else 32)
+    # a staged start takes up to minutes: one per chunk, so that stopping loses none found
+    chunk = chunk or (1 if method == "staged" else 8 if until_distinct else 32)
     system, graph = prepare(system, method)
     task = system.task_vector(poses)
     scale = BOX_FRACTION * task_scale(poses)
