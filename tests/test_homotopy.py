@@ -44,17 +44,6 @@ def test_complex_equations_extend_the_real_ones_holomorphically(topology, m):
         assert np.abs((F2 - F) / h - factor * dF).max() < 1e-4 * np.abs(dF).max()
 
 
-def test_blend_is_unit_for_complex_t():
-    rng = np.random.default_rng(2)
-    A = np.array([dq.from_rotation_translation(q / np.linalg.norm(q), rng.normal(size=3))
-                  for q in rng.normal(size=(3, 4))])
-    B = np.array([dq.from_rotation_translation(q / np.linalg.norm(q), rng.normal(size=3))
-                  for q in rng.normal(size=(3, 4))])
-    P = blend(A, B, 0.4 + 0.3j)
-    assert np.allclose(np.sum(P[:, :4] ** 2, axis=-1), 1) and np.allclose(np.sum(P[:, :4] * P[:, 4:], axis=-1), 0)
-    assert np.allclose(blend(A, B, 0), A)
-
-
 def test_a_complex_path_reaches_a_root_of_the_target():
     s = compile("RR", 3)
     cs = ComplexSystem(s)

@@ -43,9 +43,9 @@ def test_blend_keeps_unit_dual_quaternions_and_the_nearer_sign():
                   for q in rng.normal(size=(4, 4))])
     B = np.array([dq.from_rotation_translation(q / np.linalg.norm(q), rng.normal(size=3))
                   for q in rng.normal(size=(4, 4))])
-    for t in (0.0, 0.3, 1.0):
+    for t in (0.0, 0.3, 1.0, 0.4 + 0.3j):      # unit and orthogonal without conjugation
         P = blend(A, B, t)
-        assert np.allclose(np.linalg.norm(P[:, :4], axis=1), 1)
+        assert np.allclose(np.sum(P[:, :4] * P[:, :4], axis=1), 1)
         assert np.allclose(np.sum(P[:, :4] * P[:, 4:], axis=1), 0, atol=1e-14)
     assert np.allclose(blend(A, B, 0.0), A)
     end = blend(A, B, 1.0)
