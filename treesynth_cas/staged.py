@@ -297,7 +297,8 @@ class Stages:
         if self.final is None:
             return done(reached, [])
         # Levenberg-Marquardt from the best point so far, then from fresh fits of the last
-        # position: on the hand one such attempt in about 40 reaches a root
+        # position: on the hand most attempts stop at near-misses, some reach a root, and
+        # an attempt costs less than the stages before it
         best = None
         for attempt in range(FINAL_TRIES):
             if attempt and time.perf_counter() - t0 > time_limit:
