@@ -354,10 +354,8 @@ class LocalSolver:
         """J, b -> J^-1 b with CasADi's sparse QR (1.2 ms for the hand's 832 x 832
         Jacobian, against 52 ms dense), built once."""
         if getattr(self, "_linsolve", None) is None:
-            sp = self.system.jacobian.sparsity_out(1)
-            A = ca.MX.sym("A", sp)
-            b = ca.MX.sym("b", sp.size1())
-            self._linsolve = ca.Function("linsolve", [A, b], [ca.solve(A, b, "qr")])
+            from .sparse import square_solver
+            self._linsolve = square_solver(self.system.jacobian.sparsity_out(1), "qr")
         return self._linsolve
 
     def continuation(self, xA, max_steps: int = 4000, time_limit: float = 120.0):

@@ -4,9 +4,9 @@ the hand's 832 x 832 Jacobian in an inner loop).
 The solvers are CasADi Functions of the Jacobian in its compiled sparsity, so one
 symbolic analysis serves every factorisation.  They use CasADi's interface to
 MUMPS (which the casadi wheel carries for Ipopt) and fall back to CasADi's
-sparse QR where that plugin is missing.  Measured on the hand at m = 27
-(benchmarks/results/hand.json): the minimum-norm system of position 26 (802 x 806)
-takes 12-17 ms with MUMPS against 270 ms with CasADi's QR.
+sparse QR where that plugin is missing.  Measured on the hand at m = 27 while
+choosing (README, "Large trees"): the minimum-norm system of position 26
+(802 x 806) takes 12-17 ms with MUMPS against 270 ms with CasADi's QR.
 
 MUMPS announces its termination on standard output ("Entering DMUMPS ... JOB = -2")
 when a solver is freed, so the solvers are kept for the life of the process and
@@ -108,11 +108,13 @@ def bordered_solver(sparsity: ca.Sparsity, rows, cols) -> _Kept:
     return _keep(ca.Function("bordered", [J, b, tau, c], [ca.solve(K, ca.vertcat(b, c), plugin())]))
 
 
-def square_solver(sparsity: ca.Sparsity) -> _Kept:
-    """(J, r) -> J^-1 r for the square Jacobian."""
+def square_solver(sparsity: ca.Sparsity, linsol: str = None) -> _Kept:
+    """(J, r) -> J^-1 r for the square Jacobian, with ``linsol`` (default: :func:`plugin`)."""
+    linsol = linsol or plugin()
     J = ca.MX.sym("J", sparsity)
     r = ca.MX.sym("r", sparsity.size1())
-    return _keep(ca.Function("square", [J, r], [ca.solve(J, r, plugin())]))
+    f = ca.Function("square", [J, r], [ca.solve(J, r, linsol)])
+    return _keep(f) if linsol == "mumps" else f
 
 
 def damped_solver(sparsity: ca.Sparsity) -> _Kept:
