@@ -8,7 +8,8 @@ from random starts only:
   rotational row is left out, Levenberg-Marquardt (sparse) where that finds nothing;
   the multistart on ``--jobs`` processes with a time budget per task,
   stopping at the first verified solution; plus one start traced alone (how many
-  positions it reached, its final residual, its time);
+  positions it reached, its final residual, its time) and, from its root of positions
+  1..26, more attempts at the last stage (how many reach a root, seconds each);
 * ``oriented``, ``continuation``, ``lm``: one process, a shorter budget each.
 
 Also the condition number of the square Jacobian at each task's generating
@@ -16,8 +17,7 @@ mechanism, and the staged method against the default on the paper's Table 5 task
 (all 8 distinct solutions, 3 seeds, one process).
 
 Writes benchmarks/results/hand.json.
-    python benchmarks/bench_hand.py [--budget 240] [--other-budget 30] [--jobs 2]
-    python benchmarks/bench_hand.py --seeds 0 --budget 600 --staged-only --name hand_long
+    python benchmarks/bench_hand.py [--budget 600] [--other-budget 30] [--jobs 2] [--attempts 20]
 """
 
 from __future__ import annotations
@@ -71,15 +71,29 @@ def attempt(solver, system, scale, method, budget, seed):
             "first_solution_seconds": solved_at}
 
 
-def traced_start(system, task, scale, seed):
+def traced_start(system, task, scale, seed, attempts):
+    """One start alone; then ``attempts`` more last-stage attempts (fresh fits of the
+    last position, Levenberg-Marquardt) from its root of positions 1..m-1."""
     solver = ms.LocalSolver(system, task, "staged")
     t0 = time.perf_counter()
     found = solver.staged(ms.initial_point(system, seed, 0, scale))
     best = min((float(np.max(np.abs(r))) for _, r in found), default=float("inf"))
-    return {"positions_reached": solver._stages.last_run["positions_reached"],
-            "roots_found": int(solver._stages.last_run["roots"]),
-            "seconds": round(time.perf_counter() - t0, 1),
-            "final_max_residual": float(f"{best:.3g}") if np.isfinite(best) else None}
+    stages = solver._stages
+    out = {"positions_reached": stages.last_run["positions_reached"],
+           "roots_found": int(stages.last_run["roots"]),
+           "last_stage_attempts": stages.last_run["final_attempts"],
+           "seconds": round(time.perf_counter() - t0, 1),
+           "final_max_residual": float(f"{best:.3g}") if np.isfinite(best) else None}
+    if stages.last_point is not None and attempts:
+        rng, ends, t1 = np.random.default_rng(seed), [], time.perf_counter()
+        for _ in range(attempts):
+            _, r = stages.final_attempt(stages.last_point, rng)
+            ends.append(float(np.max(np.abs(r))) if np.all(np.isfinite(r)) else np.inf)
+        out["more_attempts"] = {
+            "attempts": attempts, "reached_a_root": sum(e <= 1e-9 for e in ends),
+            "seconds_per_attempt": round((time.perf_counter() - t1) / attempts, 2),
+            "median_final_max_residual": float(f"{statistics.median(ends):.3g}")}
+    return out
 
 
 def table5(seeds=range(3)):
@@ -101,10 +115,12 @@ def table5(seeds=range(3)):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--budget", type=float, default=240.0, help="seconds per task, staged")
+    ap.add_argument("--budget", type=float, default=600.0, help="seconds per task, staged")
     ap.add_argument("--other-budget", type=float, default=30.0,
                     help="seconds per task for each other method")
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--attempts", type=int, default=20,
+                    help="last-stage attempts from the traced start's position m-1 root")
     ap.add_argument("--seeds", type=int, nargs="*", default=list(range(5)), help="task seeds")
     ap.add_argument("--name", default="hand", help="results file name (benchmarks/results/NAME.json)")
     ap.add_argument("--staged-only", action="store_true",
@@ -122,7 +138,7 @@ def main():
         row = {"seed": seed, "condition_at_generating_mechanism": float(f"{sv[0] / sv[-1]:.3g}"),
                "staged": multistart(c, poses, "staged", args.budget, args.jobs)}
         if not args.staged_only:
-            row["staged_one_start"] = traced_start(c, task, scale, seed)
+            row["staged_one_start"] = traced_start(c, task, scale, seed, args.attempts)
         for method in methods:
             solver = ms.LocalSolver(c, task, method, max_iter=200)
             row[method] = attempt(solver, c, scale, method, args.other_budget, seed)

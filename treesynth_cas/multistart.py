@@ -271,12 +271,14 @@ class LocalSolver:
     def r(self, x):
         return np.asarray(self.system.residual(x, self.task)).ravel()
 
-    def levenberg_marquardt(self, x, tol: float = 1e-9, weights=None):
+    def levenberg_marquardt(self, x, tol: float = 1e-9, weights=None, max_iter: int = None):
         """Marquardt's scaling (running max of diag J^T J), Nielsen's damping update;
         the numpy twin of ``c/lm.c``.  ``weights`` scale the rows (0 leaves one out);
-        the returned residual is weighted too."""
+        the returned residual is weighted too.  ``max_iter``: accepted steps (default:
+        the solver's)."""
+        max_iter = max_iter or self.max_iter
         if self.clm is not None:
-            status, x, info = self.clm(self.task, x, self.max_iter, tol, weights)
+            status, x, info = self.clm(self.task, x, max_iter, tol, weights)
             if status == 3:
                 return x, np.full(1, np.inf)
             r = self.r(x)
@@ -291,7 +293,7 @@ class LocalSolver:
         r, J = rj(x)
         cost, lam, nu = float(r @ r), 1e-3, 2.0
         D = np.zeros(len(x))
-        for _ in range(self.max_iter):
+        for _ in range(max_iter):
             if np.max(np.abs(r)) <= tol:
                 break
             D, step = steps(J, r, D)

@@ -51,7 +51,8 @@ FIT_TRIES = 4          # initial values for the fit of a new position (the best 
 STAGE_TRIES = 3        # fits and paths per stage before the start is given up
 SWEEP_STEPS = 300      # pseudo-arclength steps along the last stage's curve, each way
 SWEEP_STEP = 0.2       # largest step along it (unknowns are angles and O(1) lines)
-FINAL_TRIES = 4        # Levenberg-Marquardt attempts where the last stage's sweep finds nothing
+FINAL_TRIES = 10       # Levenberg-Marquardt attempts where the last stage's sweep finds nothing
+FINAL_ITERATIONS = 200  # accepted steps per attempt (the hand's roots, where traced: 130-140)
 
 
 class Stages:
@@ -68,6 +69,7 @@ class Stages:
         self.sparsity = system.jacobian.sparsity_out(1)
         self._solvers = {}
         self.last_run = {}       # the last start: positions reached, seconds, roots found
+        self.last_point = None   # the last start's root of positions 1..m-1
 
     def active(self, k: int, omit: int = None):
         """Rows and columns of positions 1..k (and every structural one), without row
@@ -256,9 +258,12 @@ class Stages:
         def left():
             return max(1.0, time_limit - (time.perf_counter() - t0))
 
+        attempts = []
+
         def done(k, out):
             self.last_run = {"positions_reached": k, "seconds": time.perf_counter() - t0,
-                             "roots": sum(np.max(np.abs(r)) <= 1e-10 for _, r in out)}
+                             "roots": sum(np.max(np.abs(r)) <= 1e-9 for _, r in out),
+                             "final_attempts": len(attempts)}
             return out
 
         for k in range(2, self.m):
@@ -271,6 +276,7 @@ class Stages:
             if z is None:
                 return done(k - 1, [])
             x = z
+        self.last_point = x
         # the last, square stage: onto the curve without one rotational row, then along it
         fallback, reached = None, self.m - 1
         for omit in (self.rotation_rows() or [None])[:STAGE_TRIES]:
@@ -297,17 +303,25 @@ class Stages:
         if self.final is None:
             return done(reached, [])
         # Levenberg-Marquardt from the best point so far, then from fresh fits of the last
-        # position: on the hand most attempts stop at near-misses, some reach a root, and
-        # an attempt costs less than the stages before it
+        # position: on the hand most attempts stop at near-misses (local minima of |r|,
+        # where J is singular), about one in 15 reaches a root, and an attempt costs
+        # less than the stages before it
         best = None
         for attempt in range(FINAL_TRIES):
             if attempt and time.perf_counter() - t0 > time_limit:
                 break
-            y = fallback if attempt == 0 else self.fit(x, self.m, rng)[0]
-            xs, r = self.final(y)
+            xs, r = self.final_attempt(x, rng, fallback if attempt == 0 else None)
             e = float(np.max(np.abs(r))) if np.all(np.isfinite(r)) else np.inf
+            attempts.append(e)
             if best is None or e < best[0]:
                 best = (e, xs, r)
-            if e <= 1e-10:
+            if e <= 1e-9:       # the tolerance of the attempt: verification polishes it
                 break
         return done(reached, [best[1:]])
+
+    def final_attempt(self, x, rng, y=None):
+        """One Levenberg-Marquardt attempt at the whole system from ``y``, or from a fresh
+        fit of the last position to the root ``x`` of positions 1..m-1: (x, r)."""
+        if y is None:
+            y = self.fit(x, self.m, rng)[0]
+        return self.final(y, max_iter=FINAL_ITERATIONS)
