@@ -51,6 +51,25 @@ def test_a_stage_reaches_its_positions_and_keeps_the_earlier_ones():
         x = z
 
 
+def test_a_walk_stays_on_the_solution_set_and_goes_the_distance():
+    s = compile("3R-(4R,5R)", 9)
+    c, _ = prepare(s, "staged")
+    x, poses = feasible_task(c, seed=2)
+    task = c.task_vector(poses)
+    st = Stages(c, task)
+    rows, cols = st.active(5)
+    a = st.walk(x, 5, np.random.default_rng(0), length=2.0)
+    b = st.walk(x, 5, np.random.default_rng(1), length=2.0)
+    r = np.asarray(c.residual(a, task)).ravel()
+    assert np.abs(r[rows]).max() < 1e-10
+    assert np.abs(r[np.asarray(c.layout.r_position) == 6]).max() > 1e-6  # left position 6
+    # unknowns of positions 6..9 stay put; the walk is about as long as asked, and its
+    # direction is random
+    assert np.array_equal(np.delete(a, cols), np.delete(x, cols))
+    assert 1.0 < np.linalg.norm(a - x) <= 2.0 + 1e-9
+    assert np.linalg.norm(a - b) > 0.5
+
+
 def test_staged_finds_table_5_solutions():
     t = builtin_task()
     s = compile(t.topology)

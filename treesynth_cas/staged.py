@@ -28,10 +28,12 @@ system, which Newton finishes; one start can give several distinct solutions.
 (Leaving a translational row out lets a line escape to infinity along C.)  Where
 the sweep finds nothing, Levenberg-Marquardt takes over from the point of C where
 the left-out row is smallest, or from the fitted point where C was not reached,
-and then from fresh fits of the last position.
+and then from fresh fits of the last position, each made after a walk of length
+WALK_LENGTH along the solution set of positions 1..m-1 (attempts from one point
+tend to end at one near-miss).
 
-Measured (benchmarks/bench_hand.py, README "Large trees"): on the hand every start
-reaches position 26; there the path onto C meets a pinch of C, and LM mostly
+Measured (benchmarks/bench_hand.py, README "Large trees"): on the hand most starts
+reach position 26; there the path onto C meets a pinch of C, and LM mostly
 stops at near-misses but now and then reaches a root; on the Table 5 task every
 start converges, far more slowly than the default ``oriented``.
 """
@@ -44,7 +46,7 @@ import zlib
 import numpy as np
 
 from . import dualquat as dq
-from .sparse import bordered_solver, min_norm_solver, square_solver
+from .sparse import bordered_solver, matvec, min_norm_solver, square_solver
 from .tracking import blend, follow
 
 FIT_TRIES = 4          # initial values for the fit of a new position (the best is kept)
@@ -53,6 +55,7 @@ SWEEP_STEPS = 300      # pseudo-arclength steps along the last stage's curve, ea
 SWEEP_STEP = 0.2       # largest step along it (unknowns are angles and O(1) lines)
 FINAL_TRIES = 10       # Levenberg-Marquardt attempts where the last stage's sweep finds nothing
 FINAL_ITERATIONS = 200  # accepted steps per attempt (the hand's roots, where traced: 130-140)
+WALK_LENGTH = 6.0      # how far each further attempt first moves along the solution set
 
 
 class Stages:
@@ -170,6 +173,38 @@ class Stages:
         x, t = follow(x, correct, step=0.05, max_step=0.25, min_step=1e-7, grow=1.6, fast=2,
                       time_limit=time_limit, max_steps=max_steps)
         return x if t >= 1.0 else None
+
+    def walk(self, x, k: int, rng, length: float = WALK_LENGTH, step: float = 0.1):
+        """A root of positions 1..k about ``length`` away from ``x`` along their solution
+        set, in a random direction kept straight: each step is the previous direction
+        projected onto the tangent space (``v - A^+ A v``), then the minimum-norm corrector."""
+        rows, cols, solve = self.solver(k)
+        v = rng.normal(size=len(cols))
+        v /= np.linalg.norm(v)
+        walked, h = 0.0, step
+        while walked < length and h > 1e-4:
+            r, J = self.system.jacobian(x, self.task)
+            full = np.zeros(len(x))
+            full[cols] = v
+            Av = np.zeros(J.size1())
+            Av[rows] = matvec(J, full)[rows]
+            t = v + np.asarray(solve(J, Av)).ravel()
+            if not np.linalg.norm(t) > 1e-12:
+                break
+            t /= np.linalg.norm(t)
+            y = x.copy()
+            y[cols] += h * t
+            for _ in range(6):
+                r, J = self.system.jacobian(y, self.task)
+                r = np.asarray(r).ravel()
+                if not np.all(np.isfinite(r[rows])) or np.max(np.abs(r[rows])) < 1e-10:
+                    break
+                y[cols] += np.asarray(solve(J, r)).ravel()
+            if np.all(np.isfinite(r[rows])) and np.max(np.abs(r[rows])) < 1e-10:
+                x, v, walked, h = y, t, walked + h, min(step, 1.5 * h)
+            else:
+                h *= 0.5
+        return x
 
     def _residual(self, x) -> np.ndarray:
         return np.asarray(self.system.residual(x, self.task)).ravel()
@@ -303,9 +338,10 @@ class Stages:
         if self.final is None:
             return done(reached, [])
         # Levenberg-Marquardt from the best point so far, then from fresh fits of the last
-        # position: on the hand most attempts stop at near-misses (local minima of |r|,
-        # where J is singular), about one in 15 reaches a root, and an attempt costs
-        # less than the stages before it
+        # position after a walk along the solution set of positions 1..m-1: on the hand
+        # most attempts stop at near-misses (local minima of |r|, where J is singular) and
+        # attempts from one point tend to stop at the same one; an attempt costs less
+        # than the stages before it
         best = None
         for attempt in range(FINAL_TRIES):
             if attempt and time.perf_counter() - t0 > time_limit:
@@ -321,7 +357,8 @@ class Stages:
 
     def final_attempt(self, x, rng, y=None):
         """One Levenberg-Marquardt attempt at the whole system from ``y``, or from a fresh
-        fit of the last position to the root ``x`` of positions 1..m-1: (x, r)."""
+        fit of the last position at a walk away from the root ``x`` of positions
+        1..m-1: (x, r)."""
         if y is None:
-            y = self.fit(x, self.m, rng)[0]
+            y = self.fit(self.walk(x, self.m - 1, rng), self.m, rng)[0]
         return self.final(y, max_iter=FINAL_ITERATIONS)
