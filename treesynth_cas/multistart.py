@@ -540,8 +540,8 @@ class _Collector:
 
 def default_method(system) -> str:
     """``oriented`` up to DENSE_LIMIT unknowns, ``staged`` above, by measurement: on the
-    Table 5 task (48 unknowns) ``oriented`` finds all 8 solutions about 200x faster; on
-    the hand (832) it solves none of 5 tasks, ``staged`` 4 (benchmarks/results/hand.json)."""
+    Table 5 task (48 unknowns) ``oriented`` finds all 8 solutions about 240x faster; on
+    the hand (832) it solves none of 5 tasks, ``staged`` 5 (benchmarks/results/hand.json)."""
     return "oriented" if system.layout.n_x <= DENSE_LIMIT else "staged"
 
 
