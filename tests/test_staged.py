@@ -33,12 +33,17 @@ def test_every_stage_below_m_is_underdetermined(topology, m):
     assert len(rows) == len(cols) == s.layout.n_x
 
 
-def test_a_stage_reaches_its_positions_and_keeps_the_earlier_ones():
-    s = compile("3R-(4R,5R)", 9)
-    c, _ = prepare(s, "staged")
-    _, poses = feasible_task(c, seed=2)
+@pytest.fixture(scope="module")
+def two_fingers():
+    """3R-(4R,5R) at 9 positions, a feasible task, its generating mechanism, the stages."""
+    c, _ = prepare(compile("3R-(4R,5R)", 9), "staged")
+    x, poses = feasible_task(c, seed=2)
     task = c.task_vector(poses)
-    st = Stages(c, task)
+    return c, x, task, Stages(c, task)
+
+
+def test_a_stage_reaches_its_positions_and_keeps_the_earlier_ones(two_fingers):
+    c, _, task, st = two_fingers
     x = initial_point(c, 0, 0, 0.3)
     rng = np.random.default_rng(0)
     for k in range(2, 6):
@@ -51,12 +56,8 @@ def test_a_stage_reaches_its_positions_and_keeps_the_earlier_ones():
         x = z
 
 
-def test_a_walk_stays_on_the_solution_set_and_goes_the_distance():
-    s = compile("3R-(4R,5R)", 9)
-    c, _ = prepare(s, "staged")
-    x, poses = feasible_task(c, seed=2)
-    task = c.task_vector(poses)
-    st = Stages(c, task)
+def test_a_walk_stays_on_the_solution_set_and_goes_the_distance(two_fingers):
+    c, x, task, st = two_fingers
     rows, cols = st.active(5)
     a = st.walk(x, 5, np.random.default_rng(0), length=2.0)
     b = st.walk(x, 5, np.random.default_rng(1), length=2.0)
