@@ -182,13 +182,13 @@ class Stages:
         v = rng.normal(size=len(cols))
         v /= np.linalg.norm(v)
         walked, h = 0.0, step
+        Jx = self.system.jacobian(x, self.task)[1]
         while walked < length and h > 1e-4:
-            r, J = self.system.jacobian(x, self.task)
             full = np.zeros(len(x))
             full[cols] = v
-            Av = np.zeros(J.size1())
-            Av[rows] = matvec(J, full)[rows]
-            t = v + np.asarray(solve(J, Av)).ravel()
+            Av = np.zeros(Jx.size1())
+            Av[rows] = matvec(Jx, full)[rows]
+            t = v + np.asarray(solve(Jx, Av)).ravel()
             if not np.linalg.norm(t) > 1e-12:
                 break
             t /= np.linalg.norm(t)
@@ -201,7 +201,8 @@ class Stages:
                     break
                 y[cols] += np.asarray(solve(J, r)).ravel()
             if np.all(np.isfinite(r[rows])) and np.max(np.abs(r[rows])) < 1e-10:
-                x, v, walked, h = y, t, walked + h, min(step, 1.5 * h)
+                # J was evaluated at y: the tangent of the next step needs no new one
+                x, Jx, v, walked, h = y, J, t, walked + h, min(step, 1.5 * h)
             else:
                 h *= 0.5
         return x
