@@ -215,3 +215,21 @@ def test_solve_warns_on_other_positions(tmp_path, capsys):
     captured = capsys.readouterr()
     assert "the task has 4 positions and the topology takes m = 3" in captured.err
     assert "APPROXIMATE" in captured.out
+
+
+def test_version_and_a_single_start(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["--version"])
+    assert info.value.code == 0 and capsys.readouterr().out.startswith("treesynth_cas ")
+    assert main(["solve", "--starts", "1", "--jobs", "1"]) == 0
+    assert "from 1 starts" in capsys.readouterr().out
+
+
+def test_long_topologies_get_short_file_names(tmp_path, capsys):
+    from treesynth_cas.equations import C_NAME_CHARS, c_name
+    text = "R-(" + ",".join(["R"] * 40) + ")"
+    name = c_name(text, 2)
+    assert len(name) <= len("treesynth__m2") + C_NAME_CHARS and name.startswith("treesynth_Ro")
+    assert c_name(text.replace("R)", "P)"), 2) != name
+    assert main(["compile", text, "-m", "2", "-o", str(tmp_path)]) == 0
+    assert (tmp_path / f"{name}.so").exists()

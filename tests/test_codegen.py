@@ -106,3 +106,99 @@ def test_embedding_example(built, tmp_path, shared_data, table5, table6):
 def test_load_without_manifest(tmp_path):
     with pytest.raises(FileNotFoundError, match="treesynth compile"):
         load(tmp_path)
+
+
+# -- a damaged cache is rebuilt, never loaded ---------------------------------------------
+
+def _damage(d: Path, how: str, name: str):
+    so, man = d / f"{name}.so", d / "manifest.json"
+    if how == "truncated so":
+        so.write_bytes(so.read_bytes()[:4096])
+    elif how == "garbage so":
+        so.write_bytes(b"\x7fELF" + b"\0" * 5000)
+    elif how == "so missing":
+        so.unlink()
+    elif how == "manifest edited":
+        m = json.loads(man.read_text())
+        m["x_names"] = m["x_names"][::-1]
+        man.write_text(json.dumps(m))
+    elif how == "manifest garbage":
+        man.write_text("{not json")
+    elif how == "hashes removed":
+        m = json.loads(man.read_text())
+        del m["sha256"]
+        man.write_text(json.dumps(m))
+
+
+@needs_cc
+@pytest.mark.parametrize("how", ["truncated so", "garbage so", "so missing", "manifest edited",
+                                 "manifest garbage", "hashes removed"])
+def test_a_damaged_build_is_found_and_rebuilt(how, tmp_path):
+    from treesynth_cas.codegen import damaged
+    s = compile("RR")
+    first = generate(s, tmp_path)
+    _damage(tmp_path, how, s.name)
+    if how in ("truncated so", "garbage so", "so missing", "hashes removed"):
+        assert damaged(tmp_path, json.loads((tmp_path / "manifest.json").read_text()))
+        with pytest.raises(ValueError, match="damaged"):
+            load(tmp_path)             # never handed to the dynamic loader
+    again = generate(s, tmp_path)
+    assert not again.skipped or how == "manifest edited"
+    if how == "manifest edited":       # the hash still matches: load finds the layout wrong
+        with pytest.raises(ValueError, match="layout does not match"):
+            load(tmp_path)
+        again = generate(s, tmp_path, force=True)
+    assert damaged(tmp_path, again.manifest) is None
+    assert again.manifest["sha256"] == first.manifest["sha256"] or how != "truncated so"
+    x = np.zeros(s.layout.n_x)
+    t = np.zeros(s.layout.n_task)
+    assert np.allclose(load(tmp_path).residual(x, t), s.residual(x, t))
+
+
+@needs_cc
+def test_solve_rebuilds_a_truncated_library(tmp_path):
+    """In a process of its own: a truncated library that got loaded would end it (SIGBUS)."""
+    import os
+    import sys
+    env = dict(os.environ, TREESYNTH_CACHE=str(tmp_path / "cache"))
+    run = [sys.executable, "-m", "treesynth_cas.cli", "solve", "--starts", "16", "--jobs", "1"]
+    assert subprocess.run(run, env=env, capture_output=True, timeout=300).returncode == 0
+    (entry,) = (tmp_path / "cache").iterdir()
+    _damage(entry, "truncated so", entry.name)
+    res = subprocess.run(run, env=env, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    assert "16 starts" in res.stdout and "warning" not in res.stderr
+    from treesynth_cas.codegen import damaged
+    assert damaged(entry, json.loads((entry / "manifest.json").read_text())) is None
+
+
+@needs_cc
+@pytest.mark.parametrize("how", ["manifest edited", "manifest garbage", "garbage so"])
+def test_the_solvers_cache_rebuilds_a_damaged_entry(how, tmp_path, monkeypatch):
+    import warnings
+    from treesynth_cas.codegen import cache_dir, damaged
+    from treesynth_cas.multistart import prepare
+    monkeypatch.setenv("TREESYNTH_CACHE", str(tmp_path))
+    s = compile("RR")
+    prepare(s)
+    _damage(cache_dir(s), how, s.name)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")          # no fallback to the slow path
+        compiled, _ = prepare(s)
+    assert compiled.library and damaged(cache_dir(s), compiled.manifest) is None
+
+
+def test_no_compiler_falls_back_with_a_warning(tmp_path, capsys, monkeypatch):
+    from treesynth_cas.cli import main
+    monkeypatch.setenv("TREESYNTH_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
+    assert main(["solve", "--starts", "8", "--jobs", "1"]) == 0
+    err = capsys.readouterr().err
+    assert "warning: cannot use compiled C" in err and "no C compiler" in err
+    assert "SX virtual machine" in err and len(err.strip().splitlines()) == 1
+
+
+def test_cc_may_carry_flags(tmp_path, monkeypatch):
+    from treesynth_cas.codegen import compiler_command
+    monkeypatch.setenv("CC", "gcc -O0")
+    assert compiler_command("n")[:3] == ["gcc", "-O0", "-O2"]

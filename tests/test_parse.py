@@ -3,6 +3,7 @@ from hypothesis import given, settings, strategies as st
 
 from treesynth_cas import TopologyError, parse
 from treesynth_cas.joints import LETTERS
+from treesynth_cas.parse import MAX_JOINTS
 from treesynth_cas.topology import format_topology
 
 DESIGN_EXAMPLES = ["R", "RR", "2R", "PR-(R,P)", "RR-(RR,R,R)", "2R-(2R,R,R)",
@@ -110,6 +111,11 @@ trees = st.one_of(_trees(3), st.lists(_trees(2), min_size=2, max_size=3).map(
 @given(trees)
 @settings(max_examples=200, deadline=None)
 def test_random_trees_round_trip(text):
+    joints = sum(c.isalpha() for c in text)
+    if joints > MAX_JOINTS:     # the bound is a clean error, never a deep failure
+        with pytest.raises(TopologyError, match=f"more than {MAX_JOINTS} joints"):
+            parse(text)
+        return
     t = parse(text)
     again = parse(format_topology(t))
     assert again == t

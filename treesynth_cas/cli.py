@@ -1,18 +1,25 @@
 """The ``treesynth`` command: a thin layer over the pipeline's Python API.
 
-Every expected failure (a bad topology, a bad task file, a wrong option)
-becomes one message on stderr and exit status 2, never a traceback.
+Every expected failure (a bad topology, a bad task file, a wrong option, an
+output that cannot be written) becomes one message on stderr and exit status 2,
+never a traceback.  SIGINT and SIGTERM stop a command cleanly: ``solve`` keeps and
+writes what it found, and the exit status is 128 + the signal.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
+import signal
 import sys
 import time
+import warnings
 from pathlib import Path
 
+from . import interrupt
 from . import topology as topo
+from .files import FileError, TreesynthWarning, check_writable, write_json
 from .parse import TopologyError
 
 EXAMPLE_TOPOLOGY = "3R-(4R,4R,5R,5R,5R)"
@@ -118,7 +125,12 @@ def _describe_analysis(a) -> str:
 
 def cmd_analyze(args) -> int:
     from .counts import analyze
-    a = analyze(topo.parse(args.topology))
+    try:
+        a = analyze(topo.parse(args.topology))
+    except ValueError as err:
+        if isinstance(err, TopologyError):
+            raise
+        raise UsageError(str(err)) from None
     print(json.dumps(a.to_dict(), indent=2) if args.json else _describe_analysis(a))
     return 0
 
@@ -131,21 +143,29 @@ def _compile(topology: str, m):
         raise UsageError(str(err)) from None
 
 
+def _writable(path):
+    try:
+        return check_writable(path)
+    except FileError as err:
+        raise UsageError(str(err)) from None
+
+
 def cmd_task(args) -> int:
     import numpy as np
     from . import task as tasks
+    out = Path(args.output)
+    mech = out.with_name(out.stem + ".mechanism.json")
+    _writable(args.output), _writable(mech)      # the text as given: "out/" names a folder
     system = _compile(args.topology, args.m)
     x, poses = tasks.feasible_task(system, seed=args.seed, scale=args.scale)
-    out = Path(args.output)
-    tasks.write_json(out, tasks.task_dict(
+    write_json(out, tasks.task_dict(
         str(system.topology), poses,
         source=f"treesynth task --seed {args.seed} --scale {args.scale}: poses of a random "
                f"mechanism, written beside it as {out.stem}.mechanism.json"))
     r, J = system.jacobian(x, system.task_vector(poses))
     J = np.asarray(J.full())
     cond = float(np.linalg.cond(J)) if system.square else None
-    mech = out.with_name(out.stem + ".mechanism.json")
-    tasks.write_json(mech, tasks.solutions_dict(str(system.topology), system.m, [{
+    write_json(mech, tasks.solutions_dict(str(system.topology), system.m, [{
         "residual": float(np.abs(np.asarray(r)).max()), "jacobian_condition": cond,
         "joints": system.mechanism(x)}]))
     print(f"wrote {out} ({system.topology}, {system.m} positions, end-effectors "
@@ -156,10 +176,16 @@ def cmd_task(args) -> int:
 def cmd_compile(args) -> int:
     import shlex
     from .codegen import BuildError, generate
-    system = _compile(args.topology, args.m)
-    cflags = shlex.split(args.cflags) if args.cflags else ["-O2"]
     try:
-        b = generate(system, args.output, cflags=cflags, force=args.force)
+        cflags = shlex.split(args.cflags) if args.cflags is not None else ["-O2"]
+    except ValueError as err:
+        raise UsageError(f"--cflags {args.cflags!r}: {err}") from None
+    out = Path(args.output)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"{args.output}: is a file; -o names the directory to write")
+    system = _compile(args.topology, args.m)
+    try:
+        b = generate(system, out, cflags=cflags, force=args.force)
     except BuildError as err:
         raise UsageError(str(err)) from None
     man = b.manifest
@@ -248,62 +274,107 @@ class _Progress:
         self.stream.write("\n")
 
 
+def _fallback_write(asked, data) -> Path | None:
+    """Where the results go when the asked file cannot be written at the end: beside it
+    under another name, then in the current directory, then in the temporary directory."""
+    import tempfile
+    name = f"{Path(asked).stem or 'solutions'}.{time.strftime('%Y%m%d-%H%M%S')}.json"
+    for folder in (Path(asked).parent, Path.cwd(), Path(tempfile.gettempdir())):
+        try:
+            write_json(folder / name, data)
+            return folder / name
+        except FileError:
+            continue
+    return None
+
+
+class _Checkpoint:
+    """Writes what a run knows whenever it finds a new solution: a process killed
+    outright (SIGKILL, power) leaves the file as of its last find."""
+
+    def __init__(self, path):
+        self.path, self.failed = path, False
+
+    def __call__(self, solutions):
+        if self.failed:
+            return
+        try:
+            write_json(self.path, solutions.to_dict())
+        except FileError as err:
+            self.failed = True
+            warnings.warn(TreesynthWarning(f"{err}; will try again at the end"))
+
+
 def cmd_solve(args) -> int:
-    from .multistart import solve
-    from .task import builtin_task, write_json
+    from .task import builtin_task
     if args.topology and not args.task:
         if args.topology.endswith(".json"):
             args.topology, args.task = None, args.topology
         else:
             raise UsageError("give TOPOLOGY and TASK.json, or a task file alone, or nothing "
                              "(the paper's Table 5 task)")
+    if args.output is not None:
+        _writable(args.output)          # before the run, not after minutes of it
     if args.task:
         task = _load_task(args.task, args.topology)
     else:
         task = builtin_task()
     system = _system_for(task, task.topology)
+    # from here on a signal stops the run, and the results are written and shown whatever
+    # arrives meanwhile: the run takes its signals itself, a later one is only noted
+    with interrupt.deferred(swallow=True) as late:
+        status, out, wrote = _solve_and_write(args, system, task)
+    if out.stopped == "interrupted" or late.signum:
+        signum = out.signal or late.signum or signal.SIGINT
+        print(f"stopped by {signal.Signals(signum).name}: the solutions found so far are above"
+              + (f" and in {wrote}" if wrote else ""), file=sys.stderr)
+        return 128 + signum
+    if out.stopped == "workers died":
+        print("stopped: worker processes kept dying; the solutions found so far are above"
+              + (f" and in {wrote}" if wrote else ""), file=sys.stderr)
+        return 1
+    return status
+
+
+def _solve_and_write(args, system, task):
+    from .multistart import solve
     progress = _Progress(args.starts, sys.stderr) if sys.stderr.isatty() else None
     out = solve(system, task, starts=args.starts, time_limit=args.time_limit,
                 until_distinct=args.until_distinct, jobs=args.jobs, seed=args.seed,
-                method=args.method, progress=progress)
+                method=args.method, progress=progress,
+                checkpoint=_Checkpoint(args.output) if args.output else None)
     if progress:
         progress.close()
+    status, wrote = 0, None
     if args.output:
-        write_json(args.output, out.to_dict())
+        data = out.to_dict()
+        try:
+            write_json(args.output, data)
+            wrote = args.output
+        except FileError as err:
+            status = 1
+            where = _fallback_write(args.output, data)
+            print(f"treesynth solve: {err}; " + (f"the solutions are in {where} instead"
+                                                 if where else "the solutions are printed below"),
+                  file=sys.stderr)
+            wrote = where
     print(_describe_solutions(out))
-    if args.output:
-        print(f"\nwrote {len(out)} solution(s) to {args.output}")
-    if out.stopped == "interrupted":
-        print("interrupted: the solutions found so far are above"
-              + (f" and in {args.output}" if args.output else ""), file=sys.stderr)
-        return 130
-    return 0
+    if wrote:
+        print(f"\nwrote {len(out)} solution(s) to {wrote}")
+    return status, out, wrote
 
 
 def cmd_check(args) -> int:
     from .multistart import verify
-    from .task import SOLUTIONS_FORMAT, read_json
+    from .task import TaskError, load_solutions
     task = _load_task(args.task, args.topology)
     system = _compile(args.topology, task.m)
     try:
-        data = read_json(args.solutions, "solutions file")
-    except ValueError as err:
+        xs = load_solutions(args.solutions, system)
+    except TaskError as err:
         raise UsageError(str(err)) from None
-    if data.get("format") != SOLUTIONS_FORMAT:
-        raise UsageError(f"{args.solutions}: format is {data.get('format')!r}, expected "
-                         f"{SOLUTIONS_FORMAT!r}")
-    if topo.parse(data.get("topology", args.topology)) != system.topology:
-        raise UsageError(f"{args.solutions}: the solutions are for {data.get('topology')}, "
-                         f"not {system.topology}")
-    sols = data.get("solutions")
-    if not isinstance(sols, list):
-        raise UsageError(f"{args.solutions}: 'solutions' must be a list")
     failed = 0
-    for n, sol in enumerate(sols, start=1):
-        try:
-            x = system.x_from_mechanism(sol["joints"])
-        except (KeyError, TypeError, ValueError) as err:
-            raise UsageError(f"{args.solutions}: solution {n}: {err}") from None
+    for n, x in enumerate(xs, start=1):
         v = verify(system, task.poses, x)
         failed += not v["verified"]
         cond = v["jacobian_condition"]
@@ -316,23 +387,77 @@ def cmd_check(args) -> int:
             print(f"  {ee}: {row}")
         if not v["verified"]:
             print(f"  worst: {worst[0][0]} at position {worst[0][1]} ({worst[1]:.2e})")
-    print(f"{len(sols) - failed} of {len(sols)} solution(s) verified (residual <= 1e-10, "
+    print(f"{len(xs) - failed} of {len(xs)} solution(s) verified (residual <= 1e-10, "
           "nonsingular Jacobian)")
     return 0 if failed == 0 else 1
 
 
+def _whole(lo: int, hi: int, what: str):
+    """An argparse type: a whole number from lo to hi, said in the message."""
+    def parse(text: str) -> int:
+        t = text.strip()
+        if len(t.lstrip("+-")) > 20:
+            raise argparse.ArgumentTypeError(f"{what} from {lo} to {hi}, not a number of "
+                                             f"{len(t)} characters")
+        try:
+            v = int(t)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"{what} from {lo} to {hi}, not {v}")
+        return v
+    return parse
+
+
+def _positive(hi: float, what: str):
+    """An argparse type: a finite number > 0 and at most hi."""
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+        if not (math.isfinite(v) and 0 < v <= hi):
+            raise argparse.ArgumentTypeError(f"{what} above 0 and at most {hi:g}, not {text!r}")
+        return v
+    return parse
+
+
+def _nonempty(what: str):
+    def parse(text: str) -> str:
+        if not text.strip():
+            raise argparse.ArgumentTypeError(f"{what} is empty")
+        return text
+    return parse
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with its errors in one line (the usage is one --help away)."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    from . import __version__
+    from .parse import MAX_JOINTS
+    from .task import MAX_POSITIONS
+    p = _Parser(
         prog="treesynth",
         description="Kinematic synthesis of tree-topology articulated systems "
-                    "(Simo-Serra & Perez-Gracia), compiled to CasADi.")
+                    "(Simo-Serra & Perez-Gracia), compiled to CasADi.",
+        epilog="Exit status: 0 done; 1 a check failed or the output had to go elsewhere; 2 bad "
+               "input (one message says what and where); 128 + N stopped by signal N (what was "
+               "found is kept). Put -- before a topology that starts with '-'. "
+               f"Bounds: {MAX_JOINTS} joints, {MAX_POSITIONS} positions.")
+    p.add_argument("--version", action="version", version=f"treesynth_cas {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     sp = sub.add_parser("parse", help="parse a topology and show its rooted tree and matrices")
     sp.add_argument("topology", nargs="?", default=EXAMPLE_TOPOLOGY,
                     help=f"topology text, e.g. 'RR-(RR,R,R)' (default: the paper's hand "
                          f"{EXAMPLE_TOPOLOGY})")
-    sp.add_argument("--root", metavar="EJ", help="re-root the tree at end-effector EJ (Eq. 1)")
+    sp.add_argument("--root", metavar="EJ", type=_nonempty("--root"),
+                    help="re-root the tree at end-effector EJ (Eq. 1)")
     sp.add_argument("--json", action="store_true", help="print a JSON object instead of text")
     sp.set_defaults(func=cmd_parse)
 
@@ -342,28 +467,23 @@ def build_parser() -> argparse.ArgumentParser:
     sa.add_argument("--json", action="store_true", help="print a JSON object instead of text")
     sa.set_defaults(func=cmd_analyze)
 
-    def positions(text):
-        try:
-            m = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
-        if m < 2:
-            raise argparse.ArgumentTypeError(f"at least 2 positions, not {m}")
-        return m
+    positions = _whole(2, MAX_POSITIONS, "positions")
+    seed = _whole(0, 2 ** 63 - 1, "a seed")
+    output = _nonempty("the output name")
 
     st = sub.add_parser("task", help="a random feasible task: a random mechanism's poses")
     st.add_argument("topology")
     st.add_argument("-m", type=positions, help="positions (default: the derived m)")
-    st.add_argument("--seed", type=int, default=0)
-    st.add_argument("--scale", type=float, default=1.0,
+    st.add_argument("--seed", type=seed, default=0)
+    st.add_argument("--scale", type=_positive(1e4, "a scale"), default=1.0,
                     help="size of the box the joint axes and poses are drawn in (default 1)")
-    st.add_argument("-o", "--output", required=True, help="task file to write")
+    st.add_argument("-o", "--output", type=output, required=True, help="task file to write")
     st.set_defaults(func=cmd_task)
 
     sc = sub.add_parser("compile", help="generate and build C for the design equations")
     sc.add_argument("topology")
     sc.add_argument("-m", type=positions, help="positions (default: the derived m)")
-    sc.add_argument("-o", "--output", required=True, help="directory to write")
+    sc.add_argument("-o", "--output", type=output, required=True, help="directory to write")
     sc.add_argument("--cflags", help="compiler flags (default: -O2)")
     sc.add_argument("--force", action="store_true", help="regenerate even if up to date")
     sc.set_defaults(func=cmd_compile)
@@ -372,18 +492,23 @@ def build_parser() -> argparse.ArgumentParser:
                                       "(default: the paper's Table 5 task)")
     so.add_argument("topology", nargs="?", help="topology (default: the task file's)")
     so.add_argument("task", nargs="?", help="task file (default: the paper's Table 5 task)")
-    so.add_argument("--starts", type=positions, default=256, help="random starts (default 256)")
-    so.add_argument("--time-limit", type=float, metavar="S", help="stop after S seconds")
-    so.add_argument("--until-distinct", type=int, metavar="K",
-                    help="stop once K distinct solutions are known")
-    so.add_argument("--jobs", type=int, help="processes (default: every core)")
-    so.add_argument("--seed", type=int, default=0)
+    so.add_argument("--starts", type=_whole(1, 10 ** 9, "starts"), default=256,
+                    help="random starts (default 256)")
+    so.add_argument("--time-limit", type=_positive(1e7, "a time limit"), metavar="S",
+                    help="stop after S seconds (also inside a start)")
+    so.add_argument("--until-distinct", type=_whole(1, 10 ** 6, "a number of solutions"),
+                    metavar="K", help="stop once K distinct solutions are known")
+    so.add_argument("--jobs", type=_whole(1, 256, "processes"),
+                    help="processes (default: every core; 1 runs in this process)")
+    so.add_argument("--seed", type=seed, default=0)
     so.add_argument("--method", choices=["auto", "oriented", "lm", "ipopt", "continuation", "staged"],
                     default="auto",
                     help="local method (default auto: oriented -- LM on the rotations first, then "
                          "on everything -- up to 400 unknowns, staged -- position by position "
                          "through underdetermined systems -- above; each measured best there)")
-    so.add_argument("-o", "--output", help="solutions file to write (written whole or not at all)")
+    so.add_argument("-o", "--output", type=output,
+                    help="solutions file to write (written whole or not at all; checked before "
+                         "the run, rewritten as solutions are found)")
     so.set_defaults(func=cmd_solve)
 
     ck = sub.add_parser("check", help="verify a solutions file against a task")
@@ -394,24 +519,68 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _os_error(err: OSError) -> str:
+    what = err.strerror or str(err)
+    return f"{err.filename}: {what}" if err.filename else what
+
+
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
+    # the handlers and the warning hook are the command's: a caller's come back after
+    code = None
     try:
+        with interrupt.watching(), warnings.catch_warnings():
+            code = _main(argv)
+    except KeyboardInterrupt as err:        # as the command ends: its work is done
+        if code is None:
+            code = 128 + getattr(err, "signum", signal.SIGINT)
+    return code
+
+
+def _interrupted(command: str, signum: int) -> int:
+    print(f"\n{command}: interrupted ({signal.Signals(signum).name})", file=sys.stderr)
+    return 128 + signum
+
+
+def _main(argv) -> int:
+    command = "treesynth"
+    try:
+        args = build_parser().parse_args(argv)
+        command = f"treesynth {args.command}"
+
+        def show(message, category, filename, lineno, file=None, line=None):
+            print(f"{command}: warning: {message}", file=sys.stderr)
+        warnings.showwarning = show
+        warnings.simplefilter("always", TreesynthWarning)
         return args.func(args)
-    except TopologyError as err:
-        print(f"treesynth {args.command}: {err}", file=sys.stderr)
+    except (TopologyError, UsageError, FileError) as err:
+        print(f"{command}: {err}", file=sys.stderr)
         return 2
-    except UsageError as err:
-        print(f"treesynth {args.command}: {err}", file=sys.stderr)
-        return 2
+    except KeyboardInterrupt as err:
+        return _interrupted(command, getattr(err, "signum", signal.SIGINT))
     except BrokenPipeError:
         import os
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second complaint at exit
         return 0
     except OSError as err:
-        print(f"treesynth {args.command}: {err.filename or ''}: {err.strerror}", file=sys.stderr)
+        print(f"{command}: {_os_error(err)}", file=sys.stderr)
         return 2
+    except MemoryError:
+        print(f"{command}: out of memory", file=sys.stderr)
+        return 1
+    except Exception:
+        if interrupt.requested() is None:   # else a signal that struck inside a C extension
+            raise
+        return _interrupted(command, interrupt.requested())
+
+
+def console() -> None:
+    """The ``treesynth`` command.  Signals are ignored outside :func:`main`, which
+    installs its own handlers while it runs: a Ctrl-C pressed as the process ends has
+    nothing left to stop and must not turn a clean exit into a traceback."""
+    for s in interrupt.SIGNALS:
+        signal.signal(s, signal.SIG_IGN)
+    sys.exit(main())
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    console()

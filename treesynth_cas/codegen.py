@@ -23,6 +23,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import shlex
 import shutil
 import subprocess
 import tempfile
@@ -33,7 +34,7 @@ from pathlib import Path
 import casadi as ca
 
 from . import __version__
-from .task import write_json
+from .files import write_json
 
 MANIFEST_FORMAT = "treesynth-manifest/1"
 DEFAULT_CFLAGS = ("-O2",)
@@ -50,7 +51,13 @@ def compiler_command(name: str, cflags=DEFAULT_CFLAGS, cc: str = None) -> list:
     """The build line, run inside the output directory: the generated code and the
     Levenberg-Marquardt loop of ``c/lm.c`` (symbol ``NAME_lm``) in one library."""
     cc = cc or os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc") or "cc"
-    return [cc, *cflags, "-fPIC", "-shared", f"-DTS_NAME={name}", f"{name}.c", "lm.c",
+    try:
+        cc_words = shlex.split(cc)       # CC="gcc -O0", as make reads it
+    except ValueError as err:
+        raise BuildError(f"CC={cc!r} cannot be split into words: {err}") from None
+    if not cc_words:
+        raise BuildError("CC is empty")
+    return [*cc_words, *cflags, "-fPIC", "-shared", f"-DTS_NAME={name}", f"{name}.c", "lm.c",
             "-o", f"{name}.so", "-lm"]
 
 
@@ -86,6 +93,42 @@ def content_hash(system, command: list) -> str:
     return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()
 
 
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def damaged(directory, manifest: dict) -> str | None:
+    """Why a generated directory cannot be used as its manifest describes it (a file
+    missing, or its content not the one the manifest recorded), or None.  A truncated
+    shared library would crash the process that loads it (SIGBUS), so it is checked
+    before every load."""
+    d = Path(directory)
+    files, sums = manifest.get("files"), manifest.get("sha256")
+    if not isinstance(files, dict) or not isinstance(sums, dict):
+        return "the manifest lists no files with their content hashes"
+    for key, name in files.items():
+        if not isinstance(name, str) or os.sep in name or name.startswith("."):
+            return f"the manifest names an odd file {name!r}"
+        path = d / name
+        if not path.is_file():
+            return f"{name} is missing"
+        if sums.get(key) != _sha256(path):
+            return f"{name} is not the file that was built (its content hash differs)"
+    return None
+
+
+def _read_manifest(mpath: Path) -> dict:
+    try:
+        man = json.loads(mpath.read_text())
+    except (OSError, UnicodeDecodeError, ValueError):
+        return {}
+    return man if isinstance(man, dict) else {}
+
+
 @dataclass
 class Build:
     directory: Path
@@ -101,11 +144,8 @@ def generate(system, directory, cflags=DEFAULT_CFLAGS, cc: str = None, force: bo
     digest = content_hash(system, command)
     mpath = d / "manifest.json"
     if not force and mpath.exists():
-        try:
-            old = json.loads(mpath.read_text())
-        except (OSError, json.JSONDecodeError):
-            old = {}
-        if old.get("hash") == digest and all((d / f).exists() for f in old.get("files", {}).values()):
+        old = _read_manifest(mpath)
+        if old.get("hash") == digest and damaged(d, old) is None:
             return Build(d, old, True)
 
     d.mkdir(parents=True, exist_ok=True)
@@ -148,6 +188,7 @@ def generate(system, directory, cflags=DEFAULT_CFLAGS, cc: str = None, force: bo
         "hash": digest,
         "versions": {"treesynth_cas": __version__, "casadi": ca.__version__},
         "files": files,
+        "sha256": {key: _sha256(d / f) for key, f in files.items()},
         "c_bytes": (d / files["c"]).stat().st_size,
         "seconds": {"generate": round(t_gen, 3), "compile": round(t_cc, 3)},
         "functions": {**_functions_info(system), "lm": {
@@ -172,20 +213,30 @@ def load(directory, prefer: str = "so"):
     mpath = d / "manifest.json"
     if not mpath.exists():
         raise FileNotFoundError(f"{d}: no manifest.json; run `treesynth compile` first")
-    man = json.loads(mpath.read_text())
+    man = _read_manifest(mpath)
     if man.get("format") != MANIFEST_FORMAT:
         raise ValueError(f"{mpath}: not a treesynth manifest")
-    t = parse_topology(man["topology"])
-    layout = _layout(t, man["m"])
-    if (layout.x_names, layout.task_names, layout.r_names) != (
-            man["x_names"], man["task_names"], man["r_names"]):
+    why = damaged(d, man)
+    if why:
+        raise ValueError(f"{d}: damaged: {why}; regenerate it with `treesynth compile --force`")
+    try:
+        t = parse_topology(man["topology"])
+        layout = _layout(t, man["m"])
+        names = (man["x_names"], man["task_names"], man["r_names"])
+    except (KeyError, TypeError, ValueError) as err:
+        raise ValueError(f"{mpath}: not a usable manifest ({err})") from None
+    if (layout.x_names, layout.task_names, layout.r_names) != names:
         raise ValueError(f"{mpath}: its layout does not match this version of treesynth_cas; "
                          "regenerate it with `treesynth compile`")
-    if prefer == "so":
-        so = str((d / man["files"]["so"]).resolve())
-        fns = [ca.external(man["functions"][k]["symbol"], so) for k in ("residual", "jacobian", "fk")]
-    else:
-        fns = ca.FileDeserializer(str(d / man["files"]["casadi"])).unpack()
+    try:
+        if prefer == "so":
+            so = str((d / man["files"]["so"]).resolve())
+            fns = [ca.external(man["functions"][k]["symbol"], so)
+                   for k in ("residual", "jacobian", "fk")]
+        else:
+            fns = ca.FileDeserializer(str(d / man["files"]["casadi"])).unpack()
+    except (RuntimeError, KeyError, TypeError) as err:
+        raise ValueError(f"{d}: cannot load the compiled functions ({str(err)[:300]})") from None
     system = DesignSystem(t, man["m"], layout, *fns, counts=None, name=man["name"])
     system.manifest = man
     system.library = str((d / man["files"]["so"]).resolve())

@@ -334,10 +334,20 @@ def _scenario(c: Counts):
     return (2 if in_Qplus(c.mT) else 3), sp.floor(c.mR)
 
 
+# Every subgraph of every rooting: (b + 1) 2^b of them.  b = 8 takes 6 s on this
+# machine (2 cores, 2026-12-16), each further end-effector about 2.5x more.
+MAX_ANALYZED_END_EFFECTORS = 10
+
+
 def analyze(topology) -> Analysis:
     """Counts, edge conditions, every subgraph of every rooting, and the verdict
     of Definition 8.3 for a topology (text or :class:`Topology`)."""
     t = parse_topology(topology) if isinstance(topology, str) else topology
+    if t.b > MAX_ANALYZED_END_EFFECTORS:
+        raise ValueError(f"{t} has {t.b} end-effectors: the analysis of every subgraph of "
+                         f"every rooting ({(t.b + 1) * 2 ** t.b} of them) is done for at most "
+                         f"{MAX_ANALYZED_END_EFFECTORS}; `treesynth compile` still derives the "
+                         "whole tree's m")
     counts, per_edge = tree_counts(t), per_edge_counts(t)
     edges = [edge_report(e.name, "".join(j.type for j in e.joints)) for e in t.edges]
     messages = [e.message for e in edges if e.message]

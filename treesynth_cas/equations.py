@@ -428,10 +428,18 @@ def compile(topology, positions: int = None, name: str = None,
     return DesignSystem(t, m, L, residual, jacobian, fk, counts, name)
 
 
+C_NAME_CHARS = 96      # file names (NAME.c, NAME.so, .NAME.so.xxxx) stay under 255 bytes
+
+
 def c_name(topology, m: int) -> str:
     """A C identifier for a topology at m positions, one-to-one with the canonical
-    text: '-(' -> 'o', ',' -> 'c', ')' -> 'x' (``RR-(RR,R,R)``, 3 -> ``treesynth_RRoRRcRcRx_m3``)."""
+    text: '-(' -> 'o', ',' -> 'c', ')' -> 'x' (``RR-(RR,R,R)``, 3 -> ``treesynth_RRoRRcRcRx_m3``).
+    A long text keeps its first characters and a hash of the whole."""
+    import hashlib
+
     from .topology import format_topology
     text = format_topology(topology) if isinstance(topology, Topology) else topology
     enc = text.replace("-(", "o").replace("(", "o").replace(",", "c").replace(")", "x")
+    if len(enc) > C_NAME_CHARS:
+        enc = enc[:C_NAME_CHARS - 17] + "_" + hashlib.sha256(text.encode()).hexdigest()[:16]
     return f"treesynth_{enc}_m{m}"

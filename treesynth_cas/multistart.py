@@ -33,13 +33,15 @@ from __future__ import annotations
 import math
 import os
 import time
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+import warnings
 from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
 
 from . import dualquat as dq
+from . import executors, interrupt
+from .files import TreesynthWarning
 from .joints import JOINTS
 from .task import random_mechanism
 from .tracking import blend, follow
@@ -74,9 +76,11 @@ class Solutions:
     seconds: float = 0.0
     cpu_seconds: float = 0.0
     method: str = "oriented"
-    stopped: str = "starts"        # starts | time limit | distinct | interrupted
+    stopped: str = "starts"   # starts | time limit | distinct | interrupted | workers died | running
     approximate: bool = False
     first_found_after: list = field(default_factory=list)   # starts done when each appeared
+    notes: list = field(default_factory=list)     # what happened on the way (a worker died ...)
+    signal: int = None                            # the signal that stopped it, if any
 
     def __len__(self):
         return len(self.solutions)
@@ -90,7 +94,8 @@ class Solutions:
             "joints": s.mechanism(sol.x)} for sol in self.solutions])
         out["search"] = {"method": self.method, "starts": self.starts, "converged": self.converged,
                          "seconds": round(self.seconds, 3), "cpu_seconds": round(self.cpu_seconds, 3),
-                         "stopped": self.stopped, "approximate": self.approximate}
+                         "stopped": self.stopped, "approximate": self.approximate,
+                         "notes": self.notes}
         return out
 
 
@@ -296,6 +301,7 @@ class LocalSolver:
         for _ in range(max_iter):
             if np.max(np.abs(r)) <= tol:
                 break
+            interrupt.check()
             D, step = steps(J, r, D)
             while True:
                 try:
@@ -487,27 +493,21 @@ class LocalSolver:
 _WORKER = {}
 
 
-def _init_worker(system, task, method, seed, scale, graph=None, worker=False):
-    if worker:   # Ctrl-C is the parent's to handle: it keeps what was found and stops
-        import signal
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
+def _init_worker(system, task, method, seed, scale, graph=None):
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     _WORKER.update(solver=LocalSolver(system, task, method, graph=graph), system=system,
                    seed=seed, scale=scale)
 
 
-def _run_chunk(indices):
-    """Run starts; each result comes in normal form with its canonical key, so the
+def _run_start(i):
+    """Start ``i``: its solutions in normal form with their canonical keys, so the
     parent only compares keys (it shares the cores with the workers)."""
     w = _WORKER
-    out = []
-    for i in indices:
-        found = []
-        for x, res, cond in w["solver"].run_all(initial_point(w["system"], w["seed"], i, w["scale"])):
-            x = normal_form(w["system"], x)
-            found.append((x, res, cond, canonical(w["system"], x)))
-        out.append((i, found))
-    return out, time.process_time()
+    found = []
+    for x, res, cond in w["solver"].run_all(initial_point(w["system"], w["seed"], i, w["scale"])):
+        x = normal_form(w["system"], x)
+        found.append((x, res, cond, canonical(w["system"], x)))
+    return i, found
 
 
 class _Collector:
@@ -545,46 +545,66 @@ def default_method(system) -> str:
     return "oriented" if system.layout.n_x <= DENSE_LIMIT else "staged"
 
 
+def _warn(text: str) -> None:
+    warnings.warn(TreesynthWarning(text), stacklevel=3)
+
+
 def prepare(system, method: str = "oriented"):
     """(system to evaluate, CasADi graph) for a method: ``lm`` runs on the generated
     library, compiled once into :func:`~treesynth_cas.codegen.cache_dir` (and reused
-    while its content hash matches); without a C compiler it falls back to the
-    expanded SX graph."""
+    while its content hashes match; a damaged entry is rebuilt); without a usable C
+    compiler or cache it falls back to the expanded SX graph, with a
+    :class:`~treesynth_cas.files.TreesynthWarning`."""
     from .codegen import BuildError, cache_dir, generate, load
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; choose from {', '.join(METHODS)}")
     graph = system if hasattr(system.residual, "expand") and system.counts is not None else None
-    if method != "ipopt" and getattr(system, "library", None) is None:
+    if method == "ipopt" or getattr(system, "library", None) is not None:
+        return system, graph
+    where = cache_dir(system)
+    why = None
+    for force in (False, True):       # a cache entry that does not load is built again
         try:
-            build = generate(system, cache_dir(system))
-            compiled = load(build.directory)
+            compiled = load(generate(system, where, force=force).directory)
             compiled.counts = system.counts
             return compiled, graph
-        except (BuildError, OSError):
-            return system.expand(), graph
-    return system, graph
+        except (BuildError, OSError, ValueError) as err:
+            why = str(err).strip().splitlines()[0][:300]
+    _warn(f"cannot use compiled C in {where} ({why}); solving on CasADi's SX virtual machine "
+          "instead, which evaluates residual and Jacobian about 19x slower on the Table 5 "
+          "system (benchmarks/results/equations.json)")
+    return system.expand(), graph
+
+
+# a new distinct solution is written out (``checkpoint``) at most this often, so that a
+# process killed outright loses at most this much of what it found
+CHECKPOINT_SECONDS = 1.0
 
 
 def solve(system, poses, starts: int = 256, time_limit: float = None,
           until_distinct: int = None, jobs: int = None, seed: int = 0, method: str = "auto",
-          chunk: int = None, progress=None) -> Solutions:
+          chunk: int = None, progress=None, checkpoint=None) -> Solutions:
     """Multistart solution of ``system`` for a task (a :class:`~treesynth_cas.task.Task`
     or poses per end-effector).
 
-    Stops after ``starts`` starts, at ``time_limit`` seconds, once
-    ``until_distinct`` distinct solutions are known, or on KeyboardInterrupt --
-    whichever comes first -- and returns what was found so far (at the time limit
-    the chunks still running are stopped, and their starts do not count).
-    ``converged`` counts the starts that gave at least one solution (``staged`` can
-    give several).
-    ``progress(collector)`` is called as results arrive.  Starts go to the
-    processes in chunks (default 32, or 8 when waiting for ``until_distinct``, so
-    that few starts run past the moment enough are known; 1 for ``staged``).
+    Stops after ``starts`` starts, at ``time_limit`` seconds (also inside a start), once
+    ``until_distinct`` distinct solutions are known, on SIGINT (KeyboardInterrupt) or
+    SIGTERM, or when worker processes keep dying -- whichever comes first -- and returns
+    what was found so far (``stopped`` says why; a start cut short does not count).
+    ``converged`` counts the starts that gave at least one solution (``staged`` can give
+    several).  ``progress(collector)`` is called as results arrive; ``checkpoint(
+    solutions)`` with what is known whenever a new distinct solution appears (at most
+    every CHECKPOINT_SECONDS).  With ``jobs`` = 1 the starts run in this process, one at
+    a time; otherwise in chunks on worker processes, sized to take about
+    :data:`~treesynth_cas.executors.CHUNK_SECONDS` each and of at most ``chunk`` starts
+    (default 32, or 8 when waiting for ``until_distinct``).  Which starts run, and so
+    what is found, depends only on (seed, start).
     """
     poses = getattr(poses, "poses", poses)
     method = default_method(system) if method == "auto" else method
-    # a staged start takes up to minutes: one per chunk, so that stopping loses none found
-    chunk = chunk or (1 if method == "staged" else 8 if until_distinct else 32)
+    # at most 8 starts a chunk when waiting for ``until_distinct``: few run past the moment
+    # enough are known (chunks are sized by time below that bound: executors.CHUNK_SECONDS)
+    chunk = chunk or (8 if until_distinct else 32)
     system, graph = prepare(system, method)
     task = system.task_vector(poses)
     scale = BOX_FRACTION * task_scale(poses)
@@ -592,91 +612,75 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
     approximate = not system.square
     col = _Collector(system, scale, approximate)
     t0, c0 = time.perf_counter(), time.process_time()
-    stopped = "starts"
-    deadline = None if time_limit is None else t0 + time_limit
-    chunks = [list(range(i, min(i + chunk, starts))) for i in range(0, starts, chunk)]
-
-    def finished() -> str:
-        if until_distinct is not None and len(col.found) >= until_distinct:
-            return "distinct"
-        if deadline is not None and time.perf_counter() >= deadline:
-            return "time limit"
-        return None
-
+    deadline = None if time_limit is None else time.monotonic() + time_limit
+    state = {"stopped": "starts", "signal": None, "notes": [], "written": 0, "at": -np.inf}
     pool_cpu = []
-    batches = (_serial_batches(chunks, (system, task, method, seed, scale, graph)) if jobs == 1
-               else _pool_batches(chunks, jobs, deadline, pool_cpu,
-                                  (system, task, method, seed, scale, graph, True)))
-    try:
-        for results in batches:
-            for i, res in results:
-                col.add(i, res)
-            if progress:
-                progress(col)
-            why = finished()
-            if why:
-                stopped = why
-                break
-        else:
-            stopped = finished() or stopped     # the pool stops itself at the deadline
-    except KeyboardInterrupt:
-        stopped = "interrupted"
-    batches.close()
-    out = Solutions(system, sorted(col.found, key=lambda s: (s.offset(system), s.first_start)),
-                    col.done, col.converged, time.perf_counter() - t0,
-                    time.process_time() - c0 + sum(pool_cpu), method, stopped, approximate,
-                    col.first_found_after)
-    return out
 
+    def result():
+        return Solutions(system, sorted(col.found, key=lambda s: (s.offset(system), s.first_start)),
+                         col.done, col.converged, time.perf_counter() - t0,
+                         time.process_time() - c0 + sum(pool_cpu), method, state["stopped"],
+                         approximate, list(col.first_found_after), list(state["notes"]),
+                         state["signal"])
 
-def _serial_batches(chunks, init_args):
-    _init_worker(*init_args)
-    for ch in chunks:
-        yield _run_chunk(ch)[0]
+    def event(text):
+        state["notes"].append(text)
+        _warn(text)
 
+    init = (system, task, method, seed, scale, graph)
+    if jobs == 1:
+        runner = executors.Serial(_run_start, range(starts), _init_worker, init)
+    else:
+        runner = executors.ProcessPool(_run_start, range(starts), jobs, deadline, _init_worker,
+                                       init, event, max_chunk=chunk)
 
-def _pool_batches(chunks, jobs, deadline, cpu_out, init_args):
-    """Results of the chunks as processes finish them.  At the deadline, or when the
-    consumer stops, pending work is cancelled and the workers still running a start
-    are stopped (a start of a large tree can take minutes: the time limit is kept);
-    the workers' CPU time is added to ``cpu_out``."""
-    import multiprocessing as mp
-    pool = ProcessPoolExecutor(jobs, mp_context=mp.get_context("fork"),
-                               initializer=_init_worker, initargs=init_args)
-    pending, queue = set(), list(chunks)
-    try:
-        while queue or pending:
-            while queue and len(pending) < 2 * jobs:
-                pending.add(pool.submit(_run_chunk, queue.pop(0)))
-            timeout = None if deadline is None else max(0.0, deadline - time.perf_counter())
-            done, pending = wait(pending, timeout=timeout, return_when=FIRST_COMPLETED)
-            for fut in done:
-                yield fut.result()[0]
-            if not done and deadline is not None and time.perf_counter() >= deadline:
-                return
-    finally:
-        for fut in pending:
-            fut.cancel()
-        cpu_out.append(_children_cpu(pool))
-        running = [p for p in (getattr(pool, "_processes", None) or {}).values()]
-        if any(not f.done() for f in pending):
-            for proc in running:
-                proc.terminate()
-        pool.shutdown(wait=True, cancel_futures=True)
+    def take(results):
+        for i, res in results:
+            col.add(i, res)
+        if progress:
+            progress(col)
 
-
-def _children_cpu(pool) -> float:
-    """CPU time of the worker processes (Linux /proc), for honest CPU-second figures."""
-    total = 0.0
-    tick = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
-    for pid in list(getattr(pool, "_processes", {}) or {}):
+    with interrupt.watching(deadline):
         try:
-            with open(f"/proc/{pid}/stat") as f:
-                fields = f.read().rsplit(")", 1)[1].split()
-            total += (int(fields[11]) + int(fields[12])) / tick
-        except (OSError, IndexError, ValueError):
-            pass
-    return total
+            for results in runner:
+                take(results)
+                if checkpoint and len(col.found) > state["written"] and \
+                        time.perf_counter() - state["at"] >= CHECKPOINT_SECONDS:
+                    state["written"], state["at"] = len(col.found), time.perf_counter()
+                    state["stopped"] = "running"
+                    checkpoint(result())
+                    state["stopped"] = "starts"
+                if until_distinct is not None and len(col.found) >= until_distinct:
+                    state["stopped"] = "distinct"
+                    break
+        except KeyboardInterrupt as err:
+            state["stopped"], state["signal"] = "interrupted", getattr(err, "signum", None)
+            try:
+                with interrupt.deferred():      # what the running starts finished
+                    for results in runner.drain():
+                        take(results)
+            except KeyboardInterrupt:
+                pass
+        except interrupt.TimeUp:
+            state["stopped"] = "time limit"
+        except executors.WorkersDied as err:
+            state["stopped"] = "workers died"
+            state["notes"].append(str(err))
+        except Exception:
+            # the KeyboardInterrupt may surface as another error where it struck inside
+            # a C extension (numpy's __array__ on a CasADi DM gives SystemError)
+            if interrupt.requested() is None:
+                raise
+            state["stopped"], state["signal"] = "interrupted", interrupt.requested()
+        finally:
+            try:
+                runner.close()
+            except KeyboardInterrupt:
+                pass
+            pool_cpu.append(runner.cpu)
+        if state["stopped"] == "starts" and deadline is not None and time.monotonic() >= deadline:
+            state["stopped"] = "time limit"      # the pool stops itself at the deadline
+    return result()
 
 
 def verify(system, poses: dict, x) -> dict:

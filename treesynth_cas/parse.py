@@ -9,6 +9,7 @@ was expected there.  Which joint letters exist is read from the joint registry.
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from functools import lru_cache
 from importlib import resources
@@ -19,15 +20,36 @@ import lark
 from .joints import JOINTS, LETTERS
 
 
+# Bounds (README, "Interruptions, bad input and bounds"): a longer text, more joints or
+# deeper forks than any articulated system needs would only exhaust the rank engine or
+# the recursion.
+MAX_TEXT = 1000
+MAX_JOINTS = 64
+MAX_DEPTH = 16
+_SHOWN = 72          # characters of the text shown around the fault
+
+
+def _escaped(text: str) -> str:
+    return "".join(c if c.isprintable() else json.dumps(c)[1:-1] for c in text)
+
+
 class TopologyError(ValueError):
-    """A topology string that does not parse, with the 1-based column of the fault."""
+    """A topology string that does not parse, with the 1-based column of the fault
+    (characters from the start of the text, newlines included).  The text is shown
+    with control characters escaped and a caret under the fault."""
 
     def __init__(self, reason: str, text: str, column: int):
         self.reason = reason
         self.text = text
         self.column = column
-        caret = " " * (max(column, 1) - 1) + "^"
-        super().__init__(f"invalid topology at column {column}: {reason}\n  {text}\n  {caret}")
+        shown, before = _escaped(text), len(_escaped(text[:max(column, 1) - 1]))
+        if len(shown) > _SHOWN:
+            lo = max(0, min(before - _SHOWN // 2, len(shown) - _SHOWN))
+            head = "..." if lo else ""
+            tail = "..." if lo + _SHOWN < len(shown) else ""
+            shown, before = head + shown[lo:lo + _SHOWN] + tail, before - lo + len(head)
+        super().__init__(f"invalid topology at column {column}: {reason}\n  {shown}\n"
+                         f"  {' ' * before}^")
 
 
 @dataclass(frozen=True)
@@ -88,20 +110,29 @@ class _ToBranches(lark.Transformer):
     def __init__(self, text: str):
         super().__init__()
         self.text = text
+        self.joints = 0
 
     def item(self, children):
         *count, letter = children
         n = 1
         if count:
-            n = int(count[0])
+            where = count[0].start_pos + 1
+            digits = str(count[0]).lstrip("0")
+            if len(digits) > 3 or int(digits or 0) > MAX_JOINTS:
+                raise TopologyError(f"a joint count of at most {MAX_JOINTS}", self.text, where)
+            n = int(digits or 0)
             if n == 0:
-                raise TopologyError("a joint count must be at least 1", self.text, count[0].column)
+                raise TopologyError("a joint count must be at least 1", self.text, where)
+        self.joints += n
+        if self.joints > MAX_JOINTS:
+            raise TopologyError(f"more than {MAX_JOINTS} joints", self.text,
+                                (count[0] if count else letter).start_pos + 1)
         if letter not in JOINTS:
             if letter.upper() in JOINTS:
                 reason = f"joint letters are upper case: '{letter}' should be '{letter.upper()}'"
             else:
                 reason = f"unknown joint letter '{letter}'; the joints are {_JOINT_LIST}"
-            raise TopologyError(reason, self.text, letter.column)
+            raise TopologyError(reason, self.text, letter.start_pos + 1)
         return (str(letter),) * n
 
     def chain(self, items):
@@ -127,9 +158,9 @@ def _column_of_end(text: str) -> int:
 
 def _syntax_error(err: lark.exceptions.UnexpectedInput, text: str) -> TopologyError:
     if isinstance(err, lark.exceptions.UnexpectedCharacters):
-        ch = text[err.pos_in_stream]
+        ch = _escaped(text[err.pos_in_stream])
         return TopologyError(f"unexpected character '{ch}': expected {_describe(err.allowed)}",
-                             text, err.column)
+                             text, err.pos_in_stream + 1)
     if isinstance(err, lark.exceptions.UnexpectedToken):
         tok = err.token
         expected = set(err.expected)
@@ -142,7 +173,7 @@ def _syntax_error(err: lark.exceptions.UnexpectedInput, text: str) -> TopologyEr
                                      f"(expected {_describe(expected)})", text, column)
             return TopologyError(f"the text ends too early: expected {_describe(expected)}",
                                  text, column)
-        column = tok.column
+        column = tok.start_pos + 1
         before = text[:tok.start_pos].rstrip()
         if before.endswith(")") and tok.type in ("MINUS", "JOINT", "COUNT", "LPAR"):
             return TopologyError("nothing may follow a fork's ')' except ',' or ')': "
@@ -161,7 +192,19 @@ def _syntax_error(err: lark.exceptions.UnexpectedInput, text: str) -> TopologyEr
             return TopologyError("',' outside a fork: branches are listed inside '-( ... )'",
                                  text, column)
         return TopologyError(f"unexpected '{tok}': expected {_describe(expected)}", text, column)
-    return TopologyError(str(err), text, getattr(err, "column", 1) or 1)
+    return TopologyError(str(err), text, (getattr(err, "pos_in_stream", 0) or 0) + 1)
+
+
+def _check_size(text: str) -> None:
+    """Refuse, before parsing, what the bounds exclude: the text's length and the depth
+    of its forks (the tree is built recursively)."""
+    if len(text) > MAX_TEXT:
+        raise TopologyError(f"the text is longer than {MAX_TEXT} characters", text, MAX_TEXT + 1)
+    depth = 0
+    for i, ch in enumerate(text):
+        depth += (ch == "(") - (ch == ")")
+        if depth > MAX_DEPTH:
+            raise TopologyError(f"forks nest more than {MAX_DEPTH} deep", text, i + 1)
 
 
 def parse_branches(text: str) -> Branch:
@@ -170,6 +213,7 @@ def parse_branches(text: str) -> Branch:
         raise TypeError(f"a topology is a string, not {type(text).__name__}")
     if not text.strip():
         raise TopologyError("empty topology: expected a joint letter or '('", text, 1)
+    _check_size(text)
     try:
         tree = _parser().parse(text)
     except lark.exceptions.UnexpectedInput as err:

@@ -5,7 +5,7 @@ The solvers are CasADi Functions of the Jacobian in its compiled sparsity, so on
 symbolic analysis serves every factorisation.  They use CasADi's interface to
 MUMPS (which the casadi wheel carries for Ipopt) and fall back to CasADi's
 sparse QR where that plugin is missing.  Measured on the hand at m = 27 while
-choosing (README, "Large trees"): the minimum-norm system of position 26
+choosing (docs/hand.md): the minimum-norm system of position 26
 (802 x 806) takes 12-17 ms with MUMPS against 270 ms with CasADi's QR.
 
 MUMPS announces its termination on standard output ("Entering DMUMPS ... JOB = -2")

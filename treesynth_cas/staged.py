@@ -32,7 +32,7 @@ and then from fresh fits of the last position, each made after a walk of length
 WALK_LENGTH along the solution set of positions 1..m-1 (attempts from one point
 tend to end at one near-miss).
 
-Measured (benchmarks/bench_hand.py, README "Large trees"): on the hand most starts
+Measured (benchmarks/bench_hand.py, docs/hand.md): on the hand most starts
 reach position 26; there the path onto C meets a pinch of C, and LM mostly
 stops at near-misses but now and then reaches a root; on the Table 5 task every
 start converges, far more slowly than the default ``oriented``.
@@ -46,6 +46,7 @@ import zlib
 import numpy as np
 
 from . import dualquat as dq
+from . import interrupt
 from .sparse import bordered_solver, matvec, min_norm_solver, square_solver
 from .tracking import blend, follow
 
@@ -115,6 +116,7 @@ class Stages:
             r, J = self._rj(y, self.task, rows, cols)
             lam = 1e-3
             for _ in range(60):
+                interrupt.check()
                 A, g = J.T @ J, J.T @ r
                 try:
                     d = -np.linalg.solve(A + lam * np.diag(np.diag(A) + 1e-12), g)
@@ -184,6 +186,7 @@ class Stages:
         walked, h = 0.0, step
         Jx = self.system.jacobian(x, self.task)[1]
         while walked < length and h > 1e-4:
+            interrupt.check()
             full = np.zeros(len(x))
             full[cols] = v
             Av = np.zeros(Jx.size1())
@@ -249,6 +252,7 @@ class Stages:
         for step in range(max_steps):
             if time.perf_counter() - t0 > time_limit:
                 break
+            interrupt.check()
             ok = False
             while h > 1e-6 and not ok:
                 y = x + h * tau

@@ -12,15 +12,13 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from dataclasses import dataclass
 from importlib import resources
-from pathlib import Path
 
 import numpy as np
 
 from . import dualquat as dq
+from .files import FileError, read_json, write_json  # noqa: F401  (the task files' I/O)
 
 TASK_FORMAT = "treesynth-task/1"
 SOLUTIONS_FORMAT = "treesynth-solutions/1"
@@ -29,45 +27,14 @@ _INFO_KEYS = {"source", "convention", "description", "name", "notes", "units"}
 _TASK_KEYS = {"format", "topology", "end_effectors"} | _INFO_KEYS
 
 
-class TaskError(ValueError):
+# Bounds on what is accepted (README, "Interruptions, bad input and bounds"): beyond them
+# a system would take the machine's memory or numbers would overflow in the kinematics.
+MAX_POSITIONS = 100
+MAX_COORDINATE = 1e6
+
+
+class TaskError(FileError):
     """A task or solutions file that cannot be used, and where."""
-
-
-def write_json(path, data) -> None:
-    """Write a JSON file whole or not at all (a temporary file renamed into place)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)     # mkstemp makes it private; a result file is not
-        with os.fdopen(fd, "w") as f:
-            json.dump(data, f, indent=2)
-            f.write("\n")
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
-def read_json(path, what: str = "file") -> dict:
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise TaskError(f"{path}: no such {what}") from None
-    except OSError as err:
-        raise TaskError(f"{path}: cannot read the {what}: {err.strerror}") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise TaskError(f"{path}: not valid JSON: line {err.lineno} column {err.colno}: "
-                        f"{err.msg}") from None
-    if not isinstance(data, dict):
-        raise TaskError(f"{path}: a {what} is a JSON object, not {type(data).__name__}")
-    return data
 
 
 def _numbers(values, n, where):
@@ -79,6 +46,9 @@ def _numbers(values, n, where):
             raise TaskError(f"{where}: entry {i + 1} is {json.dumps(v)}, not a number")
         if not math.isfinite(v):
             raise TaskError(f"{where}: entry {i + 1} is not finite ({v})")
+        if abs(v) > MAX_COORDINATE:
+            raise TaskError(f"{where}: entry {i + 1} is {v:.6g}: beyond the bound of "
+                            f"{MAX_COORDINATE:g} on a coordinate")
         out.append(float(v))
     return np.array(out)
 
@@ -158,25 +128,51 @@ class Task:
         return len(next(iter(self.poses.values())))
 
 
+def _read(path, what: str) -> dict:
+    try:
+        return read_json(path, what)
+    except TaskError:
+        raise
+    except FileError as err:
+        raise TaskError(str(err)) from None
+
+
+def _topology_of(data: dict, path, key: str = "topology"):
+    """The topology a file names, as a Topology; faults name the file."""
+    from .parse import TopologyError
+    from .topology import parse as parse_topology
+    text = data[key]
+    if not isinstance(text, str):
+        raise TaskError(f"{path}: {key} must be a topology string such as \"RR-(RR,R,R)\", "
+                        f"not {json.dumps(text)[:40]}")
+    try:
+        return parse_topology(text)
+    except TopologyError as err:
+        raise TaskError(f"{path}: {key}: {err}") from None
+
+
 def load_task(path, topology=None) -> Task:
     """Read and check a task file against a topology (text or Topology)."""
     from .topology import format_topology
     from .topology import parse as parse_topology
 
-    data = read_json(path, "task file")
+    data = _read(path, "task file")
     unknown = sorted(set(data) - _TASK_KEYS)
     if unknown:
         raise TaskError(f"{path}: unknown key {', '.join(map(repr, unknown))} (a task has "
                         f"{', '.join(sorted(_TASK_KEYS - _INFO_KEYS))})")
     if data.get("format", TASK_FORMAT) != TASK_FORMAT:
-        raise TaskError(f"{path}: format is {data['format']!r}, expected {TASK_FORMAT!r}")
+        raise TaskError(f"{path}: format is {repr(data['format'])[:60]}, expected "
+                        f"{TASK_FORMAT!r}")
     if topology is None:
         if "topology" not in data:
             raise TaskError(f"{path}: the task names no topology; give one")
-        topology = data["topology"]
-    t = parse_topology(topology) if isinstance(topology, str) else topology
-    if "topology" in data and parse_topology(data["topology"]) != t:
-        raise TaskError(f"{path}: the task is for {data['topology']}, not {format_topology(t)}")
+        t = _topology_of(data, path)
+    else:
+        t = parse_topology(topology) if isinstance(topology, str) else topology
+        if "topology" in data and _topology_of(data, path) != t:
+            raise TaskError(f"{path}: the task is for {data['topology']}, not "
+                            f"{format_topology(t)}")
     ees = data.get("end_effectors")
     if not isinstance(ees, dict):
         raise TaskError(f"{path}: end_effectors must be an object {{\"E1\": [poses], ...}}")
@@ -186,7 +182,7 @@ def load_task(path, topology=None) -> Task:
         raise TaskError(f"{path}: {format_topology(t)} has end-effectors {', '.join(want)}; "
                         + "; ".join(filter(None, [
                             f"missing {', '.join(missing)}" if missing else "",
-                            f"unknown {', '.join(extra)}" if extra else ""])))
+                            f"unknown {', '.join(map(_printable, extra))}" if extra else ""])))
     poses, m = {}, None
     for name in want:
         lst = ees[name]
@@ -194,13 +190,102 @@ def load_task(path, topology=None) -> Task:
             raise TaskError(f"{path}: {name}: expected a list of poses")
         if m is None:
             m = len(lst)
+            if m > MAX_POSITIONS:
+                raise TaskError(f"{path}: {name} has {m} poses; at most {MAX_POSITIONS} "
+                                "positions are accepted")
         elif len(lst) != m:
             raise TaskError(f"{path}: {name} has {len(lst)} poses but {want[0]} has {m}: "
                             "every end-effector needs the same number of positions")
         poses[name] = [pose_to_dq(p, f"{path}: {name}, pose {k + 1}") for k, p in enumerate(lst)]
     if m < 2:
         raise TaskError(f"{path}: {m} position; synthesis needs at least 2")
-    return Task(format_topology(t), poses, data.get("source"))
+    source = data.get("source")
+    return Task(format_topology(t), poses, source if isinstance(source, str) else None)
+
+
+def _printable(text) -> str:
+    return json.dumps(str(text))[1:-1][:40]
+
+
+def _screw_numbers(screw: dict, key: str, n: int, where: str) -> list:
+    if key not in screw:
+        raise TaskError(f"{where}: no {key!r}")
+    return [float(v) for v in _numbers(screw[key], n, f"{where}: {key}")]
+
+
+def solution_x(system, solution, where: str) -> np.ndarray:
+    """x of one solution of a solutions file (DESIGN.md section 3), every fault named:
+    the joints of the topology, each once, each with the primitive screws of its type
+    (the joint registry), lines of 3 finite numbers, one value per position k = 2..m."""
+    from .joints import JOINTS
+    if not isinstance(solution, dict) or not isinstance(solution.get("joints"), list):
+        raise TaskError(f"{where}: a solution is an object with a list 'joints'")
+    L = system.layout
+    by_name = {}
+    for i, joint in enumerate(solution["joints"], start=1):
+        if not isinstance(joint, dict) or not isinstance(joint.get("name"), str):
+            raise TaskError(f"{where}: joint {i}: an object with a 'name' string")
+        name = joint["name"]
+        if name in by_name:
+            raise TaskError(f"{where}: joint {_printable(name)} appears twice")
+        try:
+            block = L.block(name)
+        except (KeyError, ValueError, StopIteration):
+            raise TaskError(f"{where}: {system.topology} has no joint {_printable(name)} "
+                            f"(its joints: {', '.join(b.joint for b in L.blocks)})") from None
+        jt = JOINTS[block.type]
+        if joint.get("type", block.type) != block.type:
+            raise TaskError(f"{where}: {name} is a {block.type} joint in {system.topology}, "
+                            f"not {_printable(joint.get('type'))}")
+        screws = joint.get("screws")
+        if not isinstance(screws, list) or len(screws) != len(jt.primitives):
+            raise TaskError(f"{where}: {name}: a {jt.name} joint has {len(jt.primitives)} "
+                            f"primitive screw(s) ({', '.join(jt.primitives)}) in 'screws'")
+        clean = []
+        for k, (sc, kind) in enumerate(zip(screws, jt.primitives), start=1):
+            w = f"{where}: {name}, screw {k}"
+            if not isinstance(sc, dict):
+                raise TaskError(f"{w}: an object with kind, s, s0 and values")
+            if sc.get("kind", kind) != kind:
+                raise TaskError(f"{w}: kind must be {kind!r}, not {_printable(sc.get('kind'))}")
+            c = {"kind": kind, "s": _screw_numbers(sc, "s", 3, w),
+                 "s0": _screw_numbers(sc, "s0", 3, w) if "s0" in sc or kind != "P" else [0.0] * 3,
+                 "values": _screw_numbers(sc, "values", system.m - 1, w)}
+            if kind == "H":
+                c["pitch"] = _screw_numbers({"pitch": [sc.get("pitch")]} if "pitch" in sc else {},
+                                            "pitch", 1, w)[0]
+            clean.append(c)
+        by_name[name] = {"name": name, "type": block.type, "screws": clean}
+    missing = [b.joint for b in L.blocks if b.joint not in by_name]
+    if missing:
+        raise TaskError(f"{where}: no joint {', '.join(missing)}")
+    try:
+        x = system.x_from_mechanism([by_name[b.joint] for b in L.blocks])
+    except (ValueError, np.linalg.LinAlgError) as err:
+        raise TaskError(f"{where}: {err}") from None
+    if not np.all(np.isfinite(x)):
+        raise TaskError(f"{where}: the joints do not describe a mechanism (not finite)")
+    return x
+
+
+def load_solutions(path, system) -> list:
+    """The x of every solution in a solutions file for ``system`` (its topology and
+    number of positions), every fault a TaskError naming the file and the solution."""
+    data = _read(path, "solutions file")
+    if data.get("format") != SOLUTIONS_FORMAT:
+        raise TaskError(f"{path}: format is {repr(data.get('format'))[:60]}, expected "
+                        f"{SOLUTIONS_FORMAT!r}: not a solutions file")
+    if "topology" in data and _topology_of(data, path) != system.topology:
+        raise TaskError(f"{path}: the solutions are for {data['topology']}, not {system.topology}")
+    if "positions" in data and data["positions"] != system.m:
+        raise TaskError(f"{path}: the solutions are for {json.dumps(data['positions'])[:20]} "
+                        f"positions, the task has {system.m}")
+    sols = data.get("solutions")
+    if not isinstance(sols, list):
+        raise TaskError(f"{path}: 'solutions' must be a list")
+    if not sols:
+        raise TaskError(f"{path}: the file lists no solutions")
+    return [solution_x(system, sol, f"{path}: solution {n}") for n, sol in enumerate(sols, start=1)]
 
 
 def builtin_task() -> Task:

@@ -14,6 +14,8 @@ import time
 
 import numpy as np
 
+from . import interrupt
+
 
 def blend(start: np.ndarray, goal: np.ndarray, t) -> np.ndarray:
     """Unit dual quaternions (last axis, 8) blended at ``t`` and normalised: the rotation
@@ -44,6 +46,7 @@ def follow(x0, correct, step: float, max_step: float, min_step: float = 1e-8,
     for _ in range(max_steps):
         if s >= 1.0 or time.perf_counter() - t0 > time_limit:
             break
+        interrupt.check()
         s1 = min(1.0, s + ds)
         xp = x + (x - x_prev) * (ds / ds_prev) if x_prev is not None else x.copy()
         y, iterations = correct(xp, s1)

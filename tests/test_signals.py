@@ -1,0 +1,204 @@
+"""Interruptions of real `treesynth solve` processes: nothing found is ever lost.
+
+Each run writes its solutions file as it finds solutions; the tests wait for that
+file (a solution is known), then interrupt the run and compare what it finally
+wrote with what it had found.
+"""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from treesynth_cas.multistart import METHODS
+
+HAND = "3R-(4R,4R,5R,5R,5R)"
+
+
+def _children(pid: int) -> list:
+    out = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                fields = (d / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid:
+                out.append(int(d.name))
+    return out
+
+
+def _state(pid: int):
+    """The process state letter (Z: dead, not yet reaped), or None when it is gone."""
+    try:
+        return (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return None
+
+
+def _start(tmp_path, *args, wait_for_file=True):
+    out = tmp_path / "sols.json"
+    proc = subprocess.Popen([sys.executable, "-m", "treesynth_cas.cli", "solve", *args,
+                             "-o", str(out)], cwd=tmp_path, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    t0 = time.monotonic()
+    while wait_for_file and not out.exists():
+        if proc.poll() is not None:
+            pytest.fail(f"the run ended before finding anything: {proc.communicate()[1]}")
+        if time.monotonic() - t0 > 240:
+            proc.kill()
+            pytest.fail("no solution within 240 s")
+        time.sleep(0.05)
+    return proc, out
+
+
+def _lines(data) -> list:
+    return [np.concatenate([np.r_[sc["s"], sc["s0"]] for j in sol["joints"] for sc in j["screws"]])
+            for sol in data["solutions"]]
+
+
+def _kept(before: dict, after: dict) -> bool:
+    """Every solution of ``before`` is among ``after``'s."""
+    return all(any(np.max(np.abs(a - b)) < 1e-6 for b in _lines(after)) for a in _lines(before))
+
+
+def _finish(proc, timeout=60):
+    t0 = time.monotonic()
+    stdout, stderr = proc.communicate(timeout=timeout)
+    return stdout, stderr, time.monotonic() - t0
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+@pytest.mark.parametrize("method", METHODS)
+def test_ctrl_c_keeps_what_was_found(method, jobs, tmp_path):
+    proc, out = _start(tmp_path, "--method", method, "--jobs", str(jobs), "--starts", "100000")
+    before = json.loads(out.read_text())
+    time.sleep(0.3)
+    os.killpg(proc.pid, signal.SIGINT)          # a terminal sends Ctrl-C to the whole group
+    stdout, stderr, took = _finish(proc)
+    assert proc.returncode == 130, stderr
+    assert took < 15, f"{method}, jobs {jobs}: {took:.1f} s to stop"
+    after = json.loads(out.read_text())
+    assert after["search"]["stopped"] == "interrupted" and _kept(before, after)
+    assert "Traceback" not in stderr and "stopped by SIGINT" in stderr
+    assert f"{len(after['solutions'])} distinct solution(s)" in stdout
+
+
+@pytest.mark.parametrize("jobs,method", [(1, "oriented"), (1, "ipopt"), (2, "staged")])
+def test_sigterm_keeps_what_was_found(jobs, method, tmp_path):
+    proc, out = _start(tmp_path, "--method", method, "--jobs", str(jobs), "--starts", "100000")
+    before = json.loads(out.read_text())
+    proc.send_signal(signal.SIGTERM)
+    stdout, stderr, took = _finish(proc)
+    assert proc.returncode == 128 + signal.SIGTERM, stderr
+    after = json.loads(out.read_text())
+    assert after["search"]["stopped"] == "interrupted" and _kept(before, after)
+    assert "stopped by SIGTERM" in stderr and "Traceback" not in stderr
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_a_killed_parent_leaves_its_file_and_no_workers(jobs, tmp_path):
+    proc, out = _start(tmp_path, "--jobs", str(jobs), "--starts", "100000")
+    kids = _children(proc.pid)
+    assert len(kids) == (jobs if jobs > 1 else 0)
+    proc.kill()
+    proc.communicate(timeout=30)
+    t0 = time.monotonic()
+    while any(_state(k) not in (None, "Z") for k in kids):
+        assert time.monotonic() - t0 < 10, [(k, _state(k)) for k in kids]
+        time.sleep(0.1)
+    data = json.loads(out.read_text())
+    assert data["solutions"] and data["search"]["stopped"] == "running"
+
+
+@pytest.fixture(scope="module")
+def serial_300():
+    """The Table 5 starts 0..299 (seed 3) run one by one in this process."""
+    from treesynth_cas import compile
+    from treesynth_cas.multistart import solve
+    from treesynth_cas.task import builtin_task
+    task = builtin_task()
+    return solve(compile(task.topology), task, starts=300, jobs=1, seed=3)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
+def test_a_killed_worker_loses_nothing(sig, serial_300, tmp_path):
+    proc, out = _start(tmp_path, "--jobs", "2", "--starts", "300", "--seed", "3")
+    kids = _children(proc.pid)
+    os.kill(kids[0], sig)
+    stdout, stderr, _ = _finish(proc, timeout=180)
+    assert proc.returncode == 0, stderr
+    assert f"killed by {signal.Signals(sig).name}" in stderr and "run again" in stderr
+    data = json.loads(out.read_text())
+    # every start counted once, and the same solutions, each reached as often, as serially
+    assert data["search"]["starts"] == 300
+    assert data["search"]["converged"] == serial_300.converged
+    assert len(data["solutions"]) == len(serial_300)
+    assert sorted(s["hits"] for s in data["solutions"]) == sorted(s.hits for s in serial_300.solutions)
+    assert data["search"]["notes"] and "run again" in data["search"]["notes"][0]
+
+
+@pytest.mark.parametrize("jobs,method", [(1, "continuation"), (2, "continuation"), (1, "ipopt")])
+def test_the_time_limit_holds_inside_a_start(jobs, method, tmp_path):
+    proc, out = _start(tmp_path, "--method", method, "--jobs", str(jobs), "--starts", "100000",
+                       "--time-limit", "2", wait_for_file=False)
+    stdout, stderr, _ = _finish(proc, timeout=120)
+    assert proc.returncode == 0, stderr
+    search = json.loads(out.read_text())["search"]
+    assert search["stopped"] == "time limit"
+    assert search["seconds"] <= 2 + 2.0, search
+
+
+def test_the_time_limit_holds_on_the_hand(tmp_path):
+    """A start of the hand takes minutes; the limit stops it inside its stages."""
+    task = tmp_path / "hand.json"
+    run = subprocess.run([sys.executable, "-m", "treesynth_cas.cli", "task", HAND, "--seed", "4",
+                          "-o", str(task)], capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    proc, out = _start(tmp_path, str(task), "--jobs", "1", "--time-limit", "4",
+                       wait_for_file=False)
+    stdout, stderr, _ = _finish(proc, timeout=300)
+    assert proc.returncode == 0, stderr
+    search = json.loads(out.read_text())["search"]
+    assert search["stopped"] == "time limit" and search["method"] == "staged"
+    assert search["seconds"] <= 4 + 2.0, search
+
+
+def test_a_storm_of_ctrl_c_leaves_a_whole_file(tmp_path):
+    """Ctrl-C pressed again and again, also while the file is being written."""
+    proc, out = _start(tmp_path, "--jobs", "2", "--starts", "100000")
+    before = json.loads(out.read_text())
+    for _ in range(30):
+        try:
+            os.killpg(proc.pid, signal.SIGINT)
+        except ProcessLookupError:
+            break
+        time.sleep(0.01)
+    stdout, stderr, took = _finish(proc)
+    assert proc.returncode == 130 and "Traceback" not in stderr, stderr
+    after = json.loads(out.read_text())
+    assert after["search"]["stopped"] == "interrupted" and _kept(before, after)
+    assert [p.name for p in tmp_path.iterdir()] == ["sols.json"]     # no temporary left
+
+
+@pytest.mark.parametrize("argv,sig", [(["analyze", HAND], signal.SIGINT),
+                                      (["compile", HAND, "-o", "gen"], signal.SIGTERM)])
+def test_other_commands_stop_cleanly(argv, sig, tmp_path):
+    proc = subprocess.Popen([sys.executable, "-m", "treesynth_cas.cli", *argv], cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    time.sleep(2.5)             # past the imports: deriving counts, generating or compiling C
+    assert proc.poll() is None, proc.communicate()
+    os.killpg(proc.pid, sig)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + sig, stderr
+    assert stderr.strip().endswith(f"interrupted ({signal.Signals(sig).name})")
+    assert "Traceback" not in stderr
+    gen = tmp_path / "gen"
+    assert not gen.exists() or not [p for p in gen.iterdir() if p.name.startswith(".build-")]

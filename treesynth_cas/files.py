@@ -1,0 +1,216 @@
+"""Reading and writing the project's JSON files without surprises.
+
+Reading (:func:`read_json`) takes regular files only (a FIFO or ``/dev/zero``
+would block or fill the memory), at most :data:`MAX_INPUT_BYTES`, UTF-8, and
+refuses what JSON parsers disagree on or what would exhaust the parser: duplicate
+keys, integers of more than :data:`MAX_INT_DIGITS` digits, nesting deeper than
+:data:`MAX_DEPTH`.  ``NaN``, ``Infinity`` and numbers beyond a double (read as
+infinite) are left to the readers of each field, which say where they stand.
+
+Writing (:func:`write_json`) is whole or nothing: the text is made first, written
+to a temporary file beside the target, synced and renamed onto it, with SIGINT
+and SIGTERM held meanwhile.  A symbolic link is written through (the link stays,
+its target is replaced); a target that is not a regular file (a directory, a
+device, a FIFO) is refused rather than replaced.  :func:`check_writable` finds
+out before a long run whether its output can be written at all.
+
+Every fault is a :class:`FileError` that names the file as the user gave it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import stat
+import tempfile
+from pathlib import Path
+
+from . import interrupt
+
+MAX_INPUT_BYTES = 16 * 2 ** 20
+MAX_INT_DIGITS = 30
+MAX_DEPTH = 64
+
+
+class FileError(ValueError):
+    """A file that cannot be read or written as asked, and why."""
+
+
+class TreesynthWarning(UserWarning):
+    """Something the user should hear of that does not stop the work: a fallback to a
+    slower path, a worker process that died.  The CLI prints each as one line."""
+
+
+def _kind(mode: int) -> str:
+    for test, name in ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO"),
+                       (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+                       (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return name
+    return "not a regular file"
+
+
+def _no_duplicates(pairs):
+    out = {}
+    for k, v in pairs:
+        if k in out:
+            raise FileError(f"duplicate key {json.dumps(k)}")
+        out[k] = v
+    return out
+
+
+def _parse_int(text: str):
+    if len(text.lstrip("-")) > MAX_INT_DIGITS:
+        raise FileError(f"an integer of {len(text.lstrip('-'))} digits (at most {MAX_INT_DIGITS})")
+    return int(text)
+
+
+def _depth(text: str) -> int:
+    """The deepest nesting of [ and { outside strings (before the parser recurses)."""
+    depth = deepest = 0
+    in_string = escaped = False
+    for ch in text:
+        if in_string:
+            if escaped:
+                escaped = False
+            elif ch == "\\":
+                escaped = True
+            elif ch == '"':
+                in_string = False
+        elif ch == '"':
+            in_string = True
+        elif ch in "[{":
+            depth += 1
+            if depth > deepest:
+                deepest = depth
+                if deepest > MAX_DEPTH:
+                    break
+        elif ch in "]}":
+            depth -= 1
+    return deepest
+
+
+def read_json(path, what: str = "file") -> dict:
+    """A JSON object from a regular file, with every fault a :class:`FileError`."""
+    if str(path) == "":
+        raise FileError(f"the {what} name is empty")
+    p = Path(path)
+    try:
+        st = os.stat(p)
+    except FileNotFoundError:
+        raise FileError(f"{p}: no such {what}") from None
+    except OSError as err:
+        raise FileError(f"{p}: cannot read the {what}: {err.strerror}") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise FileError(f"{p}: the {what} is {_kind(st.st_mode)}, not a regular file")
+    if st.st_size > MAX_INPUT_BYTES:
+        raise FileError(f"{p}: the {what} has {st.st_size} bytes, more than the "
+                        f"{MAX_INPUT_BYTES // 2 ** 20} MiB read")
+    try:
+        with open(p, "rb") as f:
+            raw = f.read(MAX_INPUT_BYTES + 1)
+    except OSError as err:
+        raise FileError(f"{p}: cannot read the {what}: {err.strerror}") from None
+    if len(raw) > MAX_INPUT_BYTES:
+        raise FileError(f"{p}: the {what} has more than {MAX_INPUT_BYTES // 2 ** 20} MiB")
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as err:
+        raise FileError(f"{p}: the {what} is not UTF-8 text (byte 0x{raw[err.start]:02x} at "
+                        f"offset {err.start})") from None
+    if _depth(text) > MAX_DEPTH:
+        raise FileError(f"{p}: the {what} nests lists and objects more than {MAX_DEPTH} deep")
+    try:
+        data = json.loads(text, object_pairs_hook=_no_duplicates, parse_int=_parse_int)
+    except json.JSONDecodeError as err:
+        raise FileError(f"{p}: not valid JSON: line {err.lineno} column {err.colno}: "
+                        f"{err.msg}") from None
+    except FileError as err:
+        raise FileError(f"{p}: {err}") from None
+    except (RecursionError, ValueError) as err:
+        raise FileError(f"{p}: not usable JSON: {err}") from None
+    if not isinstance(data, dict):
+        raise FileError(f"{p}: a {what} is a JSON object, not {type(data).__name__}")
+    return data
+
+
+def output_target(path) -> Path:
+    """The file that writing ``path`` replaces: links followed; refused (FileError) when
+    it names a directory or anything but a regular file, or its folder is a file."""
+    text = str(path)
+    if text == "":
+        raise FileError("the output file name is empty")
+    if text.endswith(os.sep) or os.path.isdir(text):
+        raise FileError(f"{text}: names a directory; give a file name")
+    target = Path(os.path.realpath(text))
+    try:
+        st = os.stat(target)
+    except (FileNotFoundError, NotADirectoryError):
+        st = None
+    except OSError as err:
+        raise FileError(f"{text}: cannot write here: {err.strerror}") from None
+    if st is not None and not stat.S_ISREG(st.st_mode):
+        raise FileError(f"{text}: is {_kind(st.st_mode)}; only a regular file is replaced")
+    for parent in target.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise FileError(f"{text}: {parent} is not a directory")
+            break
+    return target
+
+
+def check_writable(path) -> Path:
+    """Fail now, not after a long run, if ``path`` cannot be written: make its folder and
+    a temporary file in it.  Returns the target (see :func:`output_target`)."""
+    target = output_target(path)
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent)
+        os.close(fd)
+        os.unlink(tmp)
+    except OSError as err:
+        raise FileError(f"{path}: cannot write here: {err.strerror}") from None
+    if target.exists() and not os.access(target, os.W_OK) and os.geteuid() != 0:
+        raise FileError(f"{path}: the file is read-only")
+    return target
+
+
+def _finite(obj):
+    """JSON has no NaN or Infinity: they are written as null."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    return obj
+
+
+def write_json(path, data) -> None:
+    """Write a JSON file whole or not at all (see the module's docstring)."""
+    target = output_target(path)
+    text = json.dumps(_finite(data), indent=2, allow_nan=False) + "\n"
+    tmp = None
+    try:
+        with interrupt.deferred():
+            target.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent)
+            try:
+                mode = stat.S_IMODE(os.stat(target).st_mode)
+            except FileNotFoundError:
+                umask = os.umask(0)
+                os.umask(umask)
+                mode = 0o666 & ~umask      # mkstemp makes it private; a result file is not
+            os.chmod(tmp, mode)
+            with os.fdopen(fd, "w") as f:
+                f.write(text)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, target)
+            tmp = None
+    except OSError as err:
+        raise FileError(f"{path}: cannot write: {err.strerror or err}") from None
+    finally:
+        if tmp is not None and os.path.exists(tmp):
+            os.unlink(tmp)
