@@ -536,6 +536,13 @@ def main(argv=None) -> int:
     return code
 
 
+def _shown(message: str) -> str:
+    """A message with any control character that came from the input escaped (the
+    line breaks of a topology's caret display are the message's own)."""
+    return "\n".join("".join(c if c.isprintable() else json.dumps(c)[1:-1] for c in line)
+                     for line in message.split("\n"))
+
+
 def _interrupted(command: str, signum: int) -> int:
     print(f"\n{command}: interrupted ({signal.Signals(signum).name})", file=sys.stderr)
     return 128 + signum
@@ -553,7 +560,7 @@ def _main(argv) -> int:
         warnings.simplefilter("always", TreesynthWarning)
         return args.func(args)
     except (TopologyError, UsageError, FileError) as err:
-        print(f"{command}: {err}", file=sys.stderr)
+        print(f"{command}: {_shown(str(err))}", file=sys.stderr)
         return 2
     except KeyboardInterrupt as err:
         return _interrupted(command, getattr(err, "signum", signal.SIGINT))

@@ -99,8 +99,8 @@ def pose_to_dq(pose, where: str) -> np.ndarray:
             return np.array(dq.from_rotation_translation(_quat_from_matrix(U @ Vt), M[:3, 3]))
         extra = sorted(keys - {"quaternion", "translation", "matrix"})
         raise TaskError(f"{where}: a pose object has the keys quaternion and translation, or "
-                        f"matrix; got {', '.join(sorted(keys)) or 'none'}"
-                        + (f" (unknown: {', '.join(extra)})" if extra else ""))
+                        f"matrix; got {', '.join(map(_printable, sorted(keys))) or 'none'}"
+                        + (f" (unknown: {', '.join(map(_printable, extra))})" if extra else ""))
     P = _numbers(pose, 8, f"{where}: dual quaternion [w,x,y,z,dw,dx,dy,dz]")
     r, d = P[:4], P[4:]
     nr = np.linalg.norm(r)
