@@ -90,8 +90,9 @@ def test_ctrl_c_keeps_what_was_found(method, jobs, tmp_path):
     assert f"{len(after['solutions'])} distinct solution(s)" in stdout
 
 
-@pytest.mark.parametrize("jobs,method", [(1, "oriented"), (1, "ipopt"), (2, "staged")])
-def test_sigterm_keeps_what_was_found(jobs, method, tmp_path):
+@pytest.mark.parametrize("jobs", [1, 2])
+@pytest.mark.parametrize("method", METHODS)
+def test_sigterm_keeps_what_was_found(method, jobs, tmp_path):
     proc, out = _start(tmp_path, "--method", method, "--jobs", str(jobs), "--starts", "100000")
     before = json.loads(out.read_text())
     proc.send_signal(signal.SIGTERM)
