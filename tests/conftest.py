@@ -1,5 +1,7 @@
+import atexit
 import json
 import os
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -7,6 +9,7 @@ import pytest
 
 # compiled systems go to a cache private to this test session
 os.environ["TREESYNTH_CACHE"] = tempfile.mkdtemp(prefix="treesynth-test-cache-")
+atexit.register(shutil.rmtree, os.environ["TREESYNTH_CACHE"], True)
 
 # ../shared beside the checkout (the developers' machines and CI lay it there)
 SHARED = Path(__file__).resolve().parents[2] / "shared"
