@@ -203,3 +203,15 @@ def test_other_commands_stop_cleanly(argv, sig, tmp_path):
     assert "Traceback" not in stderr
     gen = tmp_path / "gen"
     assert not gen.exists() or not [p for p in gen.iterdir() if p.name.startswith(".build-")]
+
+
+def test_ctrl_c_with_the_reader_gone(tmp_path):
+    """`treesynth solve ... | less` and Ctrl-C: the pager dies too; the file is written and
+    the message still says so."""
+    proc, out = _start(tmp_path, "--jobs", "1", "--starts", "100000")
+    proc.stdout.close()
+    os.killpg(proc.pid, signal.SIGINT)
+    stderr = proc.stderr.read()
+    proc.wait(timeout=60)
+    assert proc.returncode == 130 and "stopped by SIGINT" in stderr and "Traceback" not in stderr
+    assert json.loads(out.read_text())["search"]["stopped"] == "interrupted"

@@ -358,9 +358,13 @@ def _solve_and_write(args, system, task):
                                                  if where else "the solutions are printed below"),
                   file=sys.stderr)
             wrote = where
-    print(_describe_solutions(out))
-    if wrote:
-        print(f"\nwrote {len(out)} solution(s) to {wrote}")
+    try:
+        print(_describe_solutions(out))
+        if wrote:
+            print(f"\nwrote {len(out)} solution(s) to {wrote}")
+        sys.stdout.flush()
+    except BrokenPipeError:     # the reader went away (Ctrl-C kills `| less` too): go on
+        _stdout_to_null()
     return status, out, wrote
 
 
@@ -536,6 +540,11 @@ def main(argv=None) -> int:
     return code
 
 
+def _stdout_to_null() -> None:
+    import os
+    os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second complaint at exit
+
+
 def _shown(message: str) -> str:
     """A message with any control character that came from the input escaped (the
     line breaks of a topology's caret display are the message's own)."""
@@ -565,8 +574,7 @@ def _main(argv) -> int:
     except KeyboardInterrupt as err:
         return _interrupted(command, getattr(err, "signum", signal.SIGINT))
     except BrokenPipeError:
-        import os
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second complaint at exit
+        _stdout_to_null()
         return 0
     except OSError as err:
         print(f"{command}: {_os_error(err)}", file=sys.stderr)
