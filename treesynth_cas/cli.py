@@ -48,14 +48,7 @@ def _describe_topology(t: topo.Topology) -> str:
 
 def cmd_parse(args) -> int:
     t = topo.parse(args.topology)
-    rerooting = None
-    if args.root:
-        try:
-            rerooting = t.reroot(args.root)
-        except KeyError as err:
-            raise UsageError(f"--root {args.root}: {err.args[0]}") from None
-        except ValueError as err:
-            raise UsageError(f"--root {args.root}: {err}") from None
+    rerooting = _rerooted(t, args.root) if args.root else None
     if args.json:
         out = (rerooting.topology if rerooting else t).to_dict()
         if rerooting:
@@ -78,6 +71,31 @@ def cmd_parse(args) -> int:
                                for k, v in r.joint_origin.items()))
     else:
         print(_describe_topology(t))
+    return 0
+
+
+def _rerooted(t, root):
+    try:
+        return t.reroot(root)
+    except KeyError as err:
+        raise UsageError(f"--root {root}: {err.args[0]}") from None
+    except ValueError as err:
+        raise UsageError(f"--root {root}: {err}") from None
+
+
+def cmd_draw(args) -> int:
+    from .draw import PlotError, draw_tree, picture_format
+    t = topo.parse(args.topology)
+    if args.root:
+        t = _rerooted(t, args.root).topology
+    try:
+        picture_format(args.output)
+        _writable(args.output)
+        draw_tree(t, args.output)
+    except PlotError as err:
+        raise UsageError(str(err)) from None
+    print(f"wrote {args.output}: the rooted tree of {t} ({len(t.vertices)} vertices, "
+          f"{len(t.edges)} edges, {t.b} end-effectors)")
     return 0
 
 
@@ -464,6 +482,15 @@ def build_parser() -> argparse.ArgumentParser:
                     help="re-root the tree at end-effector EJ (Eq. 1)")
     sp.add_argument("--json", action="store_true", help="print a JSON object instead of text")
     sp.set_defaults(func=cmd_parse)
+
+    sd = sub.add_parser("draw", help="draw the contracted rooted tree (Fig. 4) as .png, .svg "
+                                     "or .pdf (needs the [plot] extra)")
+    sd.add_argument("topology")
+    sd.add_argument("--root", metavar="EJ", type=_nonempty("--root"),
+                    help="re-rooted at end-effector EJ (Eq. 1)")
+    sd.add_argument("-o", "--output", type=_nonempty("the output name"), required=True,
+                    help="picture to write: .png, .svg or .pdf")
+    sd.set_defaults(func=cmd_draw)
 
     sa = sub.add_parser("analyze", help="counts, edge conditions and solvability (Sections 4-8)")
     sa.add_argument("topology", nargs="?", default=EXAMPLE_TOPOLOGY,

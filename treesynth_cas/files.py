@@ -187,10 +187,9 @@ def _finite(obj):
     return obj
 
 
-def write_json(path, data) -> None:
-    """Write a JSON file whole or not at all (see the module's docstring)."""
+def write_bytes(path, data: bytes) -> None:
+    """Write a file whole or not at all (see the module's docstring)."""
     target = output_target(path)
-    text = json.dumps(_finite(data), indent=2, allow_nan=False) + "\n"
     tmp = None
     try:
         with interrupt.deferred():
@@ -203,8 +202,8 @@ def write_json(path, data) -> None:
                 os.umask(umask)
                 mode = 0o666 & ~umask      # mkstemp makes it private; a result file is not
             os.chmod(tmp, mode)
-            with os.fdopen(fd, "w") as f:
-                f.write(text)
+            with os.fdopen(fd, "wb") as f:
+                f.write(data)
                 f.flush()
                 os.fsync(f.fileno())
             os.replace(tmp, target)
@@ -214,3 +213,8 @@ def write_json(path, data) -> None:
     finally:
         if tmp is not None and os.path.exists(tmp):
             os.unlink(tmp)
+
+
+def write_json(path, data) -> None:
+    """Write a JSON file whole or not at all (see the module's docstring)."""
+    write_bytes(path, (json.dumps(_finite(data), indent=2, allow_nan=False) + "\n").encode())
