@@ -233,3 +233,20 @@ def test_long_topologies_get_short_file_names(tmp_path, capsys):
     assert c_name(text.replace("R)", "P)"), 2) != name
     assert main(["compile", text, "-m", "2", "-o", str(tmp_path)]) == 0
     assert (tmp_path / f"{name}.so").exists()
+
+
+def test_a_solutions_file_carries_its_task(tmp_path, capsys):
+    task = tmp_path / "t.json"
+    out = tmp_path / "s.json"
+    assert main(["task", "RR", "--seed", "4", "-o", str(task)]) == 0
+    assert main(["solve", str(task), "--starts", "16", "--jobs", "1", "-o", str(out)]) == 0
+    data = json.loads(out.read_text())
+    import numpy as np     # the poses as read (normalised to the last digit)
+    assert np.allclose(data["task"]["end_effectors"]["E1"],
+                       json.loads(task.read_text())["end_effectors"]["E1"], atol=1e-15)
+    capsys.readouterr()
+    assert main(["check", "RR", str(out), str(out)]) == 0     # the file alone is enough
+    assert "2 of 2 solution(s) verified" in capsys.readouterr().out
+    mech = tmp_path / "t.mechanism.json"
+    assert main(["check", "RR", str(mech), str(out)]) == 2
+    assert "does not carry its task" in capsys.readouterr().err

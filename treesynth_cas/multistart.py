@@ -81,12 +81,13 @@ class Solutions:
     first_found_after: list = field(default_factory=list)   # starts done when each appeared
     notes: list = field(default_factory=list)     # what happened on the way (a worker died ...)
     signal: int = None                            # the signal that stopped it, if any
+    poses: dict = None                            # the task it solved (written with it)
 
     def __len__(self):
         return len(self.solutions)
 
     def to_dict(self) -> dict:
-        from .task import solutions_dict
+        from .task import solutions_dict, task_dict
         s = self.system
         out = solutions_dict(str(s.topology), s.m, [{
             "residual": sol.residual, "jacobian_condition": sol.jacobian_condition,
@@ -96,6 +97,8 @@ class Solutions:
                          "seconds": round(self.seconds, 3), "cpu_seconds": round(self.cpu_seconds, 3),
                          "stopped": self.stopped, "approximate": self.approximate,
                          "notes": self.notes}
+        if self.poses is not None:      # what was solved: the file is enough to use the results
+            out["task"] = task_dict(str(s.topology), self.poses)
         return out
 
 
@@ -621,7 +624,7 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
                          col.done, col.converged, time.perf_counter() - t0,
                          time.process_time() - c0 + sum(pool_cpu), method, state["stopped"],
                          approximate, list(col.first_found_after), list(state["notes"]),
-                         state["signal"])
+                         state["signal"], poses)
 
     def event(text):
         state["notes"].append(text)

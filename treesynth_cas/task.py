@@ -152,11 +152,16 @@ def _topology_of(data: dict, path, key: str = "topology"):
 
 
 def load_task(path, topology=None) -> Task:
-    """Read and check a task file against a topology (text or Topology)."""
+    """Read and check a task file against a topology (text or Topology); a solutions
+    file written by ``solve`` gives the task it solved."""
     from .topology import format_topology
     from .topology import parse as parse_topology
 
     data = _read(path, "task file")
+    if data.get("format") == SOLUTIONS_FORMAT:      # a solutions file carries its task
+        if not isinstance(data.get("task"), dict):
+            raise TaskError(f"{path}: a solutions file that does not carry its task")
+        data = data["task"]
     unknown = sorted(set(data) - _TASK_KEYS)
     if unknown:
         raise TaskError(f"{path}: unknown key {', '.join(map(repr, unknown))} (a task has "
