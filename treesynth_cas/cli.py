@@ -414,6 +414,35 @@ def cmd_check(args) -> int:
     return 0 if failed == 0 else 1
 
 
+def cmd_export(args) -> int:
+    from .export.dh import dh_chains, dh_text
+    from .files import read_json, write_bytes
+    from .task import SOLUTIONS_FORMAT, TaskError, load_solutions, load_task
+    _writable(args.output)
+    data = read_json(args.solutions, "solutions file")
+    if data.get("format") != SOLUTIONS_FORMAT or not isinstance(data.get("topology"), str):
+        raise UsageError(f"{args.solutions}: not a solutions file (format "
+                         f"{SOLUTIONS_FORMAT!r} with a topology)")
+    try:
+        task = load_task(args.task or args.solutions, data["topology"])
+    except TaskError as err:
+        raise UsageError(f"{err}; give the task with --task") from None
+    system = _compile(task.topology, task.m)
+    try:
+        xs = load_solutions(args.solutions, system)
+    except TaskError as err:
+        raise UsageError(str(err)) from None
+    if not 1 <= args.solution <= len(xs):
+        raise UsageError(f"--solution {args.solution}: {args.solutions} has solutions 1 to "
+                         f"{len(xs)}")
+    chains = dh_chains(system.topology, system.mechanism(xs[args.solution - 1]),
+                       {ee: p[0] for ee, p in task.poses.items()})
+    write_bytes(args.output, dh_text(chains, str(system.topology)).encode())
+    print(f"wrote {args.output}: solution {args.solution} of {system.topology} as "
+          f"Denavit-Hartenberg tables (modified convention), {len(chains)} path(s)")
+    return 0
+
+
 def _whole(lo: int, hi: int, what: str):
     """An argparse type: a whole number from lo to hi, said in the message."""
     def parse(text: str) -> int:
@@ -541,6 +570,16 @@ def build_parser() -> argparse.ArgumentParser:
                     help="solutions file to write (written whole or not at all; checked before "
                          "the run, rewritten as solutions are found)")
     so.set_defaults(func=cmd_solve)
+
+    se = sub.add_parser("export", help="a solution as Denavit-Hartenberg tables of every path")
+    se.add_argument("solutions", help="solutions file (it carries its task; else --task)")
+    se.add_argument("--solution", type=_whole(1, 10 ** 6, "a solution number"), default=1,
+                    help="which solution, 1 = the first listed (default)")
+    se.add_argument("--task", help="the task file (default: the one the solutions file carries)")
+    se.add_argument("--format", choices=["dh"], default="dh",
+                    help="dh: modified (Craig) convention, per path, with base and tip transforms")
+    se.add_argument("-o", "--output", type=_nonempty("the output name"), required=True)
+    se.set_defaults(func=cmd_export)
 
     ck = sub.add_parser("check", help="verify a solutions file against a task")
     ck.add_argument("topology")

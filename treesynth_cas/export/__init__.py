@@ -1,0 +1,1 @@
+"""A solution taken to other tools: Denavit-Hartenberg tables (:mod:`.dh`)."""
