@@ -99,7 +99,7 @@ def test_export_command_writes_tables_that_reach_the_task(tmp_path, capsys):
     (None, ["--solution", "99"], "--solution 99: "),
     ("task", [], "not a solutions file"),
     ("no task", [], "does not carry its task; give the task with --task"),
-    (None, ["--format", "urdf"], "invalid choice: 'urdf'"),
+    (None, ["--format", "step"], "invalid choice: 'step'"),
 ])
 def test_export_errors(make, argv, words, tmp_path, capsys):
     from treesynth_cas.cli import main
@@ -115,7 +115,8 @@ def test_export_errors(make, argv, words, tmp_path, capsys):
     capsys.readouterr()
     out = tmp_path / "x.dh"
     try:
-        code = main(["export", str(sols), *argv, "-o", str(out)])
+        fmt = [] if "--format" in argv else ["--format", "dh"]
+        code = main(["export", str(sols), *fmt, *argv, "-o", str(out)])
     except SystemExit as e:
         code = e.code
     assert code == 2 and words in capsys.readouterr().err and not out.exists()

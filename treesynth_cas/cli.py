@@ -415,7 +415,10 @@ def cmd_check(args) -> int:
 
 
 def cmd_export(args) -> int:
+    from .export.bodies import ExportError
     from .export.dh import dh_chains, dh_text
+    from .export.mjcf import mjcf_text
+    from .export.urdf import urdf_text
     from .files import read_json, write_bytes
     from .task import SOLUTIONS_FORMAT, TaskError, load_solutions, load_task
     _writable(args.output)
@@ -435,11 +438,21 @@ def cmd_export(args) -> int:
     if not 1 <= args.solution <= len(xs):
         raise UsageError(f"--solution {args.solution}: {args.solutions} has solutions 1 to "
                          f"{len(xs)}")
-    chains = dh_chains(system.topology, system.mechanism(xs[args.solution - 1]),
-                       {ee: p[0] for ee, p in task.poses.items()})
-    write_bytes(args.output, dh_text(chains, str(system.topology)).encode())
-    print(f"wrote {args.output}: solution {args.solution} of {system.topology} as "
-          f"Denavit-Hartenberg tables (modified convention), {len(chains)} path(s)")
+    joints = system.mechanism(xs[args.solution - 1])
+    tips = {ee: p[0] for ee, p in task.poses.items()}
+    try:
+        if args.format == "dh":
+            text = dh_text(dh_chains(system.topology, joints, tips), str(system.topology))
+            what = "Denavit-Hartenberg tables (modified convention) of every path"
+        elif args.format == "urdf":
+            text, what = urdf_text(system.topology, joints, tips), "URDF"
+        else:
+            text, what = mjcf_text(system.topology, joints, tips), "MJCF (MuJoCo)"
+    except ExportError as err:
+        raise UsageError(f"--format {args.format}: {err}") from None
+    write_bytes(args.output, text.encode())
+    print(f"wrote {args.output}: solution {args.solution} of {system.topology} as {what}; "
+          "joint values 0 are task position 1, tip frames E1.. are the task's")
     return 0
 
 
@@ -571,13 +584,15 @@ def build_parser() -> argparse.ArgumentParser:
                          "the run, rewritten as solutions are found)")
     so.set_defaults(func=cmd_solve)
 
-    se = sub.add_parser("export", help="a solution as Denavit-Hartenberg tables of every path")
+    se = sub.add_parser("export", help="a solution as URDF, MJCF or Denavit-Hartenberg tables")
     se.add_argument("solutions", help="solutions file (it carries its task; else --task)")
     se.add_argument("--solution", type=_whole(1, 10 ** 6, "a solution number"), default=1,
                     help="which solution, 1 = the first listed (default)")
     se.add_argument("--task", help="the task file (default: the one the solutions file carries)")
-    se.add_argument("--format", choices=["dh"], default="dh",
-                    help="dh: modified (Craig) convention, per path, with base and tip transforms")
+    se.add_argument("--format", choices=["urdf", "mjcf", "dh"], required=True,
+                    help="urdf (ROS), mjcf (MuJoCo): one body per rigid body, joints named as in "
+                         "the topology; dh: modified (Craig) convention, per path, with base "
+                         "and tip transforms")
     se.add_argument("-o", "--output", type=_nonempty("the output name"), required=True)
     se.set_defaults(func=cmd_export)
 

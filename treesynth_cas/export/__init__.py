@@ -1,1 +1,2 @@
-"""A solution taken to other tools: Denavit-Hartenberg tables (:mod:`.dh`)."""
+"""A solution taken to other tools: URDF (:mod:`.urdf`), MJCF (:mod:`.mjcf`), both on the
+body tree of :mod:`.bodies`, and Denavit-Hartenberg tables (:mod:`.dh`)."""
