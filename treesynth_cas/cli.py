@@ -414,14 +414,10 @@ def cmd_check(args) -> int:
     return 0 if failed == 0 else 1
 
 
-def cmd_export(args) -> int:
-    from .export.bodies import ExportError
-    from .export.dh import dh_chains, dh_text
-    from .export.mjcf import mjcf_text
-    from .export.urdf import urdf_text
-    from .files import read_json, write_bytes
+def _one_solution(args):
+    """(system, task, joints) of solution ``args.solution`` of ``args.solutions``."""
+    from .files import read_json
     from .task import SOLUTIONS_FORMAT, TaskError, load_solutions, load_task
-    _writable(args.output)
     data = read_json(args.solutions, "solutions file")
     if data.get("format") != SOLUTIONS_FORMAT or not isinstance(data.get("topology"), str):
         raise UsageError(f"{args.solutions}: not a solutions file (format "
@@ -438,7 +434,42 @@ def cmd_export(args) -> int:
     if not 1 <= args.solution <= len(xs):
         raise UsageError(f"--solution {args.solution}: {args.solutions} has solutions 1 to "
                          f"{len(xs)}")
-    joints = system.mechanism(xs[args.solution - 1])
+    return system, task, system.mechanism(xs[args.solution - 1])
+
+
+def cmd_plot(args) -> int:
+    from .draw import PlotError, picture_format
+    from .plot import animate_mechanism, plot_mechanism
+    try:
+        picture_format(args.output)
+        if args.animate and not args.animate.lower().endswith(".gif"):
+            raise PlotError(f"{args.animate}: the motion is written as .gif")
+    except PlotError as err:
+        raise UsageError(str(err)) from None
+    _writable(args.output)
+    if args.animate:
+        _writable(args.animate)
+    system, task, joints = _one_solution(args)
+    title = f"{system.topology}, solution {args.solution}"
+    try:
+        plot_mechanism(system.topology, joints, task.poses, args.output, title)
+        frames = animate_mechanism(system.topology, joints, task.poses, args.animate,
+                                   title=title) if args.animate else 0
+    except PlotError as err:
+        raise UsageError(str(err)) from None
+    print(f"wrote {args.output}: {title} at its {system.m} task positions"
+          + (f"; {args.animate}: the motion, {frames} frames" if args.animate else ""))
+    return 0
+
+
+def cmd_export(args) -> int:
+    from .export.bodies import ExportError
+    from .export.dh import dh_chains, dh_text
+    from .export.mjcf import mjcf_text
+    from .export.urdf import urdf_text
+    from .files import write_bytes
+    _writable(args.output)
+    system, task, joints = _one_solution(args)
     tips = {ee: p[0] for ee, p in task.poses.items()}
     try:
         if args.format == "dh":
@@ -595,6 +626,18 @@ def build_parser() -> argparse.ArgumentParser:
                          "and tip transforms")
     se.add_argument("-o", "--output", type=_nonempty("the output name"), required=True)
     se.set_defaults(func=cmd_export)
+
+    sl = sub.add_parser("plot", help="a solution in 3D at every task position, and its motion "
+                                     "(needs the [plot] extra)")
+    sl.add_argument("solutions", help="solutions file (it carries its task; else --task)")
+    sl.add_argument("--solution", type=_whole(1, 10 ** 6, "a solution number"), default=1,
+                    help="which solution, 1 = the first listed (default)")
+    sl.add_argument("--task", help="the task file (default: the one the solutions file carries)")
+    sl.add_argument("-o", "--output", type=_nonempty("the output name"), required=True,
+                    help="picture to write: .png, .svg or .pdf")
+    sl.add_argument("--animate", metavar="GIF", type=_nonempty("the motion's name"),
+                    help="also the motion from position 1 through m, as a GIF")
+    sl.set_defaults(func=cmd_plot)
 
     ck = sub.add_parser("check", help="verify a solutions file against a task")
     ck.add_argument("topology")

@@ -1,0 +1,65 @@
+"""The mechanism drawn where it is: at every task position its tips stand on the task's
+frames; the pictures and the motion are real image files."""
+
+import numpy as np
+import pytest
+
+from treesynth_cas import compile
+from treesynth_cas import dualquat as dq
+from treesynth_cas.cli import main
+from treesynth_cas.task import feasible_task
+
+pytest.importorskip("matplotlib")
+
+from treesynth_cas.plot import _values_at, posed_segments  # noqa: E402
+
+
+@pytest.mark.parametrize("topology", ["RR-(RR,R,R)", "PR-(R,P)", "CT", "SR", "ER", "HR"])
+def test_the_posed_mechanism_reaches_the_task(topology):
+    s = compile(topology, 3)
+    x, poses = feasible_task(s, seed=4)
+    joints = s.mechanism(x)
+    tips = {ee: p[0] for ee, p in poses.items()}
+    for k in range(1, s.m + 1):
+        for ee, axes, links, tip in posed_segments(s.topology, joints, tips, _values_at(joints, k)):
+            assert np.allclose(tip[1], dq.translation(poses[ee][k - 1]), atol=1e-9), (ee, k)
+            # consecutive links meet, and the last one the tip line: drawn in one piece
+            for (p, q), (r, _) in zip(links, links[1:] + [tip]):
+                assert np.allclose(q, r, atol=1e-9)
+
+
+def test_values_between_positions_are_interpolated():
+    joints = [{"name": "R1", "screws": [{"kind": "R", "values": [1.0, 3.0]}]}]
+    assert _values_at(joints, 1)[("R1", 0)] == 0.0
+    assert _values_at(joints, 1.5)[("R1", 0)] == pytest.approx(0.5)
+    assert _values_at(joints, 2.5)[("R1", 0)] == pytest.approx(2.0)
+    assert _values_at(joints, 3)[("R1", 0)] == 3.0
+
+
+def test_plot_and_animate_write_real_images(tmp_path, capsys):
+    from PIL import Image
+    sols = tmp_path / "s.json"
+    assert main(["solve", "--starts", "32", "--jobs", "1", "-o", str(sols)]) == 0
+    png, gif = tmp_path / "mech.png", tmp_path / "motion.gif"
+    assert main(["plot", str(sols), "--solution", "2", "-o", str(png), "--animate", str(gif)]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with Image.open(png) as im:
+        assert im.size[0] >= 500 and im.size[1] >= 400
+    with Image.open(gif) as im:
+        assert im.format == "GIF" and im.n_frames >= 3
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mech.png", "motion.gif", "s.json"]
+
+
+@pytest.mark.parametrize("argv,words", [
+    (["--solution", "99", "-o", "m.png"], "--solution 99"),
+    (["-o", "m.gif"], "a picture is written as"),
+    (["-o", "m.png", "--animate", "m.mp4"], "the motion is written as .gif"),
+])
+def test_bad_plot_input(argv, words, tmp_path, capsys):
+    sols = tmp_path / "s.json"
+    assert main(["solve", "--starts", "8", "--jobs", "1", "-o", str(sols)]) == 0
+    capsys.readouterr()
+    argv = [a if not a.startswith("m.") else str(tmp_path / a) for a in argv]
+    assert main(["plot", str(sols), *argv]) == 2
+    assert words in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.json"]
