@@ -21,7 +21,7 @@ def test_the_posed_mechanism_reaches_the_task(topology):
     joints = s.mechanism(x)
     tips = {ee: p[0] for ee, p in poses.items()}
     for k in range(1, s.m + 1):
-        for ee, axes, links, tip in posed_segments(s.topology, joints, tips, _values_at(joints, k)):
+        for ee, axes, links, tip, _ in posed_segments(s.topology, joints, tips, _values_at(joints, k)):
             assert np.allclose(tip[1], dq.translation(poses[ee][k - 1]), atol=1e-9), (ee, k)
             # consecutive links meet, and the last one the tip line: drawn in one piece
             for (p, q), (r, _) in zip(links, links[1:] + [tip]):

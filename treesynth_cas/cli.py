@@ -252,7 +252,12 @@ def _describe_solutions(out) -> str:
              f"starts ({out.converged} converged, {rate:.0f} %), {out.seconds:.2f} s "
              f"({out.cpu_seconds:.2f} CPU-s), method {out.method}"
              + ("" if out.stopped == "starts" else f"; stopped: {out.stopped}"),
-             "ordered by the largest link offset max |s0|, the most compact mechanism first"
+             {"compact": "ordered by the largest link offset max |s0|, the most compact mechanism "
+                         "first", "travel": "ordered by the joint travel, the least first",
+              "singularity": "ordered by the smallest singular value along the motion, the "
+                             "farthest from a singularity first",
+              "clearance": "ordered by the clearance between links along the motion, the "
+                           "largest first"}[getattr(out, "sort", "compact")]
              + ("; APPROXIMATE (least squares)" if out.approximate else "")]
     for n, sol in enumerate(out.solutions, start=1):
         cond = (f"{sol.jacobian_condition:.1e}" if sol.jacobian_condition is not None else "n/a")
@@ -363,9 +368,20 @@ def _solve_and_write(args, system, task):
                 checkpoint=_Checkpoint(args.output) if args.output else None)
     if progress:
         progress.close()
+    from .criteria import criteria, order
     status, wrote = 0, None
+    data = out.to_dict()
+    # the criteria cost more than a small solve (benchmarks/results/criteria.json): on request
+    if args.criteria or args.sort != "compact":
+        for sol in data["solutions"]:
+            sol["criteria"] = criteria(system.topology, sol["joints"], task.poses)
+    out.sort = args.sort
+    if args.sort != "compact":
+        ranked = order([sol["criteria"] for sol in data["solutions"]], args.sort)
+        data["solutions"] = [data["solutions"][i] for i in ranked]
+        out.solutions = [out.solutions[i] for i in ranked]
+    data["search"]["sort"] = args.sort
     if args.output:
-        data = out.to_dict()
         try:
             write_json(args.output, data)
             wrote = args.output
@@ -459,6 +475,38 @@ def cmd_plot(args) -> int:
         raise UsageError(str(err)) from None
     print(f"wrote {args.output}: {title} at its {system.m} task positions"
           + (f"; {args.animate}: the motion, {frames} frames" if args.animate else ""))
+    return 0
+
+
+def cmd_rank(args) -> int:
+    from .criteria import ORDERS, criteria, order
+    from .files import read_json
+    _writable(args.output or args.solutions)
+    system, task, _ = _one_solution(argparse.Namespace(solutions=args.solutions, task=args.task,
+                                                       solution=1))
+    data = read_json(args.solutions, "solutions file")
+    from .task import load_solutions
+    xs = load_solutions(args.solutions, system)
+    for sol, x in zip(data["solutions"], xs):
+        sol["criteria"] = criteria(system.topology, system.mechanism(x), task.poses)
+    ranked = order([sol["criteria"] for sol in data["solutions"]], args.by)
+    data["solutions"] = [data["solutions"][i] for i in ranked]
+    data.setdefault("search", {})["sort"] = args.by
+    data["task"] = data.get("task") or json.loads(json.dumps(
+        {"format": "treesynth-task/1", "topology": str(system.topology),
+         "end_effectors": {k: [[float(c) for c in p] for p in v] for k, v in task.poses.items()}}))
+    write_json(args.output or args.solutions, data)
+    print(f"{system.topology}: {len(ranked)} solution(s) ordered by {args.by} "
+          f"({ORDERS[args.by][0]}, {'largest' if ORDERS[args.by][1] else 'smallest'} first)")
+    print(f"  {'new':>3} {'was':>4} {'max|s0|':>9} {'max a':>9} {'sum a':>9} {'travel':>8} "
+          f"{'min sigma':>10} {'clearance':>10}")
+    for n, i in enumerate(ranked, start=1):
+        c = data["solutions"][n - 1]["criteria"]
+        clear = "n/a" if c["clearance"] is None else f"{c['clearance']:.4g}"
+        print(f"  {n:>3} {i + 1:>4} {c['largest_offset']:9.4g} {c['largest_link']:9.4g} "
+              f"{c['total_link_length']:9.4g} {c['joint_travel']:8.4g} "
+              f"{c['smallest_singular_value']:10.3e} {clear:>10}")
+    print(f"wrote {args.output or args.solutions}")
     return 0
 
 
@@ -610,6 +658,12 @@ def build_parser() -> argparse.ArgumentParser:
                     help="local method (default auto: oriented -- LM on the rotations first, then "
                          "on everything -- up to 400 unknowns, staged -- position by position "
                          "through underdetermined systems -- above; each measured best there)")
+    so.add_argument("--sort", choices=["compact", "travel", "singularity", "clearance"],
+                    default="compact", help="order of the solutions (default compact: the "
+                    "smallest max |s0| first); another order also writes --criteria")
+    so.add_argument("--criteria", action="store_true",
+                    help="write every solution's criteria (link lengths, joint travel, smallest "
+                         "singular value and clearance along the motion) into the file")
     so.add_argument("-o", "--output", type=output,
                     help="solutions file to write (written whole or not at all; checked before "
                          "the run, rewritten as solutions are found)")
@@ -638,6 +692,15 @@ def build_parser() -> argparse.ArgumentParser:
     sl.add_argument("--animate", metavar="GIF", type=_nonempty("the motion's name"),
                     help="also the motion from position 1 through m, as a GIF")
     sl.set_defaults(func=cmd_plot)
+
+    sr = sub.add_parser("rank", help="order a solutions file by a criterion and print them all")
+    sr.add_argument("solutions", help="solutions file (it carries its task; else --task)")
+    sr.add_argument("--by", choices=["compact", "travel", "singularity", "clearance"],
+                    required=True)
+    sr.add_argument("--task", help="the task file (default: the one the solutions file carries)")
+    sr.add_argument("-o", "--output", type=_nonempty("the output name"),
+                    help="write the ordered file here (default: rewrite SOLUTIONS in place)")
+    sr.set_defaults(func=cmd_rank)
 
     ck = sub.add_parser("check", help="verify a solutions file against a task")
     ck.add_argument("topology")

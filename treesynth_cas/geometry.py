@@ -77,6 +77,11 @@ class PathGeometry:
         return [n.length for n in self.normals]
 
 
+def cross(a, b) -> np.ndarray:
+    """a x b for 3-vectors (numpy's cross costs ~100x more on one pair)."""
+    return np.array(dq.cross(a, b), dtype=float)
+
+
 def _unit(v) -> np.ndarray:
     v = np.asarray(v, dtype=float)
     return v / np.linalg.norm(v)
@@ -91,19 +96,19 @@ def _perpendicular(s) -> np.ndarray:
     k = int(np.argmin(np.abs(s)))
     e = np.zeros(3)
     e[k] = 1.0
-    return _unit(np.cross(s, e))
+    return _unit(cross(s, e))
 
 
 def common_normal(a: Axis, b: Axis, near=None, tol: float = TOL) -> CommonNormal:
     """The common normal from ``a`` to ``b``; for parallel axes the one through the
     point of ``a`` nearest to ``near`` (default: ``a.point``)."""
-    n = np.cross(a.s, b.s)
+    n = cross(a.s, b.s)
     nn = float(np.linalg.norm(n))
     w = b.point - a.point
     if nn > tol:
         # the feet minimise |a.point + ta s_a - b.point - tb s_b|
-        ta = float(np.cross(w, b.s) @ n) / nn ** 2
-        tb = float(np.cross(w, a.s) @ n) / nn ** 2
+        ta = float(cross(w, b.s) @ n) / nn ** 2
+        tb = float(cross(w, a.s) @ n) / nn ** 2
         fa, fb = a.point + ta * a.s, b.point + tb * b.s
         parallel = False
     else:
@@ -120,7 +125,7 @@ def common_normal(a: Axis, b: Axis, near=None, tol: float = TOL) -> CommonNormal
         u, length = n / nn, 0.0
     else:                           # one line twice: any normal to it
         u, length = _perpendicular(a.s), 0.0
-    twist = math.atan2(float(np.cross(a.s, b.s) @ u), float(a.s @ b.s))
+    twist = math.atan2(float(cross(a.s, b.s) @ u), float(a.s @ b.s))
     return CommonNormal(a, b, fa, fb, u, length, twist, parallel, intersecting)
 
 
@@ -134,11 +139,11 @@ def joint_axes(joint: dict) -> list:
         if kind == "P":
             point = None                      # a direction: placed along the path
         else:
-            point = np.cross(s, np.asarray(sc["s0"], dtype=float))   # foot from the origin
+            point = cross(s, np.asarray(sc["s0"], dtype=float))   # foot from the origin
         label = name if len(screws) == 1 else f"{name}.{kind}{i}"
         if axes and abs(abs(float(axes[-1].s @ s)) - 1) <= TOL and (
                 point is None or axes[-1].point is None or
-                np.linalg.norm(np.cross(point - axes[-1].point, s)) <= TOL *
+                np.linalg.norm(cross(point - axes[-1].point, s)) <= TOL *
                 max(1.0, float(np.linalg.norm(point)))):
             prev = axes.pop()                 # the same line: one axis (C: R and P)
             point = prev.point if prev.point is not None else point

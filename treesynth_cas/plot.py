@@ -23,7 +23,7 @@ from . import dualquat as dq
 from .draw import PlotError, picture_format, pyplot, save
 from .export.dh import matrix_of
 from .files import write_bytes
-from .geometry import path_geometry
+from .geometry import cross, path_geometry
 
 COLOURS = {"R": "#2e86c1", "P": "#e67e22", "H": "#8e44ad", "RP": "#16a085"}
 
@@ -42,12 +42,13 @@ def _apply(T, p):
     return T[:3, :3] @ p + T[:3, 3]
 
 
-def posed_segments(topology, joints: list, tips: dict, values: dict) -> list:
-    """Per path: (axis segments with kinds, link segments, the tip line), moved by
-    the joint ``values`` ((joint name, screw index) -> value; missing ones are 0)."""
+def posed_segments(topology, joints: list, tips: dict, values: dict, geos=None) -> list:
+    """Per path: (end-effector, axis segments with kinds, link segments, the tip line,
+    the rigid body of each link and of the tip line -- named by the axes before it),
+    moved by the joint ``values`` ((joint name, screw index) -> value; missing are 0)."""
     by_name = {j["name"]: j for j in joints}
     out = []
-    for geo in path_geometry(topology, joints, tips=tips):
+    for geo in geos or path_geometry(topology, joints, tips=tips):
         # the displacement before and after each axis of the path
         before, after, D, seen = [], [], (1.0, 0, 0, 0, 0, 0, 0, 0), {}
         for ax in geo.axes:
@@ -60,7 +61,7 @@ def posed_segments(topology, joints: list, tips: dict, values: dict) -> list:
             seen[ax.joint] = start + len(ax.kinds)
             after.append(matrix_of(D))
         L = 0.5 * max([n.length for n in geo.normals] + [1e-3]) or 0.5
-        axes, links = [], []
+        axes, links, bodies = [], [], []    # bodies: the axes before each link's body
         for i, ax in enumerate(geo.axes):
             feet = ([geo.normals[i - 1].foot_b] if i else []) + (
                 [geo.normals[i].foot_a] if i < len(geo.normals) else
@@ -72,16 +73,20 @@ def posed_segments(topology, joints: list, tips: dict, values: dict) -> list:
             # along the axis from the foot of the normal that comes in to the one that goes
             # out (or to the foot of the tip's), then along the normal to the next axis
             out_foot = (geo.normals[i].foot_a if i < len(geo.normals) else geo.tip_foot)
+            body = tuple(a.label for a in geo.axes[:i + 1])
             if i and out_foot is not None:
                 links.append((_apply(before[i], geo.normals[i - 1].foot_b),
                               _apply(after[i], out_foot)))
+                bodies.append(body)
             if i < len(geo.normals):
                 n = geo.normals[i]
                 links.append((_apply(after[i], n.foot_a), _apply(after[i], n.foot_b)))
+                bodies.append(body)
         tip = None
         if geo.tip_foot is not None and geo.axes:
             tip = (_apply(after[-1], geo.tip_foot), _apply(after[-1], dq.translation(geo.tip)))
-        out.append((geo.end_effector, axes, links, tip))
+        out.append((geo.end_effector, axes, links, tip,
+                    bodies + [tuple(a.label for a in geo.axes)]))
     return out
 
 
@@ -108,7 +113,7 @@ def _triad(ax, T, size, alpha=1.0):
 
 
 def _draw_pose(ax, topology, joints, tips, values, alpha, lw=1.0):
-    for _, axes, links, tip in posed_segments(topology, joints, tips, values):
+    for _, axes, links, tip, _ in posed_segments(topology, joints, tips, values):
         for kinds, p, q in axes:
             ax.plot(*zip(p, q), color=COLOURS.get(kinds, "#555555"), lw=5 * lw, alpha=alpha,
                     solid_capstyle="round")
@@ -122,7 +127,7 @@ def _extent(topology, joints, poses, m):
     pts = []
     tips = {ee: p[0] for ee, p in poses.items()}
     for k in range(1, m + 1):
-        for _, axes, links, tip in posed_segments(topology, joints, tips, _values_at(joints, k)):
+        for _, axes, links, tip, _ in posed_segments(topology, joints, tips, _values_at(joints, k)):
             for seg in [a[1:] for a in axes] + links + ([tip] if tip else []):
                 pts += list(seg)
     pts += [np.array(dq.translation(P)) for ps in poses.values() for P in ps]

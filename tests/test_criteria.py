@@ -1,0 +1,133 @@
+"""Criteria on cases whose answer is known: a singular configuration met between two
+positions, links made to cross, distances between segments."""
+
+import math
+
+import numpy as np
+import pytest
+
+from treesynth_cas import parse
+from treesynth_cas.criteria import criteria, segment_distance
+
+
+def _r(name, point, values):
+    s = np.array([0.0, 0.0, 1.0])
+    return {"name": name, "type": "R",
+            "screws": [{"kind": "R", "s": list(s), "s0": list(np.cross(point, s)),
+                        "values": values}]}
+
+
+def _tip_poses(point, m):
+    P = [1.0, 0, 0, 0, 0, point[0] / 2, point[1] / 2, point[2] / 2]
+    return {"E1": [np.array(P)] * m}     # only pose 1 (and the task's size) is used
+
+
+@pytest.mark.parametrize("p,q,r,s,d", [
+    ([0, 0, 0], [2, 0, 0], [1, -1, 0], [1, 1, 0], 0.0),          # crossing
+    ([0, 0, 0], [2, 0, 0], [0, 1, 0], [2, 1, 0], 1.0),           # parallel
+    ([0, 0, 0], [1, 0, 0], [3, 0, 0], [4, 0, 0], 2.0),           # collinear, apart
+    ([0, 0, 0], [1, 0, 0], [0.5, -1, 2], [0.5, 1, 2], 2.0),      # skew
+    ([0, 0, 0], [0, 0, 0], [3, 4, 0], [3, 4, 0], 5.0),           # two points
+])
+def test_segment_distance(p, q, r, s, d):
+    assert segment_distance(*map(np.array, (p, q, r, s))) == pytest.approx(d, abs=1e-12)
+
+
+def test_segment_distance_against_sampling():
+    rng = np.random.default_rng(3)
+    t = np.linspace(0, 1, 201)
+    for _ in range(50):
+        p, q, r, s = rng.uniform(-1, 1, (4, 3))
+        a = p + t[:, None] * (q - p)
+        b = r + t[:, None] * (s - r)
+        brute = np.min(np.linalg.norm(a[:, None] - b[None], axis=-1))
+        assert segment_distance(p, q, r, s) <= brute + 1e-12
+        assert segment_distance(p, q, r, s) >= brute - 2e-2
+
+
+@pytest.mark.parametrize("dtheta2,singular", [(-1.0, True), (1.0, False)])
+def test_a_planar_3r_chain_driven_through_its_stretched_configuration(dtheta2, singular):
+    """Axes along z through (0,0), (1,0) and (1 + cos .5, sin .5): turning the middle
+    joint by -1 passes the three in a line (half-way), where the screw Jacobian of the
+    planar 3R loses rank; turning it by +1 does not."""
+    p3 = np.array([1 + math.cos(0.5), math.sin(0.5), 0.0])
+    joints = [_r("R1", np.zeros(3), [0.0]), _r("R2", np.array([1.0, 0, 0]), [dtheta2]),
+              _r("R3", p3, [0.0])]
+    c = criteria(parse("3R"), joints, _tip_poses(p3 + [0.5, 0, 0], 2))
+    if singular:
+        assert c["smallest_singular_value"] < 1e-9
+        assert c["smallest_singular_value_at"]["position"] == pytest.approx(1.5)
+    else:
+        assert c["smallest_singular_value"] > 0.05
+    assert c["joint_travel"] == pytest.approx(1.0)
+
+
+def test_links_made_to_cross_have_no_clearance():
+    """A planar 4R whose first and third links cross (a bow tie)."""
+    pts = [np.array(v, dtype=float) for v in ([0, 0, 0], [2, 0, 0], [0, 1, 0], [2, -1, 0])]
+    joints = [_r(f"R{i + 1}", p, [0.0]) for i, p in enumerate(pts)]
+    c = criteria(parse("4R"), joints, _tip_poses(pts[-1] + [0, 0, 1], 2))
+    assert c["clearance"] == pytest.approx(0.0, abs=1e-12)
+    assert c["largest_link"] == pytest.approx(math.hypot(2, 2))
+    assert c["total_link_length"] == pytest.approx(2 + math.hypot(2, 1) + math.hypot(2, 2))
+    # moved apart (the last axis to (2, 2)): the links no longer meet
+    pts[3] = np.array([2.0, 2.0, 0.0])
+    joints = [_r(f"R{i + 1}", p, [0.0]) for i, p in enumerate(pts)]
+    assert criteria(parse("4R"), joints, _tip_poses(pts[-1] + [0, 0, 1], 2))["clearance"] > 0.1
+
+
+def test_table_5_solutions_have_criteria():
+    from treesynth_cas import compile
+    from treesynth_cas.multistart import solve
+    from treesynth_cas.task import builtin_task
+    task = builtin_task()
+    s = compile(task.topology)
+    out = solve(s, task, starts=32, jobs=1)
+    for sol in out.solutions:
+        c = criteria(s.topology, s.mechanism(sol.x), task.poses)
+        assert 0 < c["largest_link"] <= c["total_link_length"]
+        assert c["joint_travel"] > 0 and c["smallest_singular_value"] > 0
+        assert c["clearance"] is not None and c["clearance"] >= 0
+
+
+def test_solve_sort_and_rank_order_by_the_criteria(tmp_path, capsys):
+    import json
+
+    from treesynth_cas.cli import main
+    from treesynth_cas.criteria import ORDERS
+    sols = tmp_path / "s.json"
+    assert main(["solve", "--starts", "32", "--jobs", "1", "--sort", "singularity",
+                 "-o", str(sols)]) == 0
+    assert "farthest from a singularity first" in capsys.readouterr().out
+    data = json.loads(sols.read_text())
+    sig = [s["criteria"]["smallest_singular_value"] for s in data["solutions"]]
+    assert sig == sorted(sig, reverse=True) and data["search"]["sort"] == "singularity"
+    for by, (key, larger) in ORDERS.items():
+        out = tmp_path / f"{by}.json"
+        assert main(["rank", str(sols), "--by", by, "-o", str(out)]) == 0
+        table = capsys.readouterr().out
+        assert f"ordered by {by}" in table and "min sigma" in table
+        v = [s["criteria"][key] for s in json.loads(out.read_text())["solutions"]]
+        assert v == sorted(v, reverse=larger)
+        assert main(["check", "RR-(RR,R,R)", str(out), str(out)]) == 0   # still whole
+        capsys.readouterr()
+
+
+def test_rank_errors(tmp_path, capsys):
+    from treesynth_cas.cli import main
+    (tmp_path / "t.json").write_text("{}")
+    assert main(["rank", str(tmp_path / "t.json"), "--by", "travel"]) == 2
+    assert "not a solutions file" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["rank", str(tmp_path / "t.json"), "--by", "beauty"])
+
+
+def test_criteria_are_written_on_request(tmp_path, capsys):
+    import json
+
+    from treesynth_cas.cli import main
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    assert main(["solve", "--starts", "8", "--jobs", "1", "-o", str(a)]) == 0
+    assert main(["solve", "--starts", "8", "--jobs", "1", "--criteria", "-o", str(b)]) == 0
+    assert "criteria" not in json.loads(a.read_text())["solutions"][0]
+    assert json.loads(b.read_text())["solutions"][0]["criteria"]["clearance"] >= 0
