@@ -92,7 +92,8 @@ def closest_point(s, point, q) -> np.ndarray:
     return point + s * float(s @ (np.asarray(q, dtype=float) - point))
 
 
-def _perpendicular(s) -> np.ndarray:
+def perpendicular(s) -> np.ndarray:
+    """A unit vector normal to s."""
     k = int(np.argmin(np.abs(s)))
     e = np.zeros(3)
     e[k] = 1.0
@@ -124,7 +125,7 @@ def common_normal(a: Axis, b: Axis, near=None, tol: float = TOL) -> CommonNormal
     elif not parallel:
         u, length = n / nn, 0.0
     else:                           # one line twice: any normal to it
-        u, length = _perpendicular(a.s), 0.0
+        u, length = perpendicular(a.s), 0.0
     twist = math.atan2(float(cross(a.s, b.s) @ u), float(a.s @ b.s))
     return CommonNormal(a, b, fa, fb, u, length, twist, parallel, intersecting)
 

@@ -100,10 +100,8 @@ def body_tree(topology, joints: list, tips: dict, fmt: str) -> tuple:
 
 
 def rotation_matrix(P) -> np.ndarray:
-    w, x, y, z = (float(c) for c in P[:4])
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    from .dh import matrix_of
+    return matrix_of(P)[:3, :3]
 
 
 def rpy(R) -> tuple:

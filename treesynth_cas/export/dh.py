@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import dualquat as dq
-from ..geometry import joint_axes, path_geometry
+from ..geometry import perpendicular, joint_axes, path_geometry
 
 
 def _rot_x(a):
@@ -100,13 +100,6 @@ def _frame(z, x, origin) -> np.ndarray:
     return F
 
 
-def _perpendicular(s) -> np.ndarray:
-    e = np.zeros(3)
-    e[int(np.argmin(np.abs(s)))] = 1.0
-    v = np.cross(s, e)
-    return v / np.linalg.norm(v)
-
-
 def _values(joint: dict, kinds_labels) -> dict:
     """Per axis label of the joint: (dtheta list, dd list, pitch)."""
     out, screws, i = {}, joint["screws"], 0
@@ -143,7 +136,7 @@ def dh_chains(topology, joints: list, tips: dict) -> list:
                 origin = geo.tip_foot
                 gap = tip_origin - origin
                 x = gap / np.linalg.norm(gap) if np.linalg.norm(gap) > 1e-12 else (
-                    normals[-1].direction if normals else _perpendicular(ax.s))
+                    normals[-1].direction if normals else perpendicular(ax.s))
             frames.append(_frame(ax.s, x, origin))
         values = {}
         for ax in axes:
