@@ -11,7 +11,7 @@ from treesynth_cas.task import feasible_task
 
 pytest.importorskip("matplotlib")
 
-from treesynth_cas.plot import _values_at, posed_segments  # noqa: E402
+from treesynth_cas.plot import values_at, posed_segments  # noqa: E402
 
 
 @pytest.mark.parametrize("topology", ["RR-(RR,R,R)", "PR-(R,P)", "CT", "SR", "ER", "HR"])
@@ -21,7 +21,7 @@ def test_the_posed_mechanism_reaches_the_task(topology):
     joints = s.mechanism(x)
     tips = {ee: p[0] for ee, p in poses.items()}
     for k in range(1, s.m + 1):
-        for ee, axes, links, tip, _ in posed_segments(s.topology, joints, tips, _values_at(joints, k)):
+        for ee, axes, links, tip, _ in posed_segments(s.topology, joints, tips, values_at(joints, k)):
             assert np.allclose(tip[1], dq.translation(poses[ee][k - 1]), atol=1e-9), (ee, k)
             # consecutive links meet, and the last one the tip line: drawn in one piece
             for (p, q), (r, _) in zip(links, links[1:] + [tip]):
@@ -30,10 +30,10 @@ def test_the_posed_mechanism_reaches_the_task(topology):
 
 def test_values_between_positions_are_interpolated():
     joints = [{"name": "R1", "screws": [{"kind": "R", "values": [1.0, 3.0]}]}]
-    assert _values_at(joints, 1)[("R1", 0)] == 0.0
-    assert _values_at(joints, 1.5)[("R1", 0)] == pytest.approx(0.5)
-    assert _values_at(joints, 2.5)[("R1", 0)] == pytest.approx(2.0)
-    assert _values_at(joints, 3)[("R1", 0)] == 3.0
+    assert values_at(joints, 1)[("R1", 0)] == 0.0
+    assert values_at(joints, 1.5)[("R1", 0)] == pytest.approx(0.5)
+    assert values_at(joints, 2.5)[("R1", 0)] == pytest.approx(2.0)
+    assert values_at(joints, 3)[("R1", 0)] == 3.0
 
 
 def test_plot_and_animate_write_real_images(tmp_path, capsys):

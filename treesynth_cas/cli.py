@@ -430,23 +430,30 @@ def cmd_check(args) -> int:
     return 0 if failed == 0 else 1
 
 
-def _one_solution(args):
-    """(system, task, joints) of solution ``args.solution`` of ``args.solutions``."""
+def _solutions_file(path, task_path=None):
+    """(data, system, task, xs) of a solutions file: its JSON, the compiled system, the
+    task it carries (or ``task_path``'s) and every solution's x."""
     from .files import read_json
     from .task import SOLUTIONS_FORMAT, TaskError, load_solutions, load_task
-    data = read_json(args.solutions, "solutions file")
+    data = read_json(path, "solutions file")
     if data.get("format") != SOLUTIONS_FORMAT or not isinstance(data.get("topology"), str):
-        raise UsageError(f"{args.solutions}: not a solutions file (format "
-                         f"{SOLUTIONS_FORMAT!r} with a topology)")
+        raise UsageError(f"{path}: not a solutions file (format {SOLUTIONS_FORMAT!r} with a "
+                         "topology)")
     try:
-        task = load_task(args.task or args.solutions, data["topology"])
+        task = load_task(task_path or path, data["topology"])
     except TaskError as err:
         raise UsageError(f"{err}; give the task with --task") from None
     system = _compile(task.topology, task.m)
     try:
-        xs = load_solutions(args.solutions, system)
+        xs = load_solutions(path, system)
     except TaskError as err:
         raise UsageError(str(err)) from None
+    return data, system, task, xs
+
+
+def _one_solution(args):
+    """(system, task, joints) of solution ``args.solution`` of ``args.solutions``."""
+    _, system, task, xs = _solutions_file(args.solutions, args.task)
     if not 1 <= args.solution <= len(xs):
         raise UsageError(f"--solution {args.solution}: {args.solutions} has solutions 1 to "
                          f"{len(xs)}")
@@ -480,21 +487,15 @@ def cmd_plot(args) -> int:
 
 def cmd_rank(args) -> int:
     from .criteria import ORDERS, criteria, order
-    from .files import read_json
+    from .task import task_dict
     _writable(args.output or args.solutions)
-    system, task, _ = _one_solution(argparse.Namespace(solutions=args.solutions, task=args.task,
-                                                       solution=1))
-    data = read_json(args.solutions, "solutions file")
-    from .task import load_solutions
-    xs = load_solutions(args.solutions, system)
+    data, system, task, xs = _solutions_file(args.solutions, args.task)
     for sol, x in zip(data["solutions"], xs):
         sol["criteria"] = criteria(system.topology, system.mechanism(x), task.poses)
     ranked = order([sol["criteria"] for sol in data["solutions"]], args.by)
     data["solutions"] = [data["solutions"][i] for i in ranked]
     data.setdefault("search", {})["sort"] = args.by
-    data["task"] = data.get("task") or json.loads(json.dumps(
-        {"format": "treesynth-task/1", "topology": str(system.topology),
-         "end_effectors": {k: [[float(c) for c in p] for p in v] for k, v in task.poses.items()}}))
+    data["task"] = data.get("task") or task_dict(str(system.topology), task.poses)
     write_json(args.output or args.solutions, data)
     print(f"{system.topology}: {len(ranked)} solution(s) ordered by {args.by} "
           f"({ORDERS[args.by][0]}, {'largest' if ORDERS[args.by][1] else 'smallest'} first)")

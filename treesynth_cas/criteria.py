@@ -29,7 +29,7 @@ import numpy as np
 from . import dualquat as dq
 from .export.dh import matrix_of
 from .geometry import cross, path_geometry
-from .plot import _values_at, posed_segments, primitive_motion
+from .plot import values_at, posed_segments, primitive_motion
 
 
 def _scale(poses: dict) -> float:
@@ -123,7 +123,7 @@ def criteria(topology, joints: list, poses: dict, samples: int = 16) -> dict:
     ks = [1 + i / samples for i in range((m - 1) * samples + 1)]
     sigma, clear, where_sigma, where_clear = math.inf, math.inf, None, None
     for k in ks:
-        values = _values_at(joints, k)
+        values = values_at(joints, k)
         for ee, sv in jacobian_singular_values(topology, joints, values, L).items():
             if sv[-1] < sigma:
                 sigma, where_sigma = float(sv[-1]), (ee, k)

@@ -90,7 +90,7 @@ def posed_segments(topology, joints: list, tips: dict, values: dict, geos=None) 
     return out
 
 
-def _values_at(joints: list, k: float) -> dict:
+def values_at(joints: list, k: float) -> dict:
     """Joint values at (fractional) position k: 0 at position 1, the solution's at k
     = 2..m, linear in between."""
     out = {}
@@ -127,7 +127,7 @@ def _extent(topology, joints, poses, m):
     pts = []
     tips = {ee: p[0] for ee, p in poses.items()}
     for k in range(1, m + 1):
-        for _, axes, links, tip, _ in posed_segments(topology, joints, tips, _values_at(joints, k)):
+        for _, axes, links, tip, _ in posed_segments(topology, joints, tips, values_at(joints, k)):
             for seg in [a[1:] for a in axes] + links + ([tip] if tip else []):
                 pts += list(seg)
     pts += [np.array(dq.translation(P)) for ps in poses.values() for P in ps]
@@ -171,7 +171,7 @@ def mechanism_figure(topology, joints: list, poses: dict, title: str = ""):
     centre, radius = _extent(topology, joints, poses, m)
     fig, ax = _frame_axes(plt, title or f"{topology} at its {m} task positions")
     for k in range(m, 0, -1):
-        _draw_pose(ax, topology, joints, tips, _values_at(joints, k), 1.0 if k == 1 else 0.3)
+        _draw_pose(ax, topology, joints, tips, values_at(joints, k), 1.0 if k == 1 else 0.3)
     for ps in poses.values():
         for P in ps:
             _triad(ax, matrix_of(P), 0.12 * radius)
@@ -203,7 +203,7 @@ def animate_mechanism(topology, joints: list, poses: dict, path, frames_per_step
     def frame(i):
         ax.cla()
         ax.set_title(f"{title or topology}: position {ks[i]:.2f} of {m}", fontsize=9)
-        _draw_pose(ax, topology, joints, tips, _values_at(joints, ks[i]), 1.0)
+        _draw_pose(ax, topology, joints, tips, values_at(joints, ks[i]), 1.0)
         for ps in poses.values():
             for P in ps:
                 _triad(ax, matrix_of(P), 0.12 * radius)

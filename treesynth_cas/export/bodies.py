@@ -125,7 +125,7 @@ def z_to(axis) -> np.ndarray:
     return np.eye(3) + K + K @ K / (1 + c)
 
 
-def limits(values, kind) -> tuple:
+def limits(values) -> tuple:
     """The range of the solution's values (0 at the reference) plus a margin of a tenth
     of it and 0.1 (rad, or the task's length unit)."""
     v = [0.0] + [float(x) for x in values]

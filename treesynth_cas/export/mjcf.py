@@ -32,7 +32,7 @@ def mjcf_text(topology, joints: list, tips: dict, name: str = None) -> str:
                          f'"{_vec(tip_translation(t) - origin)}" quat="{_vec([w, x, y, z])}"/>')
 
     def body_lines(b, parent_origin, indent):
-        lo, hi = limits(b.values, b.kind)
+        lo, hi = limits(b.values)
         a = b.axis * r
         lines.extend([f"{indent}<body name={quoteattr(b.name)} pos=\"{_vec(b.origin - parent_origin)}\">",
                   f"{indent}  <joint name={quoteattr(b.joint)} type="

@@ -28,7 +28,7 @@ def urdf_text(topology, joints: list, tips: dict, name: str = None) -> str:
         return [0.0, 0.0, 0.0] if parent == "base" else body_of[parent].origin
 
     for b in bodies:
-        lo, hi = limits(b.values, b.kind)
+        lo, hi = limits(b.values)
         roll, pitch, yaw = rpy(z_to(b.axis))
         out += [f"  <link name={quoteattr(b.name)}>", inertial,
                 f'    <visual><origin xyz="0 0 0" rpy="{num(roll)} {num(pitch)} {num(yaw)}"/>'
