@@ -85,6 +85,44 @@ def test_a_dead_worker_costs_nothing(tmp_path):
     assert len(events) == 1 and "killed by SIGKILL" in events[0] and "run again" in events[0]
 
 
+class _BreaksAtSecondSubmit:
+    """An executor that, like ProcessPoolExecutor after a worker died unseen, refuses
+    a submit: the chunk taken from the queue for it must not be lost."""
+    submits = 0
+
+    def __init__(self):
+        self._processes = {}
+
+    def submit(self, fn, *args):
+        from concurrent.futures import Future
+        from concurrent.futures.process import BrokenProcessPool
+        type(self).submits += 1
+        if type(self).submits == 2:
+            raise BrokenProcessPool("a worker died")
+        fut = Future()
+        fut.set_result(fn(*args))
+        return fut
+
+    def shutdown(self, **kw):
+        pass
+
+
+def test_a_chunk_refused_by_a_broken_pool_is_run_again(monkeypatch):
+    monkeypatch.setitem(executors._WORKER, "parent", os.getppid())
+    monkeypatch.setattr(os, "getppid", lambda: executors._WORKER["parent"])
+    _setup()
+    events = []
+    pool = executors.ProcessPool(_square, range(12), 2, None, _setup, (), events.append,
+                                 max_chunk=3)
+
+    def _open():
+        pool.executor, pool.pending, pool.procs = _BreaksAtSecondSubmit(), {}, {}
+    pool._open = _open
+    got = [r for batch in pool for r in batch]
+    assert sorted(got) == [(i, i * i) for i in range(12)]
+    assert len(events) == 1 and "run again" in events[0]
+
+
 def test_workers_that_keep_dying_stop_the_run():
     events = []
     with pytest.raises(executors.WorkersDied):

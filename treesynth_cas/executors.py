@@ -140,7 +140,13 @@ class ProcessPool:
         late = self.deadline is not None and time.monotonic() >= self.deadline
         while self.queue and not late and len(self.pending) < 2 * self.jobs:
             ch = [self.queue.popleft() for _ in range(min(self._chunk_size(), len(self.queue)))]
-            self.pending[self.executor.submit(_chunk, self.run_one, ch)] = ch
+            try:
+                fut = self.executor.submit(_chunk, self.run_one, ch)
+            except BrokenProcessPool:
+                # a worker died since the last wait: this chunk never ran
+                self.queue.extendleft(reversed(ch))
+                raise
+            self.pending[fut] = ch
         # the executor forgets its processes when one dies: keep them to tell how
         self.procs.update(getattr(self.executor, "_processes", None) or {})
 
