@@ -38,7 +38,7 @@ def test_files_and_manifest(built):
     assert man["functions"]["jacobian"]["symbol"] == f"{name}_jacobian"
     assert man["functions"]["jacobian"]["outputs"][1]["nnz"] == s.jacobian.nnz_out(1)
     assert man["x_names"] == s.layout.x_names and man["task_names"][-1] == "E3.P3[7]"
-    assert man["compiler"]["command"][1] == "-O2"
+    assert man["compiler"]["command"][1] == "-O1"
     assert len(man["hash"]) == 64
 
 
@@ -49,9 +49,9 @@ def test_second_generate_is_skipped(built):
     before = so.stat().st_mtime_ns
     again = generate(s, b.directory)
     assert again.skipped and so.stat().st_mtime_ns == before
-    other = generate(s, b.directory, cflags=["-O1"])
+    other = generate(s, b.directory, cflags=["-O2"])
     assert not other.skipped and other.manifest["hash"] != b.manifest["hash"]
-    generate(s, b.directory)  # back to -O2 for the other tests
+    generate(s, b.directory)  # back to -O1 for the other tests
 
 
 @needs_cc
@@ -201,4 +201,4 @@ def test_no_compiler_falls_back_with_a_warning(tmp_path, capsys, monkeypatch):
 def test_cc_may_carry_flags(tmp_path, monkeypatch):
     from treesynth_cas.codegen import compiler_command
     monkeypatch.setenv("CC", "gcc -O0")
-    assert compiler_command("n")[:3] == ["gcc", "-O0", "-O2"]
+    assert compiler_command("n")[:3] == ["gcc", "-O0", "-O1"]

@@ -87,7 +87,9 @@ def test_staged_start_reports_how_far_it_went():
     solver = LocalSolver(s, task, "staged")
     found = solver.staged(initial_point(s, 0, 3, 0.25 * task_scale(t.poses)))
     assert solver._stages.last_run["positions_reached"] == s.m
-    assert found and all(np.abs(r).max() < 1e-10 for _, r in found)
+    # roots to the local tolerance, which Newton polishes to a verified solution
+    assert found and all(np.abs(r).max() < 1e-8 for _, r in found)
+    assert all(solver._verified(x, r) is not None for x, r in found)
     assert solver._stages.last_run["roots"] == len(found)
 
 

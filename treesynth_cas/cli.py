@@ -193,9 +193,9 @@ def cmd_task(args) -> int:
 
 def cmd_compile(args) -> int:
     import shlex
-    from .codegen import BuildError, generate
+    from .codegen import DEFAULT_CFLAGS, BuildError, generate
     try:
-        cflags = shlex.split(args.cflags) if args.cflags is not None else ["-O2"]
+        cflags = shlex.split(args.cflags) if args.cflags is not None else list(DEFAULT_CFLAGS)
     except ValueError as err:
         raise UsageError(f"--cflags {args.cflags!r}: {err}") from None
     out = Path(args.output)
@@ -637,7 +637,7 @@ def build_parser() -> argparse.ArgumentParser:
     sc.add_argument("topology")
     sc.add_argument("-m", type=positions, help="positions (default: the derived m)")
     sc.add_argument("-o", "--output", type=output, required=True, help="directory to write")
-    sc.add_argument("--cflags", help="compiler flags (default: -O2)")
+    sc.add_argument("--cflags", help="compiler flags (default: -O1, the fastest code by measurement)")
     sc.add_argument("--force", action="store_true", help="regenerate even if up to date")
     sc.set_defaults(func=cmd_compile)
 

@@ -3,7 +3,7 @@
 ``generate(system, DIR)`` writes
 
     DIR/NAME.c, DIR/NAME.h     residual, Jacobian and fk (CasADi code generation)
-    DIR/NAME.so                built with the system C compiler (-O2 by default)
+    DIR/NAME.so                built with the system C compiler (-O1 by default)
     DIR/NAME.casadi            the serialized CasADi Functions
     DIR/manifest.json          topology, m, counts, compiler command, content hash,
                                functions with their symbols and sizes, and one name
@@ -37,7 +37,10 @@ from . import __version__
 from .files import write_json
 
 MANIFEST_FORMAT = "treesynth-manifest/1"
-DEFAULT_CFLAGS = ("-O2",)
+# -O1, by measurement: GCC 12 at -O2 makes the generated straight-line code of the
+# Table 5 Jacobian 4x slower (51 us a call against 12 us, and compiles no faster);
+# c/lm.c runs as fast at -O1 (benchmarks/bench_speed.py, "cflags")
+DEFAULT_CFLAGS = ("-O1",)
 
 
 class BuildError(RuntimeError):

@@ -43,6 +43,7 @@ from . import dualquat as dq
 from . import executors, interrupt
 from .files import TreesynthWarning
 from .joints import JOINTS
+from .native import CompiledLM, NativeSystem
 from .task import random_mechanism
 from .tracking import blend, follow
 
@@ -188,29 +189,6 @@ def same_mechanism(a: np.ndarray, b: np.ndarray, scale: float) -> bool:
     return float(np.max(np.abs(a - b))) <= 1e-6 * max(1.0, scale)
 
 
-class CompiledLM:
-    """``NAME_lm`` of the generated library (``c/lm.c``), called through ctypes."""
-
-    def __init__(self, library: str, name: str):
-        import ctypes
-        self._lib = ctypes.CDLL(library)
-        self.fn = getattr(self._lib, f"{name}_lm")
-        dbl = ctypes.POINTER(ctypes.c_double)
-        self.fn.argtypes = [dbl, dbl, ctypes.c_longlong, ctypes.c_double, dbl, dbl]
-        self.fn.restype = ctypes.c_int
-        self._dbl = dbl
-
-    def __call__(self, task: np.ndarray, x0: np.ndarray, max_iter: int, tol: float,
-                 weights: np.ndarray = None):
-        x = np.ascontiguousarray(x0, dtype=float).copy()
-        info = np.zeros(4)
-        w = None if weights is None else np.ascontiguousarray(weights, dtype=float)
-        status = self.fn(task.ctypes.data_as(self._dbl), x.ctypes.data_as(self._dbl),
-                         max_iter, tol, None if w is None else w.ctypes.data_as(self._dbl),
-                         info.ctypes.data_as(self._dbl))
-        return status, x, info
-
-
 def _dense_steps(J, r, D):
     """LM steps from the dense normal equations, Marquardt's scaling by the running
     maximum ``D`` of diag J^T J: (D, lam -> (step, predicted decrease))."""
@@ -246,10 +224,12 @@ class LocalSolver:
             raise ValueError(f"unknown method {method!r}; choose from {', '.join(METHODS)}")
         self.system, self.task, self.method, self.max_iter = system, task, method, max_iter
         self.square = system.square
-        self.clm = None
+        self.clm = self.native = None
         library = getattr(system, "library", None)
-        if method in ("lm", "oriented", "staged") and library and system.layout.n_x <= DENSE_LIMIT:
-            self.clm = CompiledLM(library, system.name)
+        if library and system.layout.n_x <= DENSE_LIMIT:
+            self.native = NativeSystem(system, task)
+            if method in ("lm", "oriented", "staged"):
+                self.clm = CompiledLM(library, system.name)
         # every row but the translational ones: the rotation part of the design
         # equations and the joint constraints, which involve no position of a line
         L = system.layout
@@ -273,10 +253,14 @@ class LocalSolver:
             self.nlp = ca.nlpsol("local", "ipopt", nlp, opts)
 
     def rj(self, x):
+        if self.native is not None:
+            return self.native.rj(x)
         r, J = self.system.jacobian(x, self.task)
         return np.asarray(r).ravel(), np.asarray(J.full()) if hasattr(J, "full") else np.asarray(J)
 
     def r(self, x):
+        if self.native is not None:
+            return self.native.r(x)
         return np.asarray(self.system.residual(x, self.task)).ravel()
 
     def levenberg_marquardt(self, x, tol: float = 1e-9, weights=None, max_iter: int = None):

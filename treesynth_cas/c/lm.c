@@ -1,10 +1,17 @@
-/* Levenberg-Marquardt over the generated residual and Jacobian of one system.
+/* Levenberg-Marquardt with geodesic acceleration over the generated residual and
+ * Jacobian of one system.
  *
  * Compiled into the same shared library as the generated code, with
  * -DTS_NAME=<system name>; exports TS_NAME_lm.  Marquardt's diagonal scaling
- * (the running maximum of diag(J^T J), as MINPACK keeps it) and Nielsen's
- * update of the damping from the gain ratio.  Dense normal equations with a
- * Cholesky factorisation: meant for systems of up to a few hundred unknowns.
+ * (the running maximum of diag(J^T J), as MINPACK keeps it), Nielsen's update of
+ * the damping from the gain ratio, and Transtrum and Sethna's geodesic
+ * acceleration ("Improvements to the Levenberg-Marquardt algorithm for nonlinear
+ * least-squares minimization", 2012): the second directional derivative of r
+ * along the step, from one extra residual, bends the step along the curved
+ * valleys the design equations have, which cuts the iterations of a Table 5
+ * start about threefold (benchmarks/bench_speed.py).  Dense normal equations,
+ * formed row by row from the sparse Jacobian, and a Cholesky factorisation:
+ * meant for systems of up to a few hundred unknowns.
  *
  *   status = TS_NAME_lm(task, x, max_iter, tol, weights, info)
  *   x: in the start, out the last iterate; weights: NULL, or one per residual row
@@ -31,6 +38,11 @@ const casadi_int *F(_jacobian_sparsity_out)(casadi_int i);
 int F(_residual)(const double **arg, double **res, casadi_int *iw, double *w, int mem);
 int F(_residual_work)(casadi_int *sz_arg, casadi_int *sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 
+/* step h of the finite difference for the second directional derivative, and the
+ * largest ratio 2|a|/|v| of acceleration to velocity (Transtrum and Sethna's values) */
+#define GEO_H 0.1
+#define GEO_ALPHA 0.75
+
 typedef struct {
   const double **arg;
   double **res;
@@ -50,33 +62,41 @@ static void work_free(work_t *wk) {
   free(wk->arg); free(wk->res); free(wk->iw); free(wk->w);
 }
 
-/* Cholesky of the n x n matrix M (column-major, lower part used), in place. */
+/* Four independent sums: the dot products are latency-bound otherwise. */
+static double dot(const double *a, const double *b, int n) {
+  double s0 = 0, s1 = 0, s2 = 0, s3 = 0;
+  int k = 0;
+  for (; k + 4 <= n; k += 4) {
+    s0 += a[k] * b[k]; s1 += a[k + 1] * b[k + 1];
+    s2 += a[k + 2] * b[k + 2]; s3 += a[k + 3] * b[k + 3];
+  }
+  for (; k < n; k++) s0 += a[k] * b[k];
+  return (s0 + s1) + (s2 + s3);
+}
+
+/* Cholesky of the n x n matrix M (row-major, lower part used), in place: rows of
+ * L are contiguous, so every inner product runs along memory. */
 static int cholesky(double *M, int n) {
-  for (int j = 0; j < n; j++) {
-    double d = M[j + j * n];
-    for (int k = 0; k < j; k++) d -= M[j + k * n] * M[j + k * n];
-    if (!(d > 0)) return 1;
-    d = sqrt(d);
-    M[j + j * n] = d;
-    for (int i = j + 1; i < n; i++) {
-      double s = M[i + j * n];
-      for (int k = 0; k < j; k++) s -= M[i + k * n] * M[j + k * n];
-      M[i + j * n] = s / d;
+  for (int i = 0; i < n; i++) {
+    double *Li = M + (size_t)i * n;
+    for (int j = 0; j < i; j++) {
+      const double *Lj = M + (size_t)j * n;
+      Li[j] = (Li[j] - dot(Li, Lj, j)) / Lj[j];
     }
+    double d = Li[i] - dot(Li, Li, i);
+    if (!(d > 0)) return 1;
+    Li[i] = sqrt(d);
   }
   return 0;
 }
 
+/* b <- (L L^T)^-1 b */
 static void cholesky_solve(const double *L, int n, double *b) {
-  for (int i = 0; i < n; i++) {
-    double s = b[i];
-    for (int k = 0; k < i; k++) s -= L[i + k * n] * b[k];
-    b[i] = s / L[i + i * n];
-  }
+  for (int i = 0; i < n; i++) b[i] = (b[i] - dot(L + (size_t)i * n, b, i)) / L[i + (size_t)i * n];
   for (int i = n - 1; i >= 0; i--) {
-    double s = b[i];
-    for (int k = i + 1; k < n; k++) s -= L[k + i * n] * b[k];
-    b[i] = s / L[i + i * n];
+    b[i] /= L[i + (size_t)i * n];
+    const double *Li = L + (size_t)i * n;
+    for (int k = 0; k < i; k++) b[k] -= Li[k] * b[i];
   }
 }
 
@@ -93,26 +113,91 @@ static void weigh(double *r, int m, const double *wt) {
   if (wt) for (int k = 0; k < m; k++) r[k] *= wt[k];
 }
 
-int F(_lm)(const double *task, double *x, casadi_int max_iter, double tol, const double *wt,
-           double *info) {
-  const casadi_int *sp = F(_jacobian_sparsity_out)(1);
+/* The Jacobian row by row: for CSR entry e, its column col[e] and its place
+ * perm[e] among the CSC nonzeros the generated code writes. */
+typedef struct {
+  int m, n, nnz;
+  int *rowptr, *col, *perm;
+} rows_t;
+
+static int rows_alloc(rows_t *R, const casadi_int *sp) {
   int m = (int)sp[0], n = (int)sp[1];
   const casadi_int *colind = sp + 2, *row = sp + 3 + n;
   int nnz = (int)colind[n];
+  R->m = m; R->n = n; R->nnz = nnz;
+  R->rowptr = calloc((size_t)m + 1, sizeof(int));
+  R->col = malloc(((size_t)nnz + 1) * sizeof(int));
+  R->perm = malloc(((size_t)nnz + 1) * sizeof(int));
+  int *fill = calloc((size_t)m + 1, sizeof(int));
+  if (!R->rowptr || !R->col || !R->perm || !fill) { free(fill); return 0; }
+  for (int e = 0; e < nnz; e++) R->rowptr[row[e] + 1]++;
+  for (int k = 0; k < m; k++) R->rowptr[k + 1] += R->rowptr[k];
+  for (int c = 0; c < n; c++)            /* columns ascending within each row */
+    for (casadi_int e = colind[c]; e < colind[c + 1]; e++) {
+      int k = (int)row[e], at = R->rowptr[k] + fill[k]++;
+      R->col[at] = c;
+      R->perm[at] = (int)e;
+    }
+  free(fill);
+  return 1;
+}
+
+static void rows_free(rows_t *R) { free(R->rowptr); free(R->col); free(R->perm); }
+
+/* out = J v (out has m entries) */
+static void jmul(const rows_t *R, const double *Jnz, const double *v, double *out) {
+  for (int k = 0; k < R->m; k++) {
+    double s = 0;
+    for (int e = R->rowptr[k]; e < R->rowptr[k + 1]; e++) s += Jnz[R->perm[e]] * v[R->col[e]];
+    out[k] = s;
+  }
+}
+
+/* out = J^T u (out has n entries) */
+static void jtmul(const rows_t *R, const double *Jnz, const double *u, double *out) {
+  memset(out, 0, R->n * sizeof *out);
+  for (int k = 0; k < R->m; k++)
+    for (int e = R->rowptr[k]; e < R->rowptr[k + 1]; e++) out[R->col[e]] += Jnz[R->perm[e]] * u[k];
+}
+
+/* A = J^T J, lower triangle, row-major: each row of J adds its outer product */
+static void normal_matrix(const rows_t *R, const double *Jnz, double *A) {
+  int n = R->n;
+  memset(A, 0, sizeof(double) * (size_t)n * n);
+  for (int k = 0; k < R->m; k++)
+    for (int e = R->rowptr[k]; e < R->rowptr[k + 1]; e++) {
+      double v = Jnz[R->perm[e]];
+      double *Ac = A + (size_t)R->col[e] * n;
+      for (int f = R->rowptr[k]; f <= e; f++) Ac[R->col[f]] += v * Jnz[R->perm[f]];
+    }
+}
+
+static double scaled_norm(const double *v, const double *D, int n) {
+  double s = 0;
+  for (int c = 0; c < n; c++) s += D[c] * v[c] * v[c];
+  return sqrt(s);
+}
+
+int F(_lm)(const double *task, double *x, casadi_int max_iter, double tol, const double *wt,
+           double *info) {
+  const casadi_int *sp = F(_jacobian_sparsity_out)(1);
   casadi_int a, r, i, w, a2, r2, i2, w2;
   F(_jacobian_work)(&a, &r, &i, &w);
   F(_residual_work)(&a2, &r2, &i2, &w2);
-  work_t wk;
-  int status = 4;
-  double *buf = malloc(sizeof(double) * (2 * m + nnz + (size_t)m * n + 2 * (size_t)n * n + 5 * n));
-  if (!buf || !work_alloc(&wk, a > a2 ? a : a2, r > r2 ? r : r2, i > i2 ? i : i2, w > w2 ? w : w2)) {
-    free(buf);
+  work_t wk = {0};
+  rows_t R = {0};
+  int m = (int)sp[0], n = (int)sp[1], nnz = (int)sp[2 + n];
+  double *buf = malloc(sizeof(double) * (4 * (size_t)m + nnz + 2 * (size_t)n * n + 6 * (size_t)n));
+  if (!buf || !rows_alloc(&R, sp) ||
+      !work_alloc(&wk, a > a2 ? a : a2, r > r2 ? r : r2, i > i2 ? i : i2, w > w2 ? w : w2)) {
+    free(buf); rows_free(&R); work_free(&wk);
     return 4;
   }
-  double *res = buf, *rn = res + m, *Jnz = rn + m, *J = Jnz + nnz, *A = J + (size_t)m * n,
-         *M = A + (size_t)n * n, *g = M + (size_t)n * n, *D = g + n, *dx = D + n, *xn = dx + n,
-         *Adx = xn + n;
+  double *res = buf, *rn = res + m, *rh = rn + m, *lin = rh + m, *Jnz = lin + m,
+         *A = Jnz + nnz, *M = A + (size_t)n * n, *g = M + (size_t)n * n, *D = g + n,
+         *v = D + n, *acc = v + n, *dx = acc + n, *xn = dx + n;
   long nres = 0, njac = 0, it = 0;
+  int status = 4;
   double lam = 1e-3, nu = 2.0, cost = 0, err = INFINITY;
   memset(D, 0, n * sizeof *D);
 
@@ -121,8 +206,16 @@ int F(_lm)(const double *task, double *x, casadi_int max_iter, double tol, const
     wk.arg[0] = (xv); wk.arg[1] = task; wk.res[0] = res; wk.res[1] = Jnz;     \
     if (F(_jacobian)(wk.arg, wk.res, wk.iw, wk.w, 0)) { status = 3; goto done; } \
     weigh(res, m, wt);                                                       \
-    if (wt) for (casadi_int q = 0; q < nnz; q++) Jnz[q] *= wt[row[q]];       \
+    if (wt) for (int k = 0; k < m; k++)                                      \
+      for (int e = R.rowptr[k]; e < R.rowptr[k + 1]; e++) Jnz[R.perm[e]] *= wt[k]; \
     njac++;                                                                  \
+  } while (0)
+#define EVAL_RES(xv, out)                                                    \
+  do {                                                                       \
+    wk.arg[0] = (xv); wk.arg[1] = task; wk.res[0] = (out);                   \
+    if (F(_residual)(wk.arg, wk.res, wk.iw, wk.w, 0)) { status = 3; goto done; } \
+    weigh((out), m, wt);                                                     \
+    nres++;                                                                  \
   } while (0)
 
   EVAL_JAC(x);
@@ -132,47 +225,41 @@ int F(_lm)(const double *task, double *x, casadi_int max_iter, double tol, const
   for (it = 0; it < max_iter; it++) {
     if (err <= tol) { status = 0; break; }
     if (!isfinite(cost)) { status = 2; break; }
-    memset(J, 0, sizeof(double) * (size_t)m * n);
+    normal_matrix(&R, Jnz, A);
+    jtmul(&R, Jnz, res, g);
     for (int c = 0; c < n; c++)
-      for (casadi_int k = colind[c]; k < colind[c + 1]; k++) J[row[k] + (size_t)c * m] = Jnz[k];
-    for (int c = 0; c < n; c++) {               /* A = J^T J (lower), g = J^T r */
-      const double *Jc = J + (size_t)c * m;
-      double s = 0;
-      for (int k = 0; k < m; k++) s += Jc[k] * res[k];
-      g[c] = s;
-      for (int c2 = c; c2 < n; c2++) {
-        const double *J2 = J + (size_t)c2 * m;
-        double t = 0;
-        for (casadi_int k = colind[c2]; k < colind[c2 + 1]; k++) t += Jc[row[k]] * Jnz[k];
-        A[c2 + (size_t)c * n] = t;
-        A[c + (size_t)c2 * n] = t;
-        (void)J2;
-      }
       if (A[c + (size_t)c * n] > D[c]) D[c] = A[c + (size_t)c * n];
-    }
     for (;;) {
       memcpy(M, A, sizeof(double) * (size_t)n * n);
       for (int c = 0; c < n; c++) M[c + (size_t)c * n] += lam * (D[c] > 1e-12 ? D[c] : 1e-12);
+      double pred = 0, cn = INFINITY;
       int ok = !cholesky(M, n);
-      double pred = 0, cn = 0;
       if (ok) {
-        for (int c = 0; c < n; c++) dx[c] = -g[c];
-        cholesky_solve(M, n, dx);
+        for (int c = 0; c < n; c++) v[c] = -g[c];
+        cholesky_solve(M, n, v);
+        /* r'' along v from r(x + h v): the acceleration solves the same system */
+        for (int c = 0; c < n; c++) xn[c] = x[c] + GEO_H * v[c];
+        EVAL_RES(xn, rh);
+        jmul(&R, Jnz, v, lin);
+        for (int k = 0; k < m; k++) rh[k] = 2.0 / GEO_H * ((rh[k] - res[k]) / GEO_H - lin[k]);
+        jtmul(&R, Jnz, rh, acc);
+        for (int c = 0; c < n; c++) acc[c] = -acc[c];
+        cholesky_solve(M, n, acc);
+        int bend = 2 * scaled_norm(acc, D, n) <= GEO_ALPHA * scaled_norm(v, D, n);
+        for (int c = 0; c < n; c++) dx[c] = v[c] + (bend ? 0.5 * acc[c] : 0.0);
         for (int c = 0; c < n; c++) xn[c] = x[c] + dx[c];
-        wk.arg[0] = xn; wk.arg[1] = task; wk.res[0] = rn;
-        if (F(_residual)(wk.arg, wk.res, wk.iw, wk.w, 0)) { status = 3; goto done; }
-        weigh(rn, m, wt);
-        nres++;
+        EVAL_RES(xn, rn);
+        cn = 0;
         for (int k = 0; k < m; k++) cn += rn[k] * rn[k];
-        for (int c = 0; c < n; c++) {
-          double s = 0;
-          for (int c2 = 0; c2 < n; c2++) s += A[c + (size_t)c2 * n] * dx[c2];
-          Adx[c] = s;
-        }
-        for (int c = 0; c < n; c++) pred -= dx[c] * (2 * g[c] + Adx[c]);
+        jmul(&R, Jnz, dx, lin);       /* the model's decrease: |r|^2 - |r + J dx|^2 */
+        double lc = 0;
+        for (int k = 0; k < m; k++) lc += (res[k] + lin[k]) * (res[k] + lin[k]);
+        pred = cost - lc;
       }
-      if (ok && isfinite(cn) && pred > 0 && cn < cost) {
-        double rho = (cost - cn) / pred, f = 2 * rho - 1;
+      if (ok && isfinite(cn) && cn < cost) {
+        double rho = pred > 0 ? (cost - cn) / pred : 1.0, f;
+        if (rho > 1) rho = 1;
+        f = 2 * rho - 1;
         f = 1 - f * f * f;
         lam *= f > 1.0 / 3 ? f : 1.0 / 3;
         if (lam < 1e-15) lam = 1e-15;
@@ -192,7 +279,9 @@ int F(_lm)(const double *task, double *x, casadi_int max_iter, double tol, const
 done:
   if (info) { info[0] = (double)it; info[1] = err; info[2] = (double)nres; info[3] = (double)njac; }
   work_free(&wk);
+  rows_free(&R);
   free(buf);
 #undef EVAL_JAC
+#undef EVAL_RES
   return status;
 }
