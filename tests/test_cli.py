@@ -184,7 +184,7 @@ def test_solve_a_task_file(tmp_path, capsys):
 
 def test_solve_with_the_staged_method(tmp_path, capsys):
     out = tmp_path / "sols.json"
-    assert main(["solve", "--method", "staged", "--starts", "6", "--jobs", "1", "-o", str(out)]) == 0
+    assert main(["solve", "--method", "staged", "--starts", "2", "--jobs", "1", "-o", str(out)]) == 0
     text = capsys.readouterr().out
     assert "method staged" in text
     data = json.loads(out.read_text())

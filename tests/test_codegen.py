@@ -163,7 +163,7 @@ def test_solve_rebuilds_a_truncated_library(tmp_path):
     env = dict(os.environ, TREESYNTH_CACHE=str(tmp_path / "cache"))
     run = [sys.executable, "-m", "treesynth_cas.cli", "solve", "--starts", "16", "--jobs", "1"]
     assert subprocess.run(run, env=env, capture_output=True, timeout=300).returncode == 0
-    (entry,) = (tmp_path / "cache").iterdir()
+    (entry,) = [p for p in (tmp_path / "cache").iterdir() if p.is_dir()]   # and the parser tables
     _damage(entry, "truncated so", entry.name)
     res = subprocess.run(run, env=env, capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr
@@ -202,3 +202,47 @@ def test_cc_may_carry_flags(tmp_path, monkeypatch):
     from treesynth_cas.codegen import compiler_command
     monkeypatch.setenv("CC", "gcc -O0")
     assert compiler_command("n")[:3] == ["gcc", "-O0", "-O1"]
+
+
+@needs_cc
+def test_a_cached_system_loads_without_its_graph(tmp_path, monkeypatch):
+    """What `solve` does with a warm cache: the entry built from these sources is
+    loaded as it is; one built from other sources, or damaged, is not used."""
+    from treesynth_cas import codegen
+    from treesynth_cas.multistart import prepare
+    monkeypatch.setenv("TREESYNTH_CACHE", str(tmp_path))
+    assert codegen.cached("RR-(R,R)", 3) is None                  # nothing built yet
+    s = compile("RR-(R,R)")
+    built, _ = prepare(s)
+    got = codegen.cached("RR-(R,R)", s.m)
+    assert got is not None and got.library == built.library and got.counts is None
+    assert got.layout.r_names == s.layout.r_names and got.manifest["rows_per_position"] == [6, 6]
+    x, poses = feasible_task(s, seed=2)
+    task = s.task_vector(poses)
+    np.testing.assert_allclose(np.asarray(got.residual(x, task)), np.asarray(s.residual(x, task)),
+                               atol=1e-14)
+    monkeypatch.setattr(codegen, "source_hash", lambda *a: "other sources")
+    assert codegen.cached("RR-(R,R)", s.m) is None
+    monkeypatch.undo()
+    monkeypatch.setenv("TREESYNTH_CACHE", str(tmp_path))
+    _damage(codegen.cache_dir(s), "so missing", s.name)   # (loaded here: never truncate it)
+    assert codegen.cached("RR-(R,R)", s.m) is None
+
+
+def test_solve_with_a_warm_cache_imports_neither_sympy_nor_networkx(tmp_path):
+    """Goal 1 of issue 13 as a fact, not a timing: the Table 5 run from the cache
+    derives no counts and builds no graph."""
+    import os
+    import sys
+    env = dict(os.environ, TREESYNTH_CACHE=str(tmp_path))
+    run = [sys.executable, "-m", "treesynth_cas.cli", "solve", "--starts", "4", "--jobs", "1"]
+    assert subprocess.run(run, env=env, capture_output=True, timeout=300).returncode == 0
+    probe = ("import sys, runpy; sys.argv = ['treesynth', 'solve', '--starts', '4', '--jobs', '1'];"
+             "from treesynth_cas import cli\n"
+             "try:\n    cli.main(sys.argv[1:])\nexcept SystemExit:\n    pass\n"
+             "print(sorted(m for m in ('sympy', 'networkx', 'treesynth_cas.counts', "
+             "'treesynth_cas.equations', 'concurrent.futures.process') if m in sys.modules))")
+    res = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True,
+                         timeout=300)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip().splitlines()[-1] == "['treesynth_cas.equations']", res.stdout

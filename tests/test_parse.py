@@ -134,3 +134,23 @@ def test_random_strings_raise_only_topology_error(text):
         assert 1 <= err.column <= len(text) + 1
     else:
         assert parse(format_topology(t)) == t
+
+
+def test_the_parser_tables_are_cached_and_rebuilt_when_damaged(tmp_path, monkeypatch):
+    import sys
+    parse_module = sys.modules["treesynth_cas.parse"]      # (the package's `parse` is a function)
+    monkeypatch.setenv("TREESYNTH_CACHE", str(tmp_path))
+    parse_module._parser.cache_clear()
+    try:
+        first = parse_module.parse_branches("RR-(RR,R,R)")
+        (table,) = tmp_path.glob("parser-*.lark")
+        parse_module._parser.cache_clear()
+        assert parse_module.parse_branches("RR-(RR,R,R)") == first       # loaded from the file
+        table.write_bytes(b"not a pickle")
+        parse_module._parser.cache_clear()
+        assert parse_module.parse_branches("RR-(RR,R,R)") == first       # built again
+        assert table.read_bytes() != b"not a pickle"
+        with pytest.raises(TopologyError, match="column 7"):
+            parse_module.parse_branches("RR-(RX")
+    finally:
+        parse_module._parser.cache_clear()

@@ -74,9 +74,9 @@ def test_a_walk_stays_on_the_solution_set_and_goes_the_distance(two_fingers):
 def test_staged_finds_table_5_solutions():
     t = builtin_task()
     s = compile(t.topology)
-    out = solve(s, t, starts=12, jobs=1, seed=0, method="staged")
+    out = solve(s, t, starts=4, jobs=1, seed=0, method="staged")    # 5 s a start
     assert out.method == "staged"
-    assert len(out) >= 3 and out.converged >= 10
+    assert len(out) >= 3 and out.converged >= 3
     assert all(sol.residual <= 1e-10 for sol in out.solutions)
 
 

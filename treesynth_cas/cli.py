@@ -226,14 +226,19 @@ def _load_task(path, topology=None):
         raise UsageError(str(err)) from None
 
 
-def _system_for(task, topology_text):
+def _system_for(task, topology_text, method="auto"):
     """The design system for a task's number of positions, with a warning when that
-    is not the topology's m (least squares, approximate results)."""
-    from .counts import fmt, tree_counts
-    t = topo.parse(topology_text)
-    m = tree_counts(t).m
-    system = _compile(topology_text, task.m)
+    is not the topology's m (least squares, approximate results).  Loaded from the
+    cache when it holds the compiled system (Ipopt needs the CasADi graph itself)."""
+    system = None
+    if method != "ipopt":
+        from .codegen import cached
+        system = cached(topology_text, task.m)
+    if system is None:
+        system = _compile(topology_text, task.m)
     if not system.square:
+        from .counts import fmt, tree_counts
+        m = tree_counts(topo.parse(topology_text)).m
         why = (f"the topology takes m = {fmt(m)} positions (Eq. 42)" if m != task.m
                else f"its design equations are {system.shape[0]} x {system.shape[1]}")
         print(f"warning: the task has {task.m} positions and {why}: solving in the "
@@ -342,7 +347,7 @@ def cmd_solve(args) -> int:
         task = _load_task(args.task, args.topology)
     else:
         task = builtin_task()
-    system = _system_for(task, task.topology)
+    system = _system_for(task, task.topology, args.method)
     # from here on a signal stops the run, and the results are written and shown whatever
     # arrives meanwhile: the run takes its signals itself, a later one is only noted
     with interrupt.deferred(swallow=True) as late:
@@ -368,11 +373,11 @@ def _solve_and_write(args, system, task):
                 checkpoint=_Checkpoint(args.output) if args.output else None)
     if progress:
         progress.close()
-    from .criteria import criteria, order
     status, wrote = 0, None
     data = out.to_dict()
     # the criteria cost more than a small solve (benchmarks/results/criteria.json): on request
     if args.criteria or args.sort != "compact":
+        from .criteria import criteria, order
         for sol in data["solutions"]:
             sol["criteria"] = criteria(system.topology, sol["joints"], task.poses)
     out.sort = args.sort

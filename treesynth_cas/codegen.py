@@ -34,7 +34,7 @@ from pathlib import Path
 import casadi as ca
 
 from . import __version__
-from .files import write_json
+from .files import cache_root, write_json
 
 MANIFEST_FORMAT = "treesynth-manifest/1"
 # -O1, by measurement: GCC 12 at -O2 makes the generated straight-line code of the
@@ -67,8 +67,7 @@ def compiler_command(name: str, cflags=DEFAULT_CFLAGS, cc: str = None) -> list:
 def cache_dir(system) -> Path:
     """Where :func:`treesynth_cas.solve.solve` keeps the compiled code of a system:
     ``$TREESYNTH_CACHE`` or ``~/.cache/treesynth_cas``, one folder per system."""
-    root = Path(os.environ.get("TREESYNTH_CACHE") or Path.home() / ".cache" / "treesynth_cas")
-    return root / system.name
+    return cache_root() / system.name
 
 
 def _functions_info(system) -> dict:
@@ -94,6 +93,48 @@ def content_hash(system, command: list) -> str:
            "lm.c": hashlib.sha256(LM_SOURCE.read_bytes()).hexdigest(),
            "graph": hashlib.sha256(system.residual.serialize().encode()).hexdigest()}
     return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()
+
+
+# what the generated files are made from: a cached system whose manifest records the
+# same hash of these sources is loaded without building its CasADi graph again
+_SOURCES = ("equations.py", "dualquat.py", "joints.py", "algebra.py", "topology.py", "parse.py",
+            "codegen.py", "c/lm.c")
+
+
+def source_hash(name: str, topology: str, m: int, command: list) -> str:
+    """A key for a cache entry that needs no graph: versions, topology, m, compiler
+    command and the package sources the equations are built from."""
+    here = Path(__file__).resolve().parent
+    h = hashlib.sha256(json.dumps({"treesynth": __version__, "casadi": ca.__version__,
+                                   "name": name, "topology": topology, "m": m,
+                                   "command": command}, sort_keys=True).encode())
+    for rel in _SOURCES:
+        h.update(rel.encode() + b"\0" + (here / rel).read_bytes())
+    return h.hexdigest()
+
+
+def cached(topology, m: int, prefer: str = "so"):
+    """The compiled system of ``topology`` at ``m`` positions from the cache, if an
+    entry built from these very sources is there and undamaged; else None.  Loading
+    it builds no CasADi graph and derives no counts (0.3 s and 1 s of the Table 5
+    run before, benchmarks/bench_speed.py)."""
+    from .equations import c_name
+    from .topology import format_topology
+    from .topology import parse as parse_topology
+    t = parse_topology(topology) if isinstance(topology, str) else topology
+    name = c_name(t, m)
+    d = cache_root() / name
+    man = _read_manifest(d / "manifest.json")
+    try:
+        command = compiler_command(name)
+    except BuildError:
+        return None
+    if not man or man.get("source_hash") != source_hash(name, format_topology(t), m, command):
+        return None
+    try:
+        return load(d, prefer)
+    except (OSError, ValueError):
+        return None
 
 
 def _sha256(path: Path) -> str:
@@ -145,10 +186,12 @@ def generate(system, directory, cflags=DEFAULT_CFLAGS, cc: str = None, force: bo
     name = system.name
     command = compiler_command(name, tuple(cflags), cc)
     digest = content_hash(system, command)
+    sources = source_hash(name, str(system.topology), system.m, command)
     mpath = d / "manifest.json"
     if not force and mpath.exists():
         old = _read_manifest(mpath)
-        if old.get("hash") == digest and damaged(d, old) is None:
+        if old.get("hash") == digest and old.get("source_hash") == sources and \
+                damaged(d, old) is None:
             return Build(d, old, True)
 
     d.mkdir(parents=True, exist_ok=True)
@@ -189,6 +232,7 @@ def generate(system, directory, cflags=DEFAULT_CFLAGS, cc: str = None, force: bo
         "counts": system.counts.to_dict() if system.counts is not None else None,
         "compiler": {"command": command, "cflags": list(cflags)},
         "hash": digest,
+        "source_hash": sources,
         "versions": {"treesynth_cas": __version__, "casadi": ca.__version__},
         "files": files,
         "sha256": {key: _sha256(d / f) for key, f in files.items()},
@@ -201,6 +245,7 @@ def generate(system, directory, cflags=DEFAULT_CFLAGS, cc: str = None, force: bo
         "x_names": L.x_names,
         "task_names": L.task_names,
         "r_names": L.r_names,
+        "rows_per_position": L.rows_per_position,
     }
     write_json(mpath, manifest)
     return Build(d, manifest, False)
@@ -224,7 +269,8 @@ def load(directory, prefer: str = "so"):
         raise ValueError(f"{d}: damaged: {why}; regenerate it with `treesynth compile --force`")
     try:
         t = parse_topology(man["topology"])
-        layout = _layout(t, man["m"])
+        rows = man.get("rows_per_position")
+        layout = _layout(t, man["m"], rows if isinstance(rows, list) else None)
         names = (man["x_names"], man["task_names"], man["r_names"])
     except (KeyError, TypeError, ValueError) as err:
         raise ValueError(f"{mpath}: not a usable manifest ({err})") from None

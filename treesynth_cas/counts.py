@@ -362,7 +362,7 @@ def analyze(topology) -> Analysis:
             reports.append(SubgraphReport(root, sg.end_effectors, format_topology(sg.topology),
                                           counts_from(sg.topology, by_terminals[sg.terminals]),
                                           per_edge_counts(sg.topology)))
-    if t.graph.out_degree(t.root) > 1:
+    if t.out_degree(t.root) > 1:
         messages.append("the base has several edges: subgraphs that would hold the base "
                         "inside them, rooted at an end-effector, cannot be written and are left out")
 

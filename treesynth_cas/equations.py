@@ -23,7 +23,6 @@ import casadi as ca
 import numpy as np
 
 from . import dualquat as dq
-from .algebra import locus_space
 from .joints import JOINTS
 from .topology import Topology
 from .topology import parse as parse_topology
@@ -76,7 +75,11 @@ class Layout:
         raise KeyError(joint)
 
 
-def _layout(t: Topology, m: int) -> Layout:
+def _layout(t: Topology, m: int, rows: list = None) -> Layout:
+    """Where every scalar of x, task and r sits.  ``rows``: design rows per position of
+    each end-effector (6, or 3 for a path whose locus space has no rotation: R3
+    paths); derived from the locus space when not given (a loaded manifest gives
+    them, so that loading a cached system needs no sympy)."""
     blocks, start, q_off = [], 0, 0
     for j in t.joints:
         model = JOINTS[j.type].model
@@ -86,8 +89,10 @@ def _layout(t: Topology, m: int) -> Layout:
             start += size
         blocks.append(Block(j.name, j.type, tuple(structural), model.per_position, q_off))
         q_off += model.per_position
-    rows = [6 if locus_space(frozenset(j.type for j in ee.joints)).dR else 3
-            for ee in t.end_effectors]
+    if rows is None:
+        from .algebra import locus_space
+        rows = [6 if locus_space(frozenset(j.type for j in ee.joints)).dR else 3
+                for ee in t.end_effectors]
     L = Layout(m, blocks, start, q_off, [ee.name for ee in t.end_effectors], rows)
     for b in blocks:
         for name, _, size in b.structural:

@@ -26,8 +26,7 @@ import os
 import signal
 import time
 from collections import deque
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
+from concurrent.futures import FIRST_COMPLETED, wait
 
 from . import interrupt
 
@@ -132,11 +131,13 @@ class ProcessPool:
 
     def _open(self):
         import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
         self.executor = ProcessPoolExecutor(self.jobs, mp_context=mp.get_context("fork"),
                                             initializer=_worker_init, initargs=self.initargs)
         self.pending, self.procs = {}, {}
 
     def _submit(self):
+        from concurrent.futures.process import BrokenProcessPool
         late = self.deadline is not None and time.monotonic() >= self.deadline
         while self.queue and not late and len(self.pending) < 2 * self.jobs:
             ch = [self.queue.popleft() for _ in range(min(self._chunk_size(), len(self.queue)))]
@@ -151,6 +152,7 @@ class ProcessPool:
         self.procs.update(getattr(self.executor, "_processes", None) or {})
 
     def __iter__(self):
+        from concurrent.futures.process import BrokenProcessPool
         while self.queue or self.pending:
             if self.executor is None:
                 self._open()
@@ -198,6 +200,7 @@ class ProcessPool:
         most GRACE seconds; chunks not yet started are dropped."""
         if self.executor is None:
             return []
+        from concurrent.futures.process import BrokenProcessPool
         for fut in list(self.pending):
             if fut.cancel():
                 del self.pending[fut]

@@ -218,3 +218,9 @@ def write_bytes(path, data: bytes) -> None:
 def write_json(path, data) -> None:
     """Write a JSON file whole or not at all (see the module's docstring)."""
     write_bytes(path, (json.dumps(_finite(data), indent=2, allow_nan=False) + "\n").encode())
+
+
+def cache_root() -> Path:
+    """Where compiled systems and the parser tables are kept: ``$TREESYNTH_CACHE`` or
+    ``~/.cache/treesynth_cas``."""
+    return Path(os.environ.get("TREESYNTH_CACHE") or Path.home() / ".cache" / "treesynth_cas")

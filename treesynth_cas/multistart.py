@@ -189,23 +189,36 @@ def same_mechanism(a: np.ndarray, b: np.ndarray, scale: float) -> bool:
     return float(np.max(np.abs(a - b))) <= 1e-6 * max(1.0, scale)
 
 
-def _dense_steps(J, r, D):
+GEO_H, GEO_ALPHA = 0.1, 0.75     # as c/lm.c: finite-difference step, largest 2|a|/|v|
+
+
+def _dense_steps(J, r, D, rr=None, x=None):
     """LM steps from the dense normal equations, Marquardt's scaling by the running
-    maximum ``D`` of diag J^T J: (D, lam -> (step, predicted decrease))."""
+    maximum ``D`` of diag J^T J: (D, lam -> (step, predicted decrease)).  With the
+    residual ``rr`` and the point ``x``: geodesic acceleration, as ``c/lm.c``."""
     A, g = J.T @ J, J.T @ r
     D = np.maximum(D, np.diag(A))
+    cost = float(r @ r)
 
     def step(lam):
-        dx = -np.linalg.solve(A + lam * np.diag(np.maximum(D, 1e-12)), g)
-        return dx, -float(dx @ (2 * g + A @ dx))
+        M = A + lam * np.diag(np.maximum(D, 1e-12))
+        v = -np.linalg.solve(M, g)
+        dx = v
+        if rr is not None:
+            rpp = 2 / GEO_H * ((rr(x + GEO_H * v) - r) / GEO_H - J @ v)
+            a = -np.linalg.solve(M, J.T @ rpp)
+            if 2 * np.sqrt(D @ a ** 2) <= GEO_ALPHA * np.sqrt(D @ v ** 2):
+                dx = v + 0.5 * a
+        lin = r + J @ dx
+        return dx, cost - float(lin @ lin)
     return D, step
 
 
 def _nielsen(lam: float, cost: float, new_cost: float, predicted: float):
     """The damping after a step that lowered the cost (Nielsen's update from the gain
-    ratio), or None: the step is refused."""
-    if np.isfinite(new_cost) and predicted > 0 and new_cost < cost:
-        rho = (cost - new_cost) / predicted
+    ratio, capped at 1), or None: the step is refused."""
+    if np.isfinite(new_cost) and new_cost < cost:
+        rho = min((cost - new_cost) / predicted, 1.0) if predicted > 0 else 1.0
         return max(lam * max(1 / 3, 1 - (2 * rho - 1) ** 3), 1e-15)
     return None
 
@@ -264,8 +277,8 @@ class LocalSolver:
         return np.asarray(self.system.residual(x, self.task)).ravel()
 
     def levenberg_marquardt(self, x, tol: float = 1e-9, weights=None, max_iter: int = None):
-        """Marquardt's scaling (running max of diag J^T J), Nielsen's damping update;
-        the numpy twin of ``c/lm.c``.  ``weights`` scale the rows (0 leaves one out);
+        """Marquardt's scaling (running max of diag J^T J), Nielsen's damping update,
+        geodesic acceleration on dense systems: the numpy twin of ``c/lm.c``.  ``weights`` scale the rows (0 leaves one out);
         the returned residual is weighted too.  ``max_iter``: accepted steps (default:
         the solver's)."""
         max_iter = max_iter or self.max_iter
@@ -289,7 +302,7 @@ class LocalSolver:
             if np.max(np.abs(r)) <= tol:
                 break
             interrupt.check()
-            D, step = steps(J, r, D)
+            D, step = steps(J, r, D) if steps is not _dense_steps else steps(J, r, D, rr, x)
             while True:
                 try:
                     dx, pred = step(lam)

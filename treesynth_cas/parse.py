@@ -12,7 +12,6 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from functools import lru_cache
-from importlib import resources
 from pathlib import Path
 
 import lark
@@ -70,7 +69,7 @@ class Branch:
 def grammar_path():
     """Where the grammar is read from: inside the installed package, or (running
     from a source checkout) ``grammar/topology.lark`` at the top of the repository."""
-    installed = resources.files("treesynth_cas").joinpath("grammar").joinpath("topology.lark")
+    installed = Path(__file__).resolve().parent / "grammar" / "topology.lark"
     if installed.is_file():
         return installed
     return Path(__file__).resolve().parent.parent / "grammar" / "topology.lark"
@@ -82,7 +81,29 @@ def _grammar_text() -> str:
 
 @lru_cache(maxsize=1)
 def _parser() -> lark.Lark:
-    return lark.Lark(_grammar_text(), parser="lalr", start="start")
+    """The LALR parser, its tables kept in the cache folder: building them takes
+    75 ms, loading them 2 ms (benchmarks/bench_speed.py); a missing, stale or
+    unreadable table file is built again."""
+    import hashlib
+
+    from .files import cache_root, write_bytes
+    text = _grammar_text()
+    key = hashlib.sha256(f"{lark.__version__}\n{text}".encode()).hexdigest()[:16]
+    path = cache_root() / f"parser-{key}.lark"
+    try:
+        with open(path, "rb") as f:
+            return lark.Lark.load(f)
+    except Exception:           # not there yet, or damaged: build it (pickle raises anything)
+        pass
+    parser = lark.Lark(text, parser="lalr", start="start")
+    try:
+        import io
+        buf = io.BytesIO()
+        parser.save(buf)
+        write_bytes(path, buf.getvalue())
+    except Exception:           # a read-only cache costs 75 ms a run, nothing else
+        pass
+    return parser
 
 
 _JOINT_LIST = ", ".join(f"{j.letter} ({j.name})" for j in JOINTS.values())

@@ -13,7 +13,7 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass
-from importlib import resources
+from pathlib import Path
 
 import numpy as np
 
@@ -295,9 +295,8 @@ def load_solutions(path, system) -> list:
 
 def builtin_task() -> Task:
     """The paper's Table 5 task for RR-(RR,R,R), shipped inside the package."""
-    path = resources.files("treesynth_cas").joinpath("data").joinpath("table5_task.json")
-    with resources.as_file(path) as p:
-        return load_task(p)
+    # beside this module (importlib.resources would cost 70 ms of imports for it)
+    return load_task(Path(__file__).resolve().parent / "data" / "table5_task.json")
 
 
 def task_dict(topology: str, poses: dict, **info) -> dict:

@@ -14,7 +14,6 @@ from __future__ import annotations
 import itertools
 from dataclasses import dataclass
 
-import networkx as nx
 import numpy as np
 
 from . import dualquat as dq
@@ -89,9 +88,9 @@ class Topology:
     def __init__(self, shape: Branch, root_origin: str = BASE):
         self.shape = contract(shape)
         self.root_origin = root_origin
-        self.graph = nx.DiGraph()
         self.root = "V1"
-        self.graph.add_node(self.root)
+        self._vertices = [self.root]
+        self._graph = None
         self.edges: list = []
         self.joints: list = []
         self.end_effectors: list = []
@@ -99,8 +98,8 @@ class Topology:
 
     # -- construction -------------------------------------------------------
     def _new_vertex(self) -> str:
-        v = f"V{self.graph.number_of_nodes() + 1}"
-        self.graph.add_node(v)
+        v = f"V{len(self._vertices) + 1}"
+        self._vertices.append(v)
         return v
 
     def _build(self, branch: Branch, tail: str, path: tuple):
@@ -115,7 +114,6 @@ class Topology:
                 self.joints.append(joints[-1])
             edge = Edge(name, tail, head, tuple(joints))
             self.edges.append(edge)
-            self.graph.add_edge(tail, head, name=name, edge=edge)
             path = path + edge.joints
         if not branch.children:
             self.end_effectors.append(
@@ -139,7 +137,24 @@ class Topology:
     # -- accessors ------------------------------------------------------------
     @property
     def vertices(self) -> list:
-        return list(self.graph.nodes)
+        return list(self._vertices)
+
+    @property
+    def graph(self):
+        """The tree as a ``networkx.DiGraph`` (edges carry ``name`` and ``edge``), built on
+        first use: solving a compiled system never needs it, and networkx takes 0.3 s
+        to import (benchmarks/bench_speed.py)."""
+        if self._graph is None:
+            import networkx as nx
+            g = nx.DiGraph()
+            g.add_nodes_from(self._vertices)
+            for e in self.edges:
+                g.add_edge(e.tail, e.head, name=e.name, edge=e)
+            self._graph = g
+        return self._graph
+
+    def out_degree(self, vertex: str) -> int:
+        return sum(e.tail == vertex for e in self.edges)
 
     @property
     def b(self) -> int:
@@ -158,8 +173,13 @@ class Topology:
 
     def edges_to(self, vertex: str) -> list:
         """Edges on the path from the root to ``vertex``, root first."""
-        path = nx.shortest_path(self.graph, self.root, vertex)
-        return [self.graph.edges[u, v]["edge"] for u, v in zip(path, path[1:])]
+        into = {e.head: e for e in self.edges}
+        out = []
+        while vertex != self.root:
+            e = into[vertex]
+            out.append(e)
+            vertex = e.tail
+        return out[::-1]
 
     # -- matrices (Section 8) -------------------------------------------------
     def path_matrix(self, reduced: bool = True) -> "LabelledMatrix":
@@ -190,10 +210,10 @@ class Topology:
     def reroot(self, end_effector: str) -> "Rerooting":
         """Set the root at an end-effector (Section 2.2, Eq. 1)."""
         ee = self.end_effector(end_effector)
-        if self.graph.out_degree(self.root) > 1:
+        if self.out_degree(self.root) > 1:
             raise ValueError(
                 f"cannot re-root {self} at {ee.name}: its base has "
-                f"{self.graph.out_degree(self.root)} edges, so the base would become an "
+                f"{self.out_degree(self.root)} edges, so the base would become an "
                 "end-effector inside the tree, which a topology string cannot write")
         shape = _restricted_shape(self, ee.vertex, {e.name for e in self.edges})
         return Rerooting(self, ee.name, Topology(shape, root_origin=ee.origin or ee.name))
@@ -247,6 +267,7 @@ class Topology:
             for chosen in itertools.combinations(others, size):
                 edges, vertices = set(), {start}
                 for name in chosen:
+                    import networkx as nx
                     path = nx.shortest_path(und, start, self.terminal_vertex(name))
                     vertices.update(path)
                     edges.update(und.edges[u, v]["name"] for u, v in zip(path, path[1:]))

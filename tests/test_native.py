@@ -1,0 +1,47 @@
+"""The generated library called through ctypes: the same numbers as CasADi's own call."""
+
+import shutil
+
+import numpy as np
+import pytest
+
+from treesynth_cas import compile
+from treesynth_cas.multistart import LocalSolver, prepare
+from treesynth_cas.native import NativeSystem
+from treesynth_cas.task import feasible_task
+
+needs_cc = pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
+
+
+@needs_cc
+@pytest.mark.parametrize("topology", ["RR-(RR,R,R)", "CS", "CH", "RE"])
+def test_native_residual_and_jacobian_are_casadis(topology):
+    s, _ = prepare(compile(topology), "lm")
+    x, poses = feasible_task(s, seed=3)
+    task = s.task_vector(poses)
+    native = NativeSystem(s, task)
+    y = x + np.random.default_rng(0).normal(scale=0.1, size=len(x))
+    r_ref, J_ref = s.jacobian(y, task)
+    r, J = native.rj(y)
+    np.testing.assert_allclose(r, np.asarray(r_ref).ravel(), rtol=0, atol=1e-13)
+    np.testing.assert_allclose(J, np.asarray(J_ref.full()), rtol=0, atol=1e-13)
+    np.testing.assert_allclose(native.r(y), r, rtol=0, atol=0)
+    r2, _ = native.rj(y + 1)               # fresh arrays: an earlier result is not overwritten
+    assert not np.allclose(r2, r)
+
+
+@needs_cc
+def test_the_c_loop_and_its_numpy_twin_reach_the_same_root():
+    """c/lm.c and the numpy loop are one algorithm (geodesic acceleration included):
+    from the same start they end at the same root of a random feasible task."""
+    s, _ = prepare(compile("RR-(R,R)"), "lm")
+    x, poses = feasible_task(s, seed=5)
+    task = s.task_vector(poses)
+    c_loop = LocalSolver(s, task, "lm")
+    numpy_loop = LocalSolver(s, task, "lm")
+    numpy_loop.clm = None
+    start = x + np.random.default_rng(1).normal(scale=0.05, size=len(x))
+    xc, rc = c_loop.levenberg_marquardt(start.copy())
+    xn, rn = numpy_loop.levenberg_marquardt(start.copy())
+    assert np.abs(rc).max() < 1e-9 and np.abs(rn).max() < 1e-9
+    np.testing.assert_allclose(xc, xn, atol=1e-6)
