@@ -74,16 +74,20 @@ static double dot(const double *a, const double *b, int n) {
   return (s0 + s1) + (s2 + s3);
 }
 
-/* Cholesky of the n x n matrix M (row-major, lower part used), in place: rows of
- * L are contiguous, so every inner product runs along memory. */
-static int cholesky(double *M, int n) {
+/* Cholesky of the n x n matrix M (row-major, lower part used), in place, within its
+ * profile: row i of M and of L is zero left of first[i] (the envelope of a matrix is
+ * kept by its Cholesky factor).  Rows of L are contiguous, so every inner product runs
+ * along memory. */
+static int cholesky(double *M, int n, const int *first) {
   for (int i = 0; i < n; i++) {
     double *Li = M + (size_t)i * n;
-    for (int j = 0; j < i; j++) {
+    int fi = first[i];
+    for (int j = fi; j < i; j++) {
       const double *Lj = M + (size_t)j * n;
-      Li[j] = (Li[j] - dot(Li, Lj, j)) / Lj[j];
+      int s = fi > first[j] ? fi : first[j];
+      Li[j] = (Li[j] - dot(Li + s, Lj + s, j - s)) / Lj[j];
     }
-    double d = Li[i] - dot(Li, Li, i);
+    double d = Li[i] - dot(Li + fi, Li + fi, i - fi);
     if (!(d > 0)) return 1;
     Li[i] = sqrt(d);
   }
@@ -91,12 +95,15 @@ static int cholesky(double *M, int n) {
 }
 
 /* b <- (L L^T)^-1 b */
-static void cholesky_solve(const double *L, int n, double *b) {
-  for (int i = 0; i < n; i++) b[i] = (b[i] - dot(L + (size_t)i * n, b, i)) / L[i + (size_t)i * n];
+static void cholesky_solve(const double *L, int n, const int *first, double *b) {
+  for (int i = 0; i < n; i++) {
+    int fi = first[i];
+    b[i] = (b[i] - dot(L + (size_t)i * n + fi, b + fi, i - fi)) / L[i + (size_t)i * n];
+  }
   for (int i = n - 1; i >= 0; i--) {
     b[i] /= L[i + (size_t)i * n];
     const double *Li = L + (size_t)i * n;
-    for (int k = 0; k < i; k++) b[k] -= Li[k] * b[i];
+    for (int k = first[i]; k < i; k++) b[k] -= Li[k] * b[i];
   }
 }
 
@@ -118,7 +125,52 @@ static void weigh(double *r, int m, const double *wt) {
 typedef struct {
   int m, n, nnz;
   int *rowptr, *col, *perm;
+  int *pos, *first;       /* the factorisation's order of the unknowns, and its profile */
 } rows_t;
+
+/* The unknowns ordered by how many others they share a row with, fewest first: the
+ * joint values of one position (which meet only that position's rows) come before the
+ * structural unknowns (which meet all), so J^T J is an arrowhead whose profile
+ * Cholesky factors each position's block alone and leaves a dense Schur complement on
+ * the structural unknowns. */
+static int order_unknowns(rows_t *R, const casadi_int *colind, const casadi_int *row) {
+  int n = R->n;
+  int *degree = malloc((size_t)n * sizeof(int)), *mark = malloc((size_t)n * sizeof(int)),
+      *by = malloc((size_t)n * sizeof(int));
+  R->pos = malloc((size_t)n * sizeof(int));
+  R->first = malloc((size_t)n * sizeof(int));
+  if (!degree || !mark || !by || !R->pos || !R->first) {
+    free(degree); free(mark); free(by);
+    return 0;
+  }
+  for (int c = 0; c < n; c++) mark[c] = -1;
+  for (int c = 0; c < n; c++) {
+    int d = 0;
+    for (casadi_int e = colind[c]; e < colind[c + 1]; e++) {
+      int k = (int)row[e];
+      for (int f = R->rowptr[k]; f < R->rowptr[k + 1]; f++)
+        if (mark[R->col[f]] != c) { mark[R->col[f]] = c; d++; }
+    }
+    degree[c] = d;
+    by[c] = c;
+  }
+  for (int a = 1; a < n; a++) {               /* insertion sort by (degree, column): stable */
+    int c = by[a], b = a - 1;
+    while (b >= 0 && degree[by[b]] > degree[c]) { by[b + 1] = by[b]; b--; }
+    by[b + 1] = c;
+  }
+  for (int i = 0; i < n; i++) R->pos[by[i]] = i;
+  for (int i = 0; i < n; i++) R->first[i] = i;
+  for (int k = 0; k < R->m; k++) {
+    int lo = n;
+    for (int f = R->rowptr[k]; f < R->rowptr[k + 1]; f++)
+      if (R->pos[R->col[f]] < lo) lo = R->pos[R->col[f]];
+    for (int f = R->rowptr[k]; f < R->rowptr[k + 1]; f++)
+      if (R->first[R->pos[R->col[f]]] > lo) R->first[R->pos[R->col[f]]] = lo;
+  }
+  free(degree); free(mark); free(by);
+  return 1;
+}
 
 static int rows_alloc(rows_t *R, const casadi_int *sp) {
   int m = (int)sp[0], n = (int)sp[1];
@@ -139,10 +191,12 @@ static int rows_alloc(rows_t *R, const casadi_int *sp) {
       R->perm[at] = (int)e;
     }
   free(fill);
-  return 1;
+  return order_unknowns(R, colind, row);
 }
 
-static void rows_free(rows_t *R) { free(R->rowptr); free(R->col); free(R->perm); }
+static void rows_free(rows_t *R) {
+  free(R->rowptr); free(R->col); free(R->perm); free(R->pos); free(R->first);
+}
 
 /* out = J v (out has m entries) */
 static void jmul(const rows_t *R, const double *Jnz, const double *v, double *out) {
@@ -160,16 +214,28 @@ static void jtmul(const rows_t *R, const double *Jnz, const double *u, double *o
     for (int e = R->rowptr[k]; e < R->rowptr[k + 1]; e++) out[R->col[e]] += Jnz[R->perm[e]] * u[k];
 }
 
-/* A = J^T J, lower triangle, row-major: each row of J adds its outer product */
+/* A = J^T J in the factorisation's order (R->pos), lower triangle, row-major: each
+ * row of J adds its outer product */
 static void normal_matrix(const rows_t *R, const double *Jnz, double *A) {
   int n = R->n;
   memset(A, 0, sizeof(double) * (size_t)n * n);
   for (int k = 0; k < R->m; k++)
     for (int e = R->rowptr[k]; e < R->rowptr[k + 1]; e++) {
       double v = Jnz[R->perm[e]];
-      double *Ac = A + (size_t)R->col[e] * n;
-      for (int f = R->rowptr[k]; f <= e; f++) Ac[R->col[f]] += v * Jnz[R->perm[f]];
+      int pe = R->pos[R->col[e]];
+      for (int f = R->rowptr[k]; f <= e; f++) {
+        int pf = R->pos[R->col[f]];
+        A[pe > pf ? (size_t)pe * n + pf : (size_t)pf * n + pe] += v * Jnz[R->perm[f]];
+      }
     }
+}
+
+/* b (original order) -> L L^T solve in the factorisation's order -> out (original order) */
+static void solve_in_order(const rows_t *R, const double *L, const double *b, double *tmp,
+                           double *out) {
+  for (int c = 0; c < R->n; c++) tmp[R->pos[c]] = b[c];
+  cholesky_solve(L, R->n, R->first, tmp);
+  for (int c = 0; c < R->n; c++) out[c] = tmp[R->pos[c]];
 }
 
 static double scaled_norm(const double *v, const double *D, int n) {
@@ -227,24 +293,27 @@ int F(_lm)(const double *task, double *x, casadi_int max_iter, double tol, const
     if (!isfinite(cost)) { status = 2; break; }
     normal_matrix(&R, Jnz, A);
     jtmul(&R, Jnz, res, g);
-    for (int c = 0; c < n; c++)
-      if (A[c + (size_t)c * n] > D[c]) D[c] = A[c + (size_t)c * n];
+    for (int c = 0; c < n; c++) {
+      double a_cc = A[(size_t)R.pos[c] * (n + 1)];
+      if (a_cc > D[c]) D[c] = a_cc;
+    }
     for (;;) {
       memcpy(M, A, sizeof(double) * (size_t)n * n);
-      for (int c = 0; c < n; c++) M[c + (size_t)c * n] += lam * (D[c] > 1e-12 ? D[c] : 1e-12);
+      for (int c = 0; c < n; c++)
+        M[(size_t)R.pos[c] * (n + 1)] += lam * (D[c] > 1e-12 ? D[c] : 1e-12);
       double pred = 0, cn = INFINITY;
-      int ok = !cholesky(M, n);
+      int ok = !cholesky(M, n, R.first);
       if (ok) {
-        for (int c = 0; c < n; c++) v[c] = -g[c];
-        cholesky_solve(M, n, v);
+        for (int c = 0; c < n; c++) xn[c] = -g[c];
+        solve_in_order(&R, M, xn, dx, v);
         /* r'' along v from r(x + h v): the acceleration solves the same system */
         for (int c = 0; c < n; c++) xn[c] = x[c] + GEO_H * v[c];
         EVAL_RES(xn, rh);
         jmul(&R, Jnz, v, lin);
         for (int k = 0; k < m; k++) rh[k] = 2.0 / GEO_H * ((rh[k] - res[k]) / GEO_H - lin[k]);
         jtmul(&R, Jnz, rh, acc);
-        for (int c = 0; c < n; c++) acc[c] = -acc[c];
-        cholesky_solve(M, n, acc);
+        for (int c = 0; c < n; c++) xn[c] = -acc[c];
+        solve_in_order(&R, M, xn, dx, acc);
         int bend = 2 * scaled_norm(acc, D, n) <= GEO_ALPHA * scaled_norm(v, D, n);
         for (int c = 0; c < n; c++) dx[c] = v[c] + (bend ? 0.5 * acc[c] : 0.0);
         for (int c = 0; c < n; c++) xn[c] = x[c] + dx[c];
