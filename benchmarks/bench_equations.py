@@ -21,7 +21,7 @@ from _common import header, write_results
 import numpy as np  # noqa: E402
 
 from treesynth_cas import load  # noqa: E402
-from treesynth_cas.codegen import generate  # noqa: E402
+from treesynth_cas.codegen import DEFAULT_CFLAGS, generate  # noqa: E402
 from treesynth_cas.counts import clear_caches  # noqa: E402
 from treesynth_cas.equations import compile  # noqa: E402
 from treesynth_cas.task import feasible_task  # noqa: E402
@@ -88,7 +88,7 @@ def case(text, m, work: Path):
     src = work / "loop.c"
     src.write_text(C_LOOP % {"name": s.name, "nx": len(x), "nt": len(task), "nr": s.shape[0]})
     exe = work / "loop"
-    subprocess.run(["cc", "-O2", f"-I{work / s.name}", str(src), str(work / s.name / f"{s.name}.c"),
+    subprocess.run(["cc", *DEFAULT_CFLAGS, f"-I{work / s.name}", str(src), str(work / s.name / f"{s.name}.c"),
                     "-o", str(exe), "-lm"], check=True)
     n = max(10, int(0.5 / max(times["external"], 1e-6)))
     out = subprocess.run([str(exe), str(n), str(data)], capture_output=True, text=True, check=True)
@@ -100,7 +100,7 @@ def case(text, m, work: Path):
         "topology": text, "m": s.m, "x": s.layout.n_x, "J": list(J.shape), "J_nnz": J.nnz(),
         "J_density": round(J.nnz() / (J.shape[0] * J.shape[1]), 4),
         "build_seconds": round(t_build, 3), "expand_seconds": round(t_expand, 3),
-        "c_bytes": man["c_bytes"], "compile_seconds_O2": man["seconds"]["compile"],
+        "c_bytes": man["c_bytes"], "compile_seconds": man["seconds"]["compile"], "cflags": list(DEFAULT_CFLAGS),
         "residual_jacobian_seconds": {k: float(f"{v:.3g}") for k, v in times.items()},
         "ratio_to_raw_c": {k: round(v / times["c"], 1) for k, v in times.items()},
     }
@@ -112,7 +112,7 @@ def main():
     out = {**header("design equations: build, C size, compile, residual+Jacobian per call, "
                     "one thread"), "cases": results,
            "goals_for_the_hand": {"build_seconds": 1.0, "c_bytes": 1_000_000,
-                                  "compile_seconds_O2": 10.0, "residual_jacobian_seconds_c": 1e-3}}
+                                  "compile_seconds": 10.0, "residual_jacobian_seconds_c": 1e-3}}
     write_results("equations", out)
 
 

@@ -6,8 +6,9 @@ seeds 1..TASKS, never the tasks of the other benchmarks), each solved by the
 default method on ``--jobs`` processes within a time budget that grows with the
 tree.  Per task: starts, converged starts, distinct verified solutions, CPU
 seconds of all processes, seconds to the first verified solution; per tree:
-CPU seconds per distinct verified solution (median over tasks, and the worst
-task) against the number of unknowns.  ``3R-(3R,3R,3R)`` is goal 3 (at least 5
+CPU seconds per verified solution (a start that converged; for the small trees most
+are repeats of their few distinct solutions) and per distinct verified solution
+(median over tasks, and the worst task) against the number of unknowns.  ``3R-(3R,3R,3R)`` is goal 3 (at least 5
 distinct verified solutions per CPU-second).
 
 Writes benchmarks/results/scaling.json and docs/scaling.png (with matplotlib).
@@ -60,26 +61,44 @@ def draw(rows, path: Path):
         import matplotlib
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
+        import matplotlib.ticker  # noqa: F401
     except ImportError:
         return
     fig, ax = plt.subplots(figsize=(6, 4))
-    def series(key):
-        pts = [(r["unknowns"], r["cpu_seconds_per_solution"][key]) for r in rows
-               if r["cpu_seconds_per_solution"][key] is not None]
+    def series(what, key):
+        pts = [(r["unknowns"], r[what][key]) for r in rows if r[what][key] is not None]
         return [p[0] for p in pts], [p[1] for p in pts]
-    ax.loglog(*series("median"), "o-", label="median over tasks")
-    ax.loglog(*series("worst"), "v:", label="worst task (missing: a task found nothing)")
+    ax.loglog(*series("cpu_seconds_per_verified_root", "median"), "o-",
+              label="per verified solution (median over tasks)")
+    ax.loglog(*series("cpu_seconds_per_solution", "median"), "s--",
+              label="per distinct solution (median)")
+    ax.loglog(*series("cpu_seconds_per_verified_root", "worst"), "v:",
+              label="per verified solution, worst task")
+    # a tree where some task found nothing: its cost is at least the CPU time spent
+    # on the tasks divided by the solutions found (or by 1 if none)
+    low = [(r["unknowns"], sum(t["cpu_seconds"] for t in r["tasks"]) /
+            max(1, sum(t["converged"] for t in r["tasks"])))
+           for r in rows if r["cpu_seconds_per_verified_root"]["median"] is None]
+    if low:
+        ax.loglog([p[0] for p in low], [p[1] for p in low], "k^", markersize=8,
+                  label="at least (a task found nothing in its budget)")
+        for r in rows:
+            if r["cpu_seconds_per_verified_root"]["median"] is None:
+                y = [p[1] for p in low if p[0] == r["unknowns"]][0]
+                ax.annotate(f"{r['topology']}\nm = {r['m']}", (r["unknowns"], y), fontsize=7,
+                            textcoords="offset points", xytext=(-78, -6))
     for r in rows:
-        if r["cpu_seconds_per_solution"]["median"] is None:
+        y = r["cpu_seconds_per_verified_root"]["median"]
+        if y is None:
             continue
-        ax.annotate(f"{r['topology']}\nm = {r['m']}", (r["unknowns"],
-                    r["cpu_seconds_per_solution"]["median"]), fontsize=7,
+        ax.annotate(f"{r['topology']}\nm = {r['m']}", (r["unknowns"], y), fontsize=7,
                     textcoords="offset points", xytext=(4, -14))
     ax.set_xlabel("unknowns (x)")
-    ax.set_ylabel("CPU seconds per distinct verified solution")
+    ax.set_ylabel("CPU seconds")
     ax.set_title("Cost of a solution against the size of the tree", fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=7, loc="upper left")
+    ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
     fig.tight_layout()
     fig.savefig(path, dpi=110)
 
@@ -90,7 +109,14 @@ def main():
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--budget-scale", type=float, default=1.0)
     ap.add_argument("--only", nargs="*")
+    ap.add_argument("--replot", action="store_true", help="draw the picture of the last results")
     args = ap.parse_args()
+    if args.replot:
+        import json
+        from _common import RESULTS
+        rows = json.loads((RESULTS / "scaling.json").read_text())["trees"]
+        draw(rows, Path(__file__).resolve().parent.parent / "docs" / "scaling.png")
+        return
     rows = []
     for text, budget in FAMILY:
         if args.only and text not in args.only:
@@ -102,6 +128,8 @@ def main():
         tasks = [one_task(system, seed, budget, args.jobs) for seed in range(1, args.tasks + 1)]
         # a task with no solution in its budget costs at least the whole budget
         per = [t["cpu_seconds"] / t["distinct"] if t["distinct"] else float("inf") for t in tasks]
+        per_root = [t["cpu_seconds"] / t["converged"] if t["converged"] else float("inf")
+                    for t in tasks]
         total = sum(t["distinct"] for t in tasks)
         rows.append({"topology": text, "m": m, "unknowns": system.layout.n_x,
                      "budget_seconds": budget, "tasks": tasks,
@@ -111,6 +139,9 @@ def main():
                      "cpu_seconds_per_solution": {
                          "median": _finite(statistics.median(per)),
                          "worst": _finite(max(per)), "best": _finite(min(per))},
+                     "cpu_seconds_per_verified_root": {
+                         "median": _finite(statistics.median(per_root)),
+                         "worst": _finite(max(per_root)), "best": _finite(min(per_root))},
                      "tasks_without_solution": sum(not t["distinct"] for t in tasks)})
         print(rows[-1], flush=True)
     result = header(f"cost per distinct verified solution against tree size, {args.tasks} random "

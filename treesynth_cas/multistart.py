@@ -214,10 +214,11 @@ def _dense_steps(J, r, D, rr=None, x=None):
     return D, step
 
 
-def _nielsen(lam: float, cost: float, new_cost: float, predicted: float):
+def _nielsen(lam: float, cost: float, new_cost: float, predicted: float, geodesic=False):
     """The damping after a step that lowered the cost (Nielsen's update from the gain
-    ratio, capped at 1), or None: the step is refused."""
-    if np.isfinite(new_cost) and new_cost < cost:
+    ratio, capped at 1), or None: the step is refused.  A plain LM step must also be
+    predicted to lower it; an accelerated one (``geodesic``, as c/lm.c) need not."""
+    if np.isfinite(new_cost) and new_cost < cost and (geodesic or predicted > 0):
         rho = min((cost - new_cost) / predicted, 1.0) if predicted > 0 else 1.0
         return max(lam * max(1 / 3, 1 - (2 * rho - 1) ** 3), 1e-15)
     return None
@@ -312,7 +313,7 @@ class LocalSolver:
                     xn = x + dx
                     rn = rr(xn)
                     cn = float(rn @ rn)
-                    accepted = _nielsen(lam, cost, cn, pred)
+                    accepted = _nielsen(lam, cost, cn, pred, steps is _dense_steps)
                     if accepted is not None:
                         lam, nu, x, cost = accepted, 2.0, xn, cn
                         r, J = rj(x)
