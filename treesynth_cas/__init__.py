@@ -17,7 +17,7 @@ _os.environ.setdefault("GFORTRAN_UNBUFFERED_PRECONNECTED", "y")
 # One BLAS thread unless the user says otherwise: the matrices here are small (Newton's
 # polish, condition numbers) and the starts already run in parallel processes; with its
 # default threads OpenBLAS spun 21 % of a 3R-(3R,3R,3R) run's CPU time waiting
-# (benchmarks/bench_scaling.py).  Read when numpy first loads, hence before any import.
+# (perf on a 3R-(3R,3R,3R) run, docs/speed.md).  Read when numpy first loads, hence before any import.
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     _os.environ.setdefault(_var, "1")
 

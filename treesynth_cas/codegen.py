@@ -39,7 +39,7 @@ from .files import cache_root, write_json
 MANIFEST_FORMAT = "treesynth-manifest/1"
 # -O1, by measurement: GCC 12 at -O2 makes the generated straight-line code of the
 # Table 5 Jacobian 4x slower (51 us a call against 12 us, and compiles no faster);
-# c/lm.c runs as fast at -O1 (benchmarks/bench_speed.py, "cflags")
+# c/lm.c runs as fast at -O1 (docs/speed.md)
 DEFAULT_CFLAGS = ("-O1",)
 
 
@@ -117,7 +117,7 @@ def cached(topology, m: int, prefer: str = "so"):
     """The compiled system of ``topology`` at ``m`` positions from the cache, if an
     entry built from these very sources is there and undamaged; else None.  Loading
     it builds no CasADi graph and derives no counts (0.3 s and 1 s of the Table 5
-    run before, benchmarks/bench_speed.py)."""
+    run before, docs/speed.md)."""
     from .equations import c_name
     from .topology import format_topology
     from .topology import parse as parse_topology

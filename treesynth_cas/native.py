@@ -2,7 +2,7 @@
 
 CasADi's ``external`` Functions called from Python convert every argument and
 result through ``DM``: about 0.3 ms a call on the Table 5 system, against
-the 10 us the compiled Jacobian takes (benchmarks/bench_speed.py).  The local
+the 12 us the compiled Jacobian takes (profiled, docs/speed.md).  The local
 methods call residual and Jacobian hundreds of times per start, so they call the
 C symbols through ctypes with preallocated work arrays instead, and read the
 Jacobian into a dense array through index arrays computed once.

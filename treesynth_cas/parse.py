@@ -82,7 +82,7 @@ def _grammar_text() -> str:
 @lru_cache(maxsize=1)
 def _parser() -> lark.Lark:
     """The LALR parser, its tables kept in the cache folder: building them takes
-    75 ms, loading them 2 ms (benchmarks/bench_speed.py); a missing, stale or
+    75 ms, loading them 2 ms (docs/speed.md); a missing, stale or
     unreadable table file is built again."""
     import hashlib
 

@@ -143,7 +143,7 @@ class Topology:
     def graph(self):
         """The tree as a ``networkx.DiGraph`` (edges carry ``name`` and ``edge``), built on
         first use: solving a compiled system never needs it, and networkx takes 0.3 s
-        to import (benchmarks/bench_speed.py)."""
+        to import (docs/speed.md)."""
         if self._graph is None:
             import networkx as nx
             g = nx.DiGraph()

@@ -9,8 +9,8 @@
  * least-squares minimization", 2012): the second directional derivative of r
  * along the step, from one extra residual, bends the step along the curved
  * valleys the design equations have, which cuts the iterations of a Table 5
- * start about threefold (benchmarks/bench_speed.py).  Dense normal equations,
- * formed row by row from the sparse Jacobian, and a Cholesky factorisation:
+ * start 2.5-fold (docs/speed.md).  Dense normal equations,
+ * formed row by row from the sparse Jacobian, and a profile Cholesky factorisation:
  * meant for systems of up to a few hundred unknowns.
  *
  *   status = TS_NAME_lm(task, x, max_iter, tol, weights, info)
