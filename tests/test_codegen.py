@@ -237,7 +237,7 @@ def test_solve_with_a_warm_cache_imports_neither_sympy_nor_networkx(tmp_path):
     env = dict(os.environ, TREESYNTH_CACHE=str(tmp_path))
     run = [sys.executable, "-m", "treesynth_cas.cli", "solve", "--starts", "4", "--jobs", "1"]
     assert subprocess.run(run, env=env, capture_output=True, timeout=300).returncode == 0
-    probe = ("import sys, runpy; sys.argv = ['treesynth', 'solve', '--starts', '4', '--jobs', '1'];"
+    probe = ("import sys; sys.argv = ['treesynth', 'solve', '--starts', '4', '--jobs', '1'];"
              "from treesynth_cas import cli\n"
              "try:\n    cli.main(sys.argv[1:])\nexcept SystemExit:\n    pass\n"
              "print(sorted(m for m in ('sympy', 'networkx', 'treesynth_cas.counts', "

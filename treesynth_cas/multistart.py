@@ -279,8 +279,9 @@ class LocalSolver:
 
     def levenberg_marquardt(self, x, tol: float = 1e-9, weights=None, max_iter: int = None):
         """Marquardt's scaling (running max of diag J^T J), Nielsen's damping update,
-        geodesic acceleration on dense systems: the numpy twin of ``c/lm.c``.  ``weights`` scale the rows (0 leaves one out);
-        the returned residual is weighted too.  ``max_iter``: accepted steps (default:
+        geodesic acceleration on dense systems: the numpy twin of ``c/lm.c``.
+        ``weights`` scale the rows (0 leaves one out); the returned residual is
+        weighted too.  ``max_iter``: accepted steps (default:
         the solver's)."""
         max_iter = max_iter or self.max_iter
         if self.clm is not None:
@@ -290,12 +291,14 @@ class LocalSolver:
             r = self.r(x)
             return x, r if weights is None else r * weights
         rr = self.r if weights is None else (lambda y: self.r(y) * weights)
-        if self.system.layout.n_x > DENSE_LIMIT:
-            rj, steps = self._sparse_rj(weights), self._sparse_steps
+        geodesic = self.system.layout.n_x <= DENSE_LIMIT
+        if not geodesic:
+            rj = self._sparse_rj(weights)
+            steps = lambda J, r, D, x: self._sparse_steps(J, r, D)   # noqa: E731
         else:
             rj = self.rj if weights is None else (lambda y: tuple(v * w for v, w in zip(
                 self.rj(y), (weights, weights[:, None]))))
-            steps = _dense_steps
+            steps = lambda J, r, D, x: _dense_steps(J, r, D, rr, x)   # noqa: E731
         r, J = rj(x)
         cost, lam, nu = float(r @ r), 1e-3, 2.0
         D = np.zeros(len(x))
@@ -303,7 +306,7 @@ class LocalSolver:
             if np.max(np.abs(r)) <= tol:
                 break
             interrupt.check()
-            D, step = steps(J, r, D) if steps is not _dense_steps else steps(J, r, D, rr, x)
+            D, step = steps(J, r, D, x)
             while True:
                 try:
                     dx, pred = step(lam)
@@ -313,7 +316,7 @@ class LocalSolver:
                     xn = x + dx
                     rn = rr(xn)
                     cn = float(rn @ rn)
-                    accepted = _nielsen(lam, cost, cn, pred, steps is _dense_steps)
+                    accepted = _nielsen(lam, cost, cn, pred, geodesic)
                     if accepted is not None:
                         lam, nu, x, cost = accepted, 2.0, xn, cn
                         r, J = rj(x)
