@@ -10,8 +10,12 @@
  * along the step, from one extra residual, bends the step along the curved
  * valleys the design equations have, which cuts the iterations of a Table 5
  * start 2.5-fold (docs/speed.md).  Dense normal equations,
- * formed row by row from the sparse Jacobian, and a profile Cholesky factorisation:
- * meant for systems of up to a few hundred unknowns.
+ * formed row by row from the sparse Jacobian, and a left-looking Cholesky
+ * factorisation within the profile: meant for systems of up to a few hundred unknowns.
+ * This file is built at -O3 whatever the generated code's flags (GCC): 1.12x faster
+ * than at -O1 on the Table 5 system (interleaved over 200 starts; with the row-major
+ * Jacobian and this factorisation, 1.34x the previous loop), while the generated
+ * straight-line code is fastest at -O1 (docs/speed.md).
  *
  *   status = TS_NAME_lm(task, x, max_iter, tol, weights, info)
  *   x: in the start, out the last iterate; weights: NULL, or one per residual row
@@ -21,6 +25,9 @@
  *   status 0: max |r| <= tol; 1: iterations exhausted; 2: damping diverged (stalled);
  *   3: evaluation failed; 4: out of memory.
  */
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC optimize("O3")
+#endif
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -74,36 +81,47 @@ static double dot(const double *a, const double *b, int n) {
   return (s0 + s1) + (s2 + s3);
 }
 
-/* Cholesky of the n x n matrix M (row-major, lower part used), in place, within its
- * profile: row i of M and of L is zero left of first[i] (the envelope of a matrix is
- * kept by its Cholesky factor).  Rows of L are contiguous, so every inner product runs
- * along memory. */
-static int cholesky(double *M, int n, const int *first) {
+/* Cholesky A = U^T U of the n x n matrix held in the upper triangle of U (row-major),
+ * in place, left-looking: row i of U is A's row i less the rows k < i that meet it,
+ * four at a time (one pass over row i per four: the loop is bound by its loads and
+ * stores, not its arithmetic), then scaled.  Only rows k >= first[i] can meet row i
+ * (first[] is the profile of column i: J^T J keeps its envelope through the
+ * factorisation).  1: not positive definite. */
+static int cholesky(double *U, int n, const int *first) {
   for (int i = 0; i < n; i++) {
-    double *Li = M + (size_t)i * n;
-    int fi = first[i];
-    for (int j = fi; j < i; j++) {
-      const double *Lj = M + (size_t)j * n;
-      int s = fi > first[j] ? fi : first[j];
-      Li[j] = (Li[j] - dot(Li + s, Lj + s, j - s)) / Lj[j];
+    double *Ui = U + (size_t)i * n;
+    int k = first[i];
+    for (; k + 4 <= i; k += 4) {
+      const double *U0 = U + (size_t)k * n, *U1 = U0 + n, *U2 = U1 + n, *U3 = U2 + n;
+      double c0 = U0[i], c1 = U1[i], c2 = U2[i], c3 = U3[i];
+      if (c0 == 0 && c1 == 0 && c2 == 0 && c3 == 0) continue;
+      for (int j = i; j < n; j++) Ui[j] -= (c0 * U0[j] + c1 * U1[j]) + (c2 * U2[j] + c3 * U3[j]);
     }
-    double d = Li[i] - dot(Li + fi, Li + fi, i - fi);
+    for (; k < i; k++) {
+      const double *Uk = U + (size_t)k * n;
+      double c = Uk[i];
+      if (c == 0) continue;
+      for (int j = i; j < n; j++) Ui[j] -= c * Uk[j];
+    }
+    double d = Ui[i];
     if (!(d > 0)) return 1;
-    Li[i] = sqrt(d);
+    double u = sqrt(d), inv = 1.0 / u;
+    Ui[i] = u;
+    for (int j = i + 1; j < n; j++) Ui[j] *= inv;
   }
   return 0;
 }
 
-/* b <- (L L^T)^-1 b */
-static void cholesky_solve(const double *L, int n, const int *first, double *b) {
-  for (int i = 0; i < n; i++) {
-    int fi = first[i];
-    b[i] = (b[i] - dot(L + (size_t)i * n + fi, b + fi, i - fi)) / L[i + (size_t)i * n];
+/* b <- (U^T U)^-1 b */
+static void cholesky_solve(const double *U, int n, double *b) {
+  for (int k = 0; k < n; k++) {
+    const double *Uk = U + (size_t)k * n;
+    double y = b[k] /= Uk[k];
+    for (int j = k + 1; j < n; j++) b[j] -= Uk[j] * y;
   }
   for (int i = n - 1; i >= 0; i--) {
-    b[i] /= L[i + (size_t)i * n];
-    const double *Li = L + (size_t)i * n;
-    for (int k = first[i]; k < i; k++) b[k] -= Li[k] * b[i];
+    const double *Ui = U + (size_t)i * n;
+    b[i] = (b[i] - dot(Ui + i + 1, b + i + 1, n - i - 1)) / Ui[i];
   }
 }
 
@@ -120,12 +138,15 @@ static void weigh(double *r, int m, const double *wt) {
   if (wt) for (int k = 0; k < m; k++) r[k] *= wt[k];
 }
 
-/* The Jacobian row by row: for CSR entry e, its column col[e] and its place
- * perm[e] among the CSC nonzeros the generated code writes. */
+/* The Jacobian row by row, its unknowns in the factorisation's order (see
+ * order_unknowns): CSR entry e of row k is J[k, c] with pos[c] = pc[e], ascending in
+ * pc within each row, and src[e] is its place among the CSC nonzeros the generated
+ * code writes.  Every n-vector of the loop (g, D, steps) is in this order too; only x
+ * keeps the original one. */
 typedef struct {
   int m, n, nnz;
-  int *rowptr, *col, *perm;
-  int *pos, *first;       /* the factorisation's order of the unknowns, and its profile */
+  int *rowptr, *pc, *src;
+  int *pos, *first;       /* the order of the unknowns, and the profile of J^T J in it */
 } rows_t;
 
 /* The unknowns ordered by how many others they share a row with, fewest first: the
@@ -133,43 +154,37 @@ typedef struct {
  * structural unknowns (which meet all), so J^T J is an arrowhead whose profile
  * Cholesky factors each position's block alone and leaves a dense Schur complement on
  * the structural unknowns. */
-static int order_unknowns(rows_t *R, const casadi_int *colind, const casadi_int *row) {
+static int order_unknowns(rows_t *R, int m, const casadi_int *colind, const casadi_int *row) {
   int n = R->n;
   int *degree = malloc((size_t)n * sizeof(int)), *mark = malloc((size_t)n * sizeof(int)),
-      *by = malloc((size_t)n * sizeof(int));
-  R->pos = malloc((size_t)n * sizeof(int));
-  R->first = malloc((size_t)n * sizeof(int));
-  if (!degree || !mark || !by || !R->pos || !R->first) {
-    free(degree); free(mark); free(by);
-    return 0;
-  }
-  for (int c = 0; c < n; c++) mark[c] = -1;
-  for (int c = 0; c < n; c++) {
-    int d = 0;
-    for (casadi_int e = colind[c]; e < colind[c + 1]; e++) {
-      int k = (int)row[e];
-      for (int f = R->rowptr[k]; f < R->rowptr[k + 1]; f++)
-        if (mark[R->col[f]] != c) { mark[R->col[f]] = c; d++; }
+      *by = malloc((size_t)n * sizeof(int)), *rowptr = calloc((size_t)m + 1, sizeof(int)),
+      *col = malloc(((size_t)R->nnz + 1) * sizeof(int)), *fill = calloc((size_t)m + 1, sizeof(int));
+  int ok = degree && mark && by && rowptr && col && fill;
+  if (ok) {
+    for (int e = 0; e < R->nnz; e++) rowptr[row[e] + 1]++;
+    for (int k = 0; k < m; k++) rowptr[k + 1] += rowptr[k];
+    for (int c = 0; c < n; c++)
+      for (casadi_int e = colind[c]; e < colind[c + 1]; e++) col[rowptr[row[e]] + fill[row[e]]++] = c;
+    for (int c = 0; c < n; c++) mark[c] = -1;
+    for (int c = 0; c < n; c++) {
+      int d = 0;
+      for (casadi_int e = colind[c]; e < colind[c + 1]; e++) {
+        int k = (int)row[e];
+        for (int f = rowptr[k]; f < rowptr[k + 1]; f++)
+          if (mark[col[f]] != c) { mark[col[f]] = c; d++; }
+      }
+      degree[c] = d;
+      by[c] = c;
     }
-    degree[c] = d;
-    by[c] = c;
+    for (int a = 1; a < n; a++) {               /* insertion sort by (degree, column): stable */
+      int c = by[a], b = a - 1;
+      while (b >= 0 && degree[by[b]] > degree[c]) { by[b + 1] = by[b]; b--; }
+      by[b + 1] = c;
+    }
+    for (int i = 0; i < n; i++) R->pos[by[i]] = i;
   }
-  for (int a = 1; a < n; a++) {               /* insertion sort by (degree, column): stable */
-    int c = by[a], b = a - 1;
-    while (b >= 0 && degree[by[b]] > degree[c]) { by[b + 1] = by[b]; b--; }
-    by[b + 1] = c;
-  }
-  for (int i = 0; i < n; i++) R->pos[by[i]] = i;
-  for (int i = 0; i < n; i++) R->first[i] = i;
-  for (int k = 0; k < R->m; k++) {
-    int lo = n;
-    for (int f = R->rowptr[k]; f < R->rowptr[k + 1]; f++)
-      if (R->pos[R->col[f]] < lo) lo = R->pos[R->col[f]];
-    for (int f = R->rowptr[k]; f < R->rowptr[k + 1]; f++)
-      if (R->first[R->pos[R->col[f]]] > lo) R->first[R->pos[R->col[f]]] = lo;
-  }
-  free(degree); free(mark); free(by);
-  return 1;
+  free(degree); free(mark); free(by); free(rowptr); free(col); free(fill);
+  return ok;
 }
 
 static int rows_alloc(rows_t *R, const casadi_int *sp) {
@@ -178,64 +193,68 @@ static int rows_alloc(rows_t *R, const casadi_int *sp) {
   int nnz = (int)colind[n];
   R->m = m; R->n = n; R->nnz = nnz;
   R->rowptr = calloc((size_t)m + 1, sizeof(int));
-  R->col = malloc(((size_t)nnz + 1) * sizeof(int));
-  R->perm = malloc(((size_t)nnz + 1) * sizeof(int));
-  int *fill = calloc((size_t)m + 1, sizeof(int));
-  if (!R->rowptr || !R->col || !R->perm || !fill) { free(fill); return 0; }
-  for (int e = 0; e < nnz; e++) R->rowptr[row[e] + 1]++;
-  for (int k = 0; k < m; k++) R->rowptr[k + 1] += R->rowptr[k];
-  for (int c = 0; c < n; c++)            /* columns ascending within each row */
-    for (casadi_int e = colind[c]; e < colind[c + 1]; e++) {
-      int k = (int)row[e], at = R->rowptr[k] + fill[k]++;
-      R->col[at] = c;
-      R->perm[at] = (int)e;
+  R->pc = malloc(((size_t)nnz + 1) * sizeof(int));
+  R->src = malloc(((size_t)nnz + 1) * sizeof(int));
+  R->pos = malloc(((size_t)n + 1) * sizeof(int));
+  R->first = malloc(((size_t)n + 1) * sizeof(int));
+  int *fill = calloc((size_t)m + 1, sizeof(int)), *inv = malloc(((size_t)n + 1) * sizeof(int));
+  int ok = R->rowptr && R->pc && R->src && R->pos && R->first && fill && inv &&
+           order_unknowns(R, m, colind, row);
+  if (ok) {
+    for (int c = 0; c < n; c++) inv[R->pos[c]] = c;
+    for (int e = 0; e < nnz; e++) R->rowptr[row[e] + 1]++;
+    for (int k = 0; k < m; k++) R->rowptr[k + 1] += R->rowptr[k];
+    for (int p = 0; p < n; p++) {          /* columns in the new order: rows come out sorted */
+      int c = inv[p];
+      for (casadi_int e = colind[c]; e < colind[c + 1]; e++) {
+        int k = (int)row[e], at = R->rowptr[k] + fill[k]++;
+        R->pc[at] = p;
+        R->src[at] = (int)e;
+      }
     }
-  free(fill);
-  return order_unknowns(R, colind, row);
+    for (int p = 0; p < n; p++) R->first[p] = p;
+    for (int k = 0; k < m; k++) {
+      int b = R->rowptr[k], lo = R->pc[b];
+      for (int e = b; e < R->rowptr[k + 1]; e++)
+        if (R->first[R->pc[e]] > lo) R->first[R->pc[e]] = lo;
+    }
+  }
+  free(fill); free(inv);
+  return ok;
 }
 
 static void rows_free(rows_t *R) {
-  free(R->rowptr); free(R->col); free(R->perm); free(R->pos); free(R->first);
+  free(R->rowptr); free(R->pc); free(R->src); free(R->pos); free(R->first);
 }
 
 /* out = J v (out has m entries) */
-static void jmul(const rows_t *R, const double *Jnz, const double *v, double *out) {
+static void jmul(const rows_t *R, const double *Jr, const double *v, double *out) {
   for (int k = 0; k < R->m; k++) {
     double s = 0;
-    for (int e = R->rowptr[k]; e < R->rowptr[k + 1]; e++) s += Jnz[R->perm[e]] * v[R->col[e]];
+    for (int e = R->rowptr[k]; e < R->rowptr[k + 1]; e++) s += Jr[e] * v[R->pc[e]];
     out[k] = s;
   }
 }
 
 /* out = J^T u (out has n entries) */
-static void jtmul(const rows_t *R, const double *Jnz, const double *u, double *out) {
+static void jtmul(const rows_t *R, const double *Jr, const double *u, double *out) {
   memset(out, 0, R->n * sizeof *out);
   for (int k = 0; k < R->m; k++)
-    for (int e = R->rowptr[k]; e < R->rowptr[k + 1]; e++) out[R->col[e]] += Jnz[R->perm[e]] * u[k];
+    for (int e = R->rowptr[k]; e < R->rowptr[k + 1]; e++) out[R->pc[e]] += Jr[e] * u[k];
 }
 
-/* A = J^T J in the factorisation's order (R->pos), lower triangle, row-major: each
- * row of J adds its outer product */
-static void normal_matrix(const rows_t *R, const double *Jnz, double *A) {
+/* A = J^T J, upper triangle, row-major: each row of J adds its outer product, one row
+ * of A at a time (a row's entries are in ascending order) */
+static void normal_matrix(const rows_t *R, const double *Jr, double *A) {
   int n = R->n;
-  memset(A, 0, sizeof(double) * (size_t)n * n);
-  for (int k = 0; k < R->m; k++)
-    for (int e = R->rowptr[k]; e < R->rowptr[k + 1]; e++) {
-      double v = Jnz[R->perm[e]];
-      int pe = R->pos[R->col[e]];
-      for (int f = R->rowptr[k]; f <= e; f++) {
-        int pf = R->pos[R->col[f]];
-        A[pe > pf ? (size_t)pe * n + pf : (size_t)pf * n + pe] += v * Jnz[R->perm[f]];
-      }
+  for (int p = 0; p < n; p++) memset(A + (size_t)p * (n + 1), 0, (size_t)(n - p) * sizeof *A);
+  for (int k = 0; k < R->m; k++) {
+    int end = R->rowptr[k + 1];
+    for (int e = R->rowptr[k]; e < end; e++) {
+      double v = Jr[e], *Ae = A + (size_t)R->pc[e] * n;
+      for (int f = e; f < end; f++) Ae[R->pc[f]] += v * Jr[f];
     }
-}
-
-/* b (original order) -> L L^T solve in the factorisation's order -> out (original order) */
-static void solve_in_order(const rows_t *R, const double *L, const double *b, double *tmp,
-                           double *out) {
-  for (int c = 0; c < R->n; c++) tmp[R->pos[c]] = b[c];
-  cholesky_solve(L, R->n, R->first, tmp);
-  for (int c = 0; c < R->n; c++) out[c] = tmp[R->pos[c]];
+  }
 }
 
 static double scaled_norm(const double *v, const double *D, int n) {
@@ -253,14 +272,14 @@ int F(_lm)(const double *task, double *x, casadi_int max_iter, double tol, const
   work_t wk = {0};
   rows_t R = {0};
   int m = (int)sp[0], n = (int)sp[1], nnz = (int)sp[2 + n];
-  double *buf = malloc(sizeof(double) * (4 * (size_t)m + nnz + 2 * (size_t)n * n + 6 * (size_t)n));
+  double *buf = malloc(sizeof(double) * (4 * (size_t)m + 2 * (size_t)nnz + 2 * (size_t)n * n + 6 * (size_t)n));
   if (!buf || !rows_alloc(&R, sp) ||
       !work_alloc(&wk, a > a2 ? a : a2, r > r2 ? r : r2, i > i2 ? i : i2, w > w2 ? w : w2)) {
     free(buf); rows_free(&R); work_free(&wk);
     return 4;
   }
   double *res = buf, *rn = res + m, *rh = rn + m, *lin = rh + m, *Jnz = lin + m,
-         *A = Jnz + nnz, *M = A + (size_t)n * n, *g = M + (size_t)n * n, *D = g + n,
+         *Jr = Jnz + nnz, *A = Jr + nnz, *M = A + (size_t)n * n, *g = M + (size_t)n * n, *D = g + n,
          *v = D + n, *acc = v + n, *dx = acc + n, *xn = dx + n;
   long nres = 0, njac = 0, it = 0;
   int status = 4;
@@ -272,8 +291,10 @@ int F(_lm)(const double *task, double *x, casadi_int max_iter, double tol, const
     wk.arg[0] = (xv); wk.arg[1] = task; wk.res[0] = res; wk.res[1] = Jnz;     \
     if (F(_jacobian)(wk.arg, wk.res, wk.iw, wk.w, 0)) { status = 3; goto done; } \
     weigh(res, m, wt);                                                       \
-    if (wt) for (int k = 0; k < m; k++)                                      \
-      for (int e = R.rowptr[k]; e < R.rowptr[k + 1]; e++) Jnz[R.perm[e]] *= wt[k]; \
+    for (int k = 0; k < m; k++) {                                            \
+      double wk_ = wt ? wt[k] : 1.0;                                         \
+      for (int e = R.rowptr[k]; e < R.rowptr[k + 1]; e++) Jr[e] = Jnz[R.src[e]] * wk_; \
+    }                                                                        \
     njac++;                                                                  \
   } while (0)
 #define EVAL_RES(xv, out)                                                    \
@@ -291,36 +312,37 @@ int F(_lm)(const double *task, double *x, casadi_int max_iter, double tol, const
   for (it = 0; it < max_iter; it++) {
     if (err <= tol) { status = 0; break; }
     if (!isfinite(cost)) { status = 2; break; }
-    normal_matrix(&R, Jnz, A);
-    jtmul(&R, Jnz, res, g);
-    for (int c = 0; c < n; c++) {
-      double a_cc = A[(size_t)R.pos[c] * (n + 1)];
-      if (a_cc > D[c]) D[c] = a_cc;
+    normal_matrix(&R, Jr, A);
+    jtmul(&R, Jr, res, g);
+    for (int p = 0; p < n; p++) {
+      double a_pp = A[(size_t)p * (n + 1)];
+      if (a_pp > D[p]) D[p] = a_pp;
     }
     for (;;) {
-      memcpy(M, A, sizeof(double) * (size_t)n * n);
-      for (int c = 0; c < n; c++)
-        M[(size_t)R.pos[c] * (n + 1)] += lam * (D[c] > 1e-12 ? D[c] : 1e-12);
+      for (int p = 0; p < n; p++) {
+        size_t at = (size_t)p * (n + 1);
+        memcpy(M + at, A + at, (size_t)(n - p) * sizeof *M);
+        M[(size_t)p * (n + 1)] += lam * (D[p] > 1e-12 ? D[p] : 1e-12);
+      }
       double pred = 0, cn = INFINITY;
       int ok = !cholesky(M, n, R.first);
       if (ok) {
-        for (int c = 0; c < n; c++) xn[c] = -g[c];
-        solve_in_order(&R, M, xn, dx, v);
+        for (int p = 0; p < n; p++) v[p] = -g[p];
+        cholesky_solve(M, n, v);
         /* r'' along v from r(x + h v): the acceleration solves the same system */
-        for (int c = 0; c < n; c++) xn[c] = x[c] + GEO_H * v[c];
+        for (int c = 0; c < n; c++) xn[c] = x[c] + GEO_H * v[R.pos[c]];
         EVAL_RES(xn, rh);
-        jmul(&R, Jnz, v, lin);
-        for (int k = 0; k < m; k++) rh[k] = 2.0 / GEO_H * ((rh[k] - res[k]) / GEO_H - lin[k]);
-        jtmul(&R, Jnz, rh, acc);
-        for (int c = 0; c < n; c++) xn[c] = -acc[c];
-        solve_in_order(&R, M, xn, dx, acc);
+        jmul(&R, Jr, v, lin);
+        for (int k = 0; k < m; k++) rh[k] = -2.0 / GEO_H * ((rh[k] - res[k]) / GEO_H - lin[k]);
+        jtmul(&R, Jr, rh, acc);
+        cholesky_solve(M, n, acc);
         int bend = 2 * scaled_norm(acc, D, n) <= GEO_ALPHA * scaled_norm(v, D, n);
-        for (int c = 0; c < n; c++) dx[c] = v[c] + (bend ? 0.5 * acc[c] : 0.0);
-        for (int c = 0; c < n; c++) xn[c] = x[c] + dx[c];
+        for (int p = 0; p < n; p++) dx[p] = v[p] + (bend ? 0.5 * acc[p] : 0.0);
+        for (int c = 0; c < n; c++) xn[c] = x[c] + dx[R.pos[c]];
         EVAL_RES(xn, rn);
         cn = 0;
         for (int k = 0; k < m; k++) cn += rn[k] * rn[k];
-        jmul(&R, Jnz, dx, lin);       /* the model's decrease: |r|^2 - |r + J dx|^2 */
+        jmul(&R, Jr, dx, lin);       /* the model's decrease: |r|^2 - |r + J dx|^2 */
         double lc = 0;
         for (int k = 0; k < m; k++) lc += (res[k] + lin[k]) * (res[k] + lin[k]);
         pred = cost - lc;
