@@ -10,7 +10,10 @@ which varies by 2x over a day here, is the same for all three):
 * now: the same command with this checkout.
 
 Both tools run with a warm cache (one untimed run each first), as a user's second
-run does.  Per run: the whole process's CPU seconds (user + system, start-up and
+run does, and with their bytecode compiled (each into its own PYTHONPYCACHEPREFIX,
+written by that first run), as ``pip install`` leaves an installed package: this
+machine's shell sets PYTHONDONTWRITEBYTECODE=1, under which every run compiled the
+package's sources again (about 0.1 CPU-s before 2026-12-16's figures).  Per run: the whole process's CPU seconds (user + system, start-up and
 imports included) and wall seconds, and the solver's own ``cpu_seconds`` from the
 solutions file.  Reported: median, min, max and the ratios of the medians.
 
@@ -63,8 +66,10 @@ def main(seeds=range(1, 21)):
     tmp = Path(tempfile.mkdtemp(prefix="bench-speed-"))
     old = export_baseline(tmp / "before")
     py = sys.executable
-    envs = {"before": dict(os.environ, PYTHONPATH=str(old), TREESYNTH_CACHE=str(tmp / "c-before")),
-            "now": dict(os.environ, PYTHONPATH=str(REPO), TREESYNTH_CACHE=str(tmp / "c-now"))}
+    base = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    envs = {name: dict(base, PYTHONPATH=str(where), TREESYNTH_CACHE=str(tmp / f"c-{name}"),
+                       PYTHONPYCACHEPREFIX=str(tmp / f"pyc-{name}"))
+            for name, where in (("before", old), ("now", REPO))}
     out = tmp / "out.json"
 
     def solve(seed):

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from treesynth_cas import compile
-from treesynth_cas.multistart import LocalSolver, prepare
+from treesynth_cas.multistart import LocalSolver, initial_point, prepare
 from treesynth_cas.native import NativeSystem
-from treesynth_cas.task import feasible_task
+from treesynth_cas.task import feasible_task, random_unit_dq
 
 needs_cc = pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
 
@@ -45,3 +45,21 @@ def test_the_c_loop_and_its_numpy_twin_reach_the_same_root():
     xn, rn = numpy_loop.levenberg_marquardt(start.copy())
     assert np.abs(rc).max() < 1e-9 and np.abs(rn).max() < 1e-9
     np.testing.assert_allclose(xc, xn, atol=1e-6)
+
+
+@needs_cc
+def test_the_c_loop_stops_when_the_cost_no_longer_falls():
+    """A task with more positions than m has no exact solution: the loop stalls at a
+    least-squares minimum and says so (status 2) long before its iteration budget, at a
+    point where the gradient J^T r vanishes against |J^T| |r|."""
+    s, _ = prepare(compile("RR", 8), "lm")          # RR: m = 3 by rank
+    assert not s.square
+    rng = np.random.default_rng(2)
+    poses = {ee: [random_unit_dq(rng, 1.0) for _ in range(8)] for ee in s.layout.end_effectors}
+    task = s.task_vector(poses)
+    solver = LocalSolver(s, task, "lm")
+    status, x, info = solver.clm(task, initial_point(s, 0, 0, 1.0), 5000, 1e-9)
+    assert status == 2 and 50 <= info[0] < 5000     # the stall rule (50 steps), not the budget
+    r, J = solver.native.rj(x)
+    assert np.abs(r).max() > 1e-3
+    assert np.abs(J.T @ r).max() <= 1e-6 * np.abs(J).max() * np.abs(r).sum()

@@ -69,10 +69,12 @@ class Layout:
         return self.n_structural + (k - 2) * self.n_q + b.q_offset + i
 
     def block(self, joint: str) -> Block:
-        for b in self.blocks:
-            if b.joint == joint:
-                return b
-        raise KeyError(joint)
+        # a dict built on first use: x_vector, joints_of and the normal form ask for
+        # every joint's block at every position of every start
+        by_name = self.__dict__.get("_by_joint")
+        if by_name is None:
+            by_name = self.__dict__["_by_joint"] = {b.joint: b for b in self.blocks}
+        return by_name[joint]
 
 
 def _layout(t: Topology, m: int, rows: list = None) -> Layout:

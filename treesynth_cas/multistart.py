@@ -190,6 +190,7 @@ def same_mechanism(a: np.ndarray, b: np.ndarray, scale: float) -> bool:
 
 
 GEO_H, GEO_ALPHA = 0.1, 0.75     # as c/lm.c: finite-difference step, largest 2|a|/|v|
+STALL_STEPS, STALL_DROP = 50, 1e-6   # as c/lm.c: stalled if the cost fell less over so many steps
 
 
 def _dense_steps(J, r, D, rr=None, x=None):
@@ -279,7 +280,8 @@ class LocalSolver:
 
     def levenberg_marquardt(self, x, tol: float = 1e-9, weights=None, max_iter: int = None):
         """Marquardt's scaling (running max of diag J^T J), Nielsen's damping update,
-        geodesic acceleration on dense systems: the numpy twin of ``c/lm.c``.
+        geodesic acceleration on dense systems, the same stall rule: the numpy twin of
+        ``c/lm.c``.
         ``weights`` scale the rows (0 leaves one out); the returned residual is
         weighted too.  ``max_iter``: accepted steps (default:
         the solver's)."""
@@ -302,9 +304,13 @@ class LocalSolver:
         r, J = rj(x)
         cost, lam, nu = float(r @ r), 1e-3, 2.0
         D = np.zeros(len(x))
+        past = []
         for _ in range(max_iter):
             if np.max(np.abs(r)) <= tol:
                 break
+            if len(past) == STALL_STEPS and cost > (1 - STALL_DROP) * past[0]:
+                break
+            past = past[-(STALL_STEPS - 1):] + [cost]
             interrupt.check()
             D, step = steps(J, r, D, x)
             while True:

@@ -22,7 +22,8 @@
  *   (0 leaves a row out: the orientation-first stage solves the rotation rows
  *   alone); info[0..3]: iterations, max |weighted r|, residual evaluations,
  *   Jacobian evaluations.
- *   status 0: max |r| <= tol; 1: iterations exhausted; 2: damping diverged (stalled);
+ *   status 0: max |r| <= tol; 1: iterations exhausted; 2: stalled (damping diverged, or
+ *   the cost no longer falls: STALL_STEPS);
  *   3: evaluation failed; 4: out of memory.
  */
 #if defined(__GNUC__) && !defined(__clang__)
@@ -44,6 +45,15 @@ int F(_jacobian_work)(casadi_int *sz_arg, casadi_int *sz_res, casadi_int *sz_iw,
 const casadi_int *F(_jacobian_sparsity_out)(casadi_int i);
 int F(_residual)(const double **arg, double **res, casadi_int *iw, double *w, int mem);
 int F(_residual_work)(casadi_int *sz_arg, casadi_int *sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+
+/* stalled: the cost fell by less than STALL_DROP (relative) over the last STALL_STEPS
+ * accepted steps -- no progress at all towards a minimum with a nonzero residual.  On
+ * the Table 5 task (400 starts, seed 1) 5 starts crawl to their 500 iterations, cost
+ * 0.19-0.65, 4 of them with 50-step drops below 1e-6 (the fifth falls 0.5 % per 50 steps);
+ * of the 392 that converge, the one with the smallest drop fell 0.04 % in its slowest 50
+ * steps and converged after 378: a rule that reads progress cannot be sharper. */
+#define STALL_STEPS 50
+#define STALL_DROP 1e-6
 
 /* step h of the finite difference for the second directional derivative, and the
  * largest ratio 2|a|/|v| of acceleration to velocity (Transtrum and Sethna's values) */
@@ -144,8 +154,9 @@ static void weigh(double *r, int m, const double *wt) {
  * code writes.  Every n-vector of the loop (g, D, steps) is in this order too; only x
  * keeps the original one. */
 typedef struct {
-  int m, n, nnz;
+  int m, n, nnz, na;
   int *rowptr, *pc, *src;
+  int *act;               /* the na rows of nonzero weight: the others are left out */
   int *pos, *first;       /* the order of the unknowns, and the profile of J^T J in it */
 } rows_t;
 
@@ -223,13 +234,26 @@ static int rows_alloc(rows_t *R, const casadi_int *sp) {
   return ok;
 }
 
+/* the rows of nonzero weight (all without weights) */
+static int rows_weighted(rows_t *R, const double *wt) {
+  R->act = malloc(((size_t)R->m + 1) * sizeof(int));
+  if (!R->act) return 0;
+  R->na = 0;
+  for (int k = 0; k < R->m; k++)
+    if (!wt || wt[k] != 0) R->act[R->na++] = k;
+  return 1;
+}
+
 static void rows_free(rows_t *R) {
+  free(R->act);
   free(R->rowptr); free(R->pc); free(R->src); free(R->pos); free(R->first);
 }
 
 /* out = J v (out has m entries) */
 static void jmul(const rows_t *R, const double *Jr, const double *v, double *out) {
-  for (int k = 0; k < R->m; k++) {
+  if (R->na < R->m) memset(out, 0, R->m * sizeof *out);
+  for (int a = 0; a < R->na; a++) {
+    int k = R->act[a];
     double s = 0;
     for (int e = R->rowptr[k]; e < R->rowptr[k + 1]; e++) s += Jr[e] * v[R->pc[e]];
     out[k] = s;
@@ -239,8 +263,10 @@ static void jmul(const rows_t *R, const double *Jr, const double *v, double *out
 /* out = J^T u (out has n entries) */
 static void jtmul(const rows_t *R, const double *Jr, const double *u, double *out) {
   memset(out, 0, R->n * sizeof *out);
-  for (int k = 0; k < R->m; k++)
+  for (int a = 0; a < R->na; a++) {
+    int k = R->act[a];
     for (int e = R->rowptr[k]; e < R->rowptr[k + 1]; e++) out[R->pc[e]] += Jr[e] * u[k];
+  }
 }
 
 /* A = J^T J, upper triangle, row-major: each row of J adds its outer product, one row
@@ -248,8 +274,8 @@ static void jtmul(const rows_t *R, const double *Jr, const double *u, double *ou
 static void normal_matrix(const rows_t *R, const double *Jr, double *A) {
   int n = R->n;
   for (int p = 0; p < n; p++) memset(A + (size_t)p * (n + 1), 0, (size_t)(n - p) * sizeof *A);
-  for (int k = 0; k < R->m; k++) {
-    int end = R->rowptr[k + 1];
+  for (int a = 0; a < R->na; a++) {
+    int k = R->act[a], end = R->rowptr[k + 1];
     for (int e = R->rowptr[k]; e < end; e++) {
       double v = Jr[e], *Ae = A + (size_t)R->pc[e] * n;
       for (int f = e; f < end; f++) Ae[R->pc[f]] += v * Jr[f];
@@ -273,7 +299,7 @@ int F(_lm)(const double *task, double *x, casadi_int max_iter, double tol, const
   rows_t R = {0};
   int m = (int)sp[0], n = (int)sp[1], nnz = (int)sp[2 + n];
   double *buf = malloc(sizeof(double) * (4 * (size_t)m + 2 * (size_t)nnz + 2 * (size_t)n * n + 6 * (size_t)n));
-  if (!buf || !rows_alloc(&R, sp) ||
+  if (!buf || !rows_alloc(&R, sp) || !rows_weighted(&R, wt) ||
       !work_alloc(&wk, a > a2 ? a : a2, r > r2 ? r : r2, i > i2 ? i : i2, w > w2 ? w : w2)) {
     free(buf); rows_free(&R); work_free(&wk);
     return 4;
@@ -282,6 +308,7 @@ int F(_lm)(const double *task, double *x, casadi_int max_iter, double tol, const
          *Jr = Jnz + nnz, *A = Jr + nnz, *M = A + (size_t)n * n, *g = M + (size_t)n * n, *D = g + n,
          *v = D + n, *acc = v + n, *dx = acc + n, *xn = dx + n;
   long nres = 0, njac = 0, it = 0;
+  double past[STALL_STEPS];
   int status = 4;
   double lam = 1e-3, nu = 2.0, cost = 0, err = INFINITY;
   memset(D, 0, n * sizeof *D);
@@ -312,6 +339,8 @@ int F(_lm)(const double *task, double *x, casadi_int max_iter, double tol, const
   for (it = 0; it < max_iter; it++) {
     if (err <= tol) { status = 0; break; }
     if (!isfinite(cost)) { status = 2; break; }
+    if (it >= STALL_STEPS && cost > (1 - STALL_DROP) * past[it % STALL_STEPS]) { status = 2; break; }
+    past[it % STALL_STEPS] = cost;
     normal_matrix(&R, Jr, A);
     jtmul(&R, Jr, res, g);
     for (int p = 0; p < n; p++) {
