@@ -12,7 +12,8 @@ are repeats of their few distinct solutions) and per distinct verified solution
 distinct verified solutions per CPU-second).
 
 Writes benchmarks/results/scaling.json and docs/scaling.png (with matplotlib).
-    python benchmarks/bench_scaling.py [--tasks 3] [--jobs 2] [--scale 1.0]
+    python benchmarks/bench_scaling.py [--tasks 3] [--jobs 2] [--budget-scale 1.0]
+                                       [--only TREE ...]   (the other trees' rows are kept)
 """
 
 from __future__ import annotations
@@ -132,6 +133,7 @@ def main():
                     for t in tasks]
         total = sum(t["distinct"] for t in tasks)
         rows.append({"topology": text, "m": m, "unknowns": system.layout.n_x,
+                     "date": time.strftime("%Y-%m-%d"),
                      "budget_seconds": budget, "tasks": tasks,
                      "distinct_per_cpu_second": round(total / sum(t["cpu_seconds"]
                                                                   for t in tasks), 3),
@@ -144,13 +146,18 @@ def main():
                          "worst": _finite(max(per_root)), "best": _finite(min(per_root))},
                      "tasks_without_solution": sum(not t["distinct"] for t in tasks)})
         print(rows[-1], flush=True)
+    if args.only:            # the other trees keep their last rows (each row has its date)
+        import json
+        from _common import RESULTS
+        old = json.loads((RESULTS / "scaling.json").read_text())["trees"]
+        new = {r["topology"]: r for r in rows}
+        rows = [new.pop(r["topology"], r) for r in old] + list(new.values())
     result = header(f"cost per distinct verified solution against tree size, {args.tasks} random "
                     f"feasible tasks per tree, default method, jobs {args.jobs}")
     result["trees"] = rows
     result["goal_3"] = {"tree": "3R-(3R,3R,3R)", "distinct_per_cpu_second_at_least": 5}
     write_results("scaling", result)
-    if not args.only:
-        draw(rows, Path(__file__).resolve().parent.parent / "docs" / "scaling.png")
+    draw(rows, Path(__file__).resolve().parent.parent / "docs" / "scaling.png")
 
 
 if __name__ == "__main__":

@@ -43,9 +43,10 @@ def _children_cpu() -> float:
     return u.ru_utime + u.ru_stime
 
 
-def timed(cmd, env) -> tuple:
+def timed(cmd, env, cwd) -> tuple:
     c0, t0 = _children_cpu(), time.perf_counter()
-    subprocess.run(cmd, env=env, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    subprocess.run(cmd, env=env, cwd=cwd, check=True, stdout=subprocess.DEVNULL,
+                   stderr=subprocess.DEVNULL)
     return _children_cpu() - c0, time.perf_counter() - t0
 
 
@@ -76,13 +77,22 @@ def main(seeds=range(1, 21)):
         return [py, "-m", "treesynth_cas.cli", "solve", "--until-distinct", "8", "--jobs", "1",
                 "--seed", str(seed), "-o", str(out)]
 
+    # every process starts in an empty folder: ``python -m`` puts the working directory
+    # first on sys.path, so started in this checkout both would run this code
+    cwd = tmp / "run"
+    cwd.mkdir()
     for name, env in envs.items():          # compile into each cache, untimed
-        subprocess.run(solve(0), env=env, check=True, capture_output=True)
+        where = subprocess.run([py, "-c", "import treesynth_cas; print(treesynth_cas.__file__)"],
+                               env=env, cwd=cwd, check=True, capture_output=True, text=True)
+        root = old if name == "before" else REPO
+        if not Path(where.stdout.strip()).resolve().is_relative_to(root.resolve()):
+            raise SystemExit(f"{name}: imported {where.stdout.strip()}, not the code in {root}")
+        subprocess.run(solve(0), env=env, cwd=cwd, check=True, capture_output=True)
     rows = {"floor": [], "before": [], "now": []}
     for seed in seeds:
-        rows["floor"].append((*timed([py, "-c", "import casadi, numpy"], envs["now"]), None, None))
+        rows["floor"].append((*timed([py, "-c", "import casadi, numpy"], envs["now"], cwd), None, None))
         for name in ("before", "now"):
-            cpu, wall = timed(solve(seed), envs[name])
+            cpu, wall = timed(solve(seed), envs[name], cwd)
             data = json.loads(out.read_text())
             rows[name].append((cpu, wall, data["search"]["cpu_seconds"], len(data["solutions"])))
     result = header("Table 5, treesynth solve --until-distinct 8 --jobs 1, whole process, "

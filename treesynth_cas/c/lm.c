@@ -91,50 +91,6 @@ static double dot(const double *a, const double *b, int n) {
   return (s0 + s1) + (s2 + s3);
 }
 
-/* Cholesky A = U^T U of the n x n matrix held in the upper triangle of U (row-major),
- * in place, left-looking: row i of U is A's row i less the rows k < i that meet it,
- * four at a time (one pass over row i per four: the loop is bound by its loads and
- * stores, not its arithmetic), then scaled.  Only rows k >= first[i] can meet row i
- * (first[] is the profile of column i: J^T J keeps its envelope through the
- * factorisation).  1: not positive definite. */
-static int cholesky(double *U, int n, const int *first) {
-  for (int i = 0; i < n; i++) {
-    double *Ui = U + (size_t)i * n;
-    int k = first[i];
-    for (; k + 4 <= i; k += 4) {
-      const double *U0 = U + (size_t)k * n, *U1 = U0 + n, *U2 = U1 + n, *U3 = U2 + n;
-      double c0 = U0[i], c1 = U1[i], c2 = U2[i], c3 = U3[i];
-      if (c0 == 0 && c1 == 0 && c2 == 0 && c3 == 0) continue;
-      for (int j = i; j < n; j++) Ui[j] -= (c0 * U0[j] + c1 * U1[j]) + (c2 * U2[j] + c3 * U3[j]);
-    }
-    for (; k < i; k++) {
-      const double *Uk = U + (size_t)k * n;
-      double c = Uk[i];
-      if (c == 0) continue;
-      for (int j = i; j < n; j++) Ui[j] -= c * Uk[j];
-    }
-    double d = Ui[i];
-    if (!(d > 0)) return 1;
-    double u = sqrt(d), inv = 1.0 / u;
-    Ui[i] = u;
-    for (int j = i + 1; j < n; j++) Ui[j] *= inv;
-  }
-  return 0;
-}
-
-/* b <- (U^T U)^-1 b */
-static void cholesky_solve(const double *U, int n, double *b) {
-  for (int k = 0; k < n; k++) {
-    const double *Uk = U + (size_t)k * n;
-    double y = b[k] /= Uk[k];
-    for (int j = k + 1; j < n; j++) b[j] -= Uk[j] * y;
-  }
-  for (int i = n - 1; i >= 0; i--) {
-    const double *Ui = U + (size_t)i * n;
-    b[i] = (b[i] - dot(Ui + i + 1, b + i + 1, n - i - 1)) / Ui[i];
-  }
-}
-
 static double maxabs(const double *v, int n) {
   double m = 0;
   for (int i = 0; i < n; i++) {
@@ -158,6 +114,8 @@ typedef struct {
   int *rowptr, *pc, *src;
   int *act;               /* the na rows of nonzero weight: the others are left out */
   int *pos, *first;       /* the order of the unknowns, and the profile of J^T J in it */
+  int *runptr, *run;      /* row i of the Cholesky factor U is nonzero (structurally) on
+                             the runs [run[2r], run[2r + 1]), r = runptr[i] .. runptr[i+1]-1 */
 } rows_t;
 
 /* The unknowns ordered by how many others they share a row with, fewest first: the
@@ -198,6 +156,109 @@ static int order_unknowns(rows_t *R, int m, const casadi_int *colind, const casa
   return ok;
 }
 
+/* Where the Cholesky factor U of J^T J is nonzero, row by row as runs of columns: the
+ * pattern of J^T J, then each row's pattern (less its diagonal) added to the row of its
+ * parent in the elimination tree (its first off-diagonal nonzero), in order.  In the
+ * arrowhead order a row of one position's joint values meets its own block and the
+ * structural unknowns, not the other positions: the factorisation and the solves skip
+ * those gaps (3R-(3R,3R,3R): 96 of 168 unknowns are values). */
+static int symbolic(rows_t *R) {
+  int n = R->n, nruns = 0;
+  unsigned char *P = calloc((size_t)n * n + 1, 1);
+  if (!P) return 0;
+  for (int k = 0; k < R->m; k++)
+    for (int e = R->rowptr[k]; e < R->rowptr[k + 1]; e++)
+      for (int f = e; f < R->rowptr[k + 1]; f++) P[(size_t)R->pc[e] * n + R->pc[f]] = 1;
+  for (int i = 0; i < n; i++) {
+    unsigned char *Pi = P + (size_t)i * n;
+    Pi[i] = 1;
+    int parent = i + 1;
+    while (parent < n && !Pi[parent]) parent++;
+    if (parent < n) {
+      unsigned char *Pp = P + (size_t)parent * n;
+      for (int j = parent; j < n; j++) Pp[j] |= Pi[j];
+    }
+    for (int j = i; j < n; j++) nruns += Pi[j] && (j == i || !Pi[j - 1]);
+  }
+  R->runptr = malloc(((size_t)n + 1) * sizeof(int));
+  R->run = malloc((2 * (size_t)nruns + 1) * sizeof(int));
+  if (R->runptr && R->run) {
+    int r = 0;
+    for (int i = 0; i < n; i++) {
+      const unsigned char *Pi = P + (size_t)i * n;
+      R->runptr[i] = r;
+      for (int j = i; j < n;) {
+        if (!Pi[j]) { j++; continue; }
+        R->run[2 * r] = j;
+        while (j < n && Pi[j]) j++;
+        R->run[2 * r + 1] = j;
+        r++;
+      }
+    }
+    R->runptr[n] = r;
+  }
+  free(P);
+  return R->runptr && R->run;
+}
+
+/* Cholesky A = U^T U of the n x n matrix held in the upper triangle of U (row-major),
+ * in place, left-looking: row i of U is A's row i less the rows k < i that meet it,
+ * four at a time (one pass over row i per four: the loop is bound by its loads and
+ * stores, not its arithmetic), then scaled -- on row i's runs only.  Only rows
+ * k >= first[i] can meet row i (first[] is the profile of column i: J^T J keeps its
+ * envelope through the factorisation).  1: not positive definite. */
+static int cholesky(double *U, const rows_t *R) {
+  int n = R->n;
+  for (int i = 0; i < n; i++) {
+    double *Ui = U + (size_t)i * n;
+    const int *run = R->run + 2 * R->runptr[i], nrun = R->runptr[i + 1] - R->runptr[i];
+    int k = R->first[i];
+    for (; k + 4 <= i; k += 4) {
+      const double *U0 = U + (size_t)k * n, *U1 = U0 + n, *U2 = U1 + n, *U3 = U2 + n;
+      double c0 = U0[i], c1 = U1[i], c2 = U2[i], c3 = U3[i];
+      if (c0 == 0 && c1 == 0 && c2 == 0 && c3 == 0) continue;
+      for (int q = 0; q < nrun; q++)
+        for (int j = run[2 * q]; j < run[2 * q + 1]; j++)
+          Ui[j] -= (c0 * U0[j] + c1 * U1[j]) + (c2 * U2[j] + c3 * U3[j]);
+    }
+    for (; k < i; k++) {
+      const double *Uk = U + (size_t)k * n;
+      double c = Uk[i];
+      if (c == 0) continue;
+      for (int q = 0; q < nrun; q++)
+        for (int j = run[2 * q]; j < run[2 * q + 1]; j++) Ui[j] -= c * Uk[j];
+    }
+    double d = Ui[i];
+    if (!(d > 0)) return 1;
+    double u = sqrt(d), inv = 1.0 / u;
+    Ui[i] = u;
+    for (int q = 0; q < nrun; q++)
+      for (int j = run[2 * q] > i ? run[2 * q] : i + 1; j < run[2 * q + 1]; j++) Ui[j] *= inv;
+  }
+  return 0;
+}
+
+/* b <- (U^T U)^-1 b */
+static void cholesky_solve(const double *U, const rows_t *R, double *b) {
+  int n = R->n;
+  for (int k = 0; k < n; k++) {
+    const double *Uk = U + (size_t)k * n;
+    double y = b[k] /= Uk[k];
+    for (int q = R->runptr[k]; q < R->runptr[k + 1]; q++)
+      for (int j = R->run[2 * q] > k ? R->run[2 * q] : k + 1; j < R->run[2 * q + 1]; j++)
+        b[j] -= Uk[j] * y;
+  }
+  for (int i = n - 1; i >= 0; i--) {
+    const double *Ui = U + (size_t)i * n;
+    double s = 0;
+    for (int q = R->runptr[i]; q < R->runptr[i + 1]; q++) {
+      int a = R->run[2 * q] > i ? R->run[2 * q] : i + 1;
+      s += dot(Ui + a, b + a, R->run[2 * q + 1] - a);
+    }
+    b[i] = (b[i] - s) / Ui[i];
+  }
+}
+
 static int rows_alloc(rows_t *R, const casadi_int *sp) {
   int m = (int)sp[0], n = (int)sp[1];
   const casadi_int *colind = sp + 2, *row = sp + 3 + n;
@@ -231,7 +292,7 @@ static int rows_alloc(rows_t *R, const casadi_int *sp) {
     }
   }
   free(fill); free(inv);
-  return ok;
+  return ok && symbolic(R);
 }
 
 /* the rows of nonzero weight (all without weights) */
@@ -247,6 +308,7 @@ static int rows_weighted(rows_t *R, const double *wt) {
 static void rows_free(rows_t *R) {
   free(R->act);
   free(R->rowptr); free(R->pc); free(R->src); free(R->pos); free(R->first);
+  free(R->runptr); free(R->run);
 }
 
 /* out = J v (out has m entries) */
@@ -273,7 +335,10 @@ static void jtmul(const rows_t *R, const double *Jr, const double *u, double *ou
  * of A at a time (a row's entries are in ascending order) */
 static void normal_matrix(const rows_t *R, const double *Jr, double *A) {
   int n = R->n;
-  for (int p = 0; p < n; p++) memset(A + (size_t)p * (n + 1), 0, (size_t)(n - p) * sizeof *A);
+  for (int p = 0; p < n; p++)
+    for (int q = R->runptr[p]; q < R->runptr[p + 1]; q++)
+      memset(A + (size_t)p * n + R->run[2 * q], 0,
+             (size_t)(R->run[2 * q + 1] - R->run[2 * q]) * sizeof *A);
   for (int a = 0; a < R->na; a++) {
     int k = R->act[a], end = R->rowptr[k + 1];
     for (int e = R->rowptr[k]; e < end; e++) {
@@ -312,6 +377,9 @@ int F(_lm)(const double *task, double *x, casadi_int max_iter, double tol, const
   int status = 4;
   double lam = 1e-3, nu = 2.0, cost = 0, err = INFINITY;
   memset(D, 0, n * sizeof *D);
+  /* zero outside the runs of U, once: nothing writes there, and the factorisation reads
+   * rows k < i on row i's runs, which may lie outside row k's own */
+  memset(A, 0, 2 * sizeof(double) * (size_t)n * n);
 
 #define EVAL_JAC(xv)                                                         \
   do {                                                                       \
@@ -349,22 +417,24 @@ int F(_lm)(const double *task, double *x, casadi_int max_iter, double tol, const
     }
     for (;;) {
       for (int p = 0; p < n; p++) {
-        size_t at = (size_t)p * (n + 1);
-        memcpy(M + at, A + at, (size_t)(n - p) * sizeof *M);
+        for (int q = R.runptr[p]; q < R.runptr[p + 1]; q++) {
+          size_t at = (size_t)p * n + R.run[2 * q];
+          memcpy(M + at, A + at, (size_t)(R.run[2 * q + 1] - R.run[2 * q]) * sizeof *M);
+        }
         M[(size_t)p * (n + 1)] += lam * (D[p] > 1e-12 ? D[p] : 1e-12);
       }
       double pred = 0, cn = INFINITY;
-      int ok = !cholesky(M, n, R.first);
+      int ok = !cholesky(M, &R);
       if (ok) {
         for (int p = 0; p < n; p++) v[p] = -g[p];
-        cholesky_solve(M, n, v);
+        cholesky_solve(M, &R, v);
         /* r'' along v from r(x + h v): the acceleration solves the same system */
         for (int c = 0; c < n; c++) xn[c] = x[c] + GEO_H * v[R.pos[c]];
         EVAL_RES(xn, rh);
         jmul(&R, Jr, v, lin);
         for (int k = 0; k < m; k++) rh[k] = -2.0 / GEO_H * ((rh[k] - res[k]) / GEO_H - lin[k]);
         jtmul(&R, Jr, rh, acc);
-        cholesky_solve(M, n, acc);
+        cholesky_solve(M, &R, acc);
         int bend = 2 * scaled_norm(acc, D, n) <= GEO_ALPHA * scaled_norm(v, D, n);
         for (int p = 0; p < n; p++) dx[p] = v[p] + (bend ? 0.5 * acc[p] : 0.0);
         for (int c = 0; c < n; c++) xn[c] = x[c] + dx[R.pos[c]];
