@@ -63,3 +63,20 @@ def test_the_c_loop_stops_when_the_cost_no_longer_falls():
     r, J = solver.native.rj(x)
     assert np.abs(r).max() > 1e-3
     assert np.abs(J.T @ r).max() <= 1e-6 * np.abs(J).max() * np.abs(r).sum()
+
+
+@needs_cc
+def test_a_solve_cut_into_calls_takes_the_same_steps(monkeypatch):
+    """The C loop hands its state from call to call (so that Ctrl-C and deadlines are
+    seen between calls): one iteration a call ends where one call ends, bit for bit."""
+    import treesynth_cas.native as native
+    s, _ = prepare(compile("RR-(RR,R,R)"), "lm")
+    x, poses = feasible_task(s, seed=4)
+    task = s.task_vector(poses)
+    solver = LocalSolver(s, task, "lm")
+    start = initial_point(s, 3, 0, 1.0)
+    whole = solver.clm(task, start, 300, 1e-9)
+    monkeypatch.setattr(native, "CALL_WORK", 1)
+    pieces = solver.clm(task, start, 300, 1e-9)
+    assert whole[0] == pieces[0] and whole[2][0] == pieces[2][0] > 5
+    np.testing.assert_array_equal(whole[1], pieces[1])

@@ -49,6 +49,11 @@ from .tracking import blend, follow
 
 SOLUTION_TOL = 1e-10
 DENSE_LIMIT = 400       # unknowns: above, LM solves sparse systems instead of dense normal equations
+# unknowns up to which LM runs the C loop of the generated library: its factorisation
+# follows the arrowhead's runs (c/lm.c), so on the hand (832 unknowns) an LM solve from
+# near a root takes 0.33-0.38 s against 3.5-8.3 s on the sparse Python path (docs/speed.md);
+# its two n x n matrices cost 2 n^2 doubles (64 MB at this limit)
+C_LM_LIMIT = 2000
 CONDITION_LIMIT = 1e12
 METHODS = ("lm", "oriented", "ipopt", "continuation", "staged")
 
@@ -228,9 +233,10 @@ def _nielsen(lam: float, cost: float, new_cost: float, predicted: float, geodesi
 class LocalSolver:
     """The local methods, built once per system (and once per worker process).
 
-    ``lm`` runs the C loop of the generated library when the system was loaded
-    from one (``system.library``) and is small enough for dense normal
-    equations; otherwise the same algorithm in numpy.
+    Levenberg-Marquardt runs the C loop of the generated library when the system was
+    loaded from one (``system.library``) and has at most C_LM_LIMIT unknowns (the
+    staged method's last-stage attempts on the hand included); otherwise the same
+    algorithm in numpy (with sparse steps above DENSE_LIMIT).
     """
 
     def __init__(self, system, task: np.ndarray, method: str = "lm", max_iter: int = 500,
@@ -243,8 +249,8 @@ class LocalSolver:
         library = getattr(system, "library", None)
         if library and system.layout.n_x <= DENSE_LIMIT:
             self.native = NativeSystem(system, task)
-            if method in ("lm", "oriented", "staged"):
-                self.clm = CompiledLM(library, system.name)
+        if library and system.layout.n_x <= C_LM_LIMIT and method in ("lm", "oriented", "staged"):
+            self.clm = CompiledLM(library, system.name)
         # every row but the translational ones: the rotation part of the design
         # equations and the joint constraints, which involve no position of a line
         L = system.layout

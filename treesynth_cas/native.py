@@ -76,21 +76,38 @@ class NativeSystem:
         return r, J
 
 
+# multiply-adds of work per call of the C loop, about: a call runs max(1, CALL_WORK / n^2)
+# iterations and hands its state to the next, so that a Ctrl-C or a deadline is seen
+# between calls -- within about 0.1 s on the hand (832 unknowns, 22 ms an iteration:
+# 5 a call), while Table 5 (48) runs a whole solve in one call
+CALL_WORK = 4_000_000
+STALL_STEPS = 50            # c/lm.c's: the state carries that many past costs
+
+
 class CompiledLM:
-    """``NAME_lm`` of the generated library (``c/lm.c``), called through ctypes."""
+    """``NAME_lm`` of the generated library (``c/lm.c``), called through ctypes; a long
+    solve as calls of a few iterations each (the same iterates as one call), with
+    :func:`treesynth_cas.interrupt.check` between them."""
 
     def __init__(self, library: str, name: str):
         self._lib = ctypes.CDLL(library)
         self.fn = getattr(self._lib, f"{name}_lm")
-        self.fn.argtypes = [_DBL, _DBL, ctypes.c_longlong, ctypes.c_double, _DBL, _DBL]
+        self.fn.argtypes = [_DBL, _DBL, ctypes.c_longlong, ctypes.c_double, _DBL, _DBL, _DBL]
         self.fn.restype = ctypes.c_int
 
     def __call__(self, task: np.ndarray, x0: np.ndarray, max_iter: int, tol: float,
                  weights: np.ndarray = None):
+        from . import interrupt
         x = np.ascontiguousarray(x0, dtype=float).copy()
         info = np.zeros(4)
+        state = np.zeros(2 + len(x) + STALL_STEPS)
         w = None if weights is None else np.ascontiguousarray(weights, dtype=float)
-        status = self.fn(task.ctypes.data_as(_DBL), x.ctypes.data_as(_DBL),
-                         max_iter, tol, None if w is None else w.ctypes.data_as(_DBL),
-                         info.ctypes.data_as(_DBL))
-        return status, x, info
+        per_call = max(1, CALL_WORK // len(x) ** 2)
+        while True:
+            todo = min(per_call, max_iter - int(state[1]))
+            status = self.fn(task.ctypes.data_as(_DBL), x.ctypes.data_as(_DBL), todo, tol,
+                             None if w is None else w.ctypes.data_as(_DBL),
+                             info.ctypes.data_as(_DBL), state.ctypes.data_as(_DBL))
+            if status != 1 or int(state[1]) >= max_iter:
+                return status, x, info
+            interrupt.check()

@@ -17,11 +17,14 @@
  * Jacobian and this factorisation, 1.34x the previous loop), while the generated
  * straight-line code is fastest at -O1 (docs/speed.md).
  *
- *   status = TS_NAME_lm(task, x, max_iter, tol, weights, info)
+ *   status = TS_NAME_lm(task, x, max_iter, tol, weights, info, state)
  *   x: in the start, out the last iterate; weights: NULL, or one per residual row
  *   (0 leaves a row out: the orientation-first stage solves the rotation rows
  *   alone); info[0..3]: iterations, max |weighted r|, residual evaluations,
- *   Jacobian evaluations.
+ *   Jacobian evaluations; state: NULL, or 2 + n + STALL_STEPS numbers that carry the
+ *   loop from one call to the next (state[0] = 0 on the first call): a caller runs a
+ *   long solve as calls of a few iterations each, the same iterates as one call, and
+ *   can stop between them (Ctrl-C, a deadline).
  *   status 0: max |r| <= tol; 1: iterations exhausted; 2: stalled (damping diverged, or
  *   the cost no longer falls: STALL_STEPS);
  *   3: evaluation failed; 4: out of memory.
@@ -355,7 +358,7 @@ static double scaled_norm(const double *v, const double *D, int n) {
 }
 
 int F(_lm)(const double *task, double *x, casadi_int max_iter, double tol, const double *wt,
-           double *info) {
+           double *info, double *state) {
   const casadi_int *sp = F(_jacobian_sparsity_out)(1);
   casadi_int a, r, i, w, a2, r2, i2, w2;
   F(_jacobian_work)(&a, &r, &i, &w);
@@ -372,11 +375,17 @@ int F(_lm)(const double *task, double *x, casadi_int max_iter, double tol, const
   double *res = buf, *rn = res + m, *rh = rn + m, *lin = rh + m, *Jnz = lin + m,
          *Jr = Jnz + nnz, *A = Jr + nnz, *M = A + (size_t)n * n, *g = M + (size_t)n * n, *D = g + n,
          *v = D + n, *acc = v + n, *dx = acc + n, *xn = dx + n;
-  long nres = 0, njac = 0, it = 0;
+  long nres = 0, njac = 0, it = 0, it0 = 0;
   double past[STALL_STEPS];
   int status = 4;
   double lam = 1e-3, nu = 2.0, cost = 0, err = INFINITY;
   memset(D, 0, n * sizeof *D);
+  if (state && state[0] > 0) {         /* resume: the damping, the count, scaling, history */
+    lam = state[0];
+    it0 = (long)state[1];
+    memcpy(D, state + 2, n * sizeof *D);
+    memcpy(past, state + 2 + n, sizeof past);
+  }
   /* zero outside the runs of U, once: nothing writes there, and the factorisation reads
    * rows k < i on row i's runs, which may lie outside row k's own */
   memset(A, 0, 2 * sizeof(double) * (size_t)n * n);
@@ -404,7 +413,7 @@ int F(_lm)(const double *task, double *x, casadi_int max_iter, double tol, const
   for (int k = 0; k < m; k++) cost += res[k] * res[k];
   err = maxabs(res, m);
   status = 1;
-  for (it = 0; it < max_iter; it++) {
+  for (it = it0; it < it0 + max_iter; it++) {
     if (err <= tol) { status = 0; break; }
     if (!isfinite(cost)) { status = 2; break; }
     if (it >= STALL_STEPS && cost > (1 - STALL_DROP) * past[it % STALL_STEPS]) { status = 2; break; }
@@ -467,6 +476,12 @@ int F(_lm)(const double *task, double *x, casadi_int max_iter, double tol, const
   }
   if (status == 1 && err <= tol) status = 0;
 done:
+  if (state) {
+    state[0] = lam;
+    state[1] = (double)it;
+    memcpy(state + 2, D, n * sizeof *D);
+    memcpy(state + 2 + n, past, sizeof past);
+  }
   if (info) { info[0] = (double)it; info[1] = err; info[2] = (double)nres; info[3] = (double)njac; }
   work_free(&wk);
   rows_free(&R);
