@@ -34,7 +34,7 @@ PARTS = {
     "last stage: walk": ("staged.py", "walk"),
     "last stage: sweep": ("staged.py", "sweep"),
     "last stage: attempts (walk, fit, LM)": ("staged.py", "final_attempt"),
-    "Levenberg-Marquardt (sparse)": ("multistart.py", "levenberg_marquardt"),
+    "Levenberg-Marquardt (the C loop)": ("multistart.py", "levenberg_marquardt"),
     "Newton polish and verification": ("multistart.py", "_verified"),
 }
 

@@ -231,7 +231,8 @@ def test_a_cached_system_loads_without_its_graph(tmp_path, monkeypatch):
 
 def test_solve_with_a_warm_cache_imports_neither_sympy_nor_networkx(tmp_path):
     """Goal 1 of issue 13 as a fact, not a timing: the Table 5 run from the cache
-    derives no counts and builds no graph."""
+    derives no counts, builds no graph and parses no topology (the text is remembered:
+    no Lark)."""
     import os
     import sys
     env = dict(os.environ, TREESYNTH_CACHE=str(tmp_path))
@@ -240,7 +241,7 @@ def test_solve_with_a_warm_cache_imports_neither_sympy_nor_networkx(tmp_path):
     probe = ("import sys; sys.argv = ['treesynth', 'solve', '--starts', '4', '--jobs', '1'];"
              "from treesynth_cas import cli\n"
              "try:\n    cli.main(sys.argv[1:])\nexcept SystemExit:\n    pass\n"
-             "print(sorted(m for m in ('sympy', 'networkx', 'treesynth_cas.counts', "
+             "print(sorted(m for m in ('sympy', 'networkx', 'lark', 'treesynth_cas.counts', "
              "'treesynth_cas.equations', 'concurrent.futures.process') if m in sys.modules))")
     res = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True,
                          timeout=300)

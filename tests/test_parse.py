@@ -142,15 +142,37 @@ def test_the_parser_tables_are_cached_and_rebuilt_when_damaged(tmp_path, monkeyp
     monkeypatch.setenv("TREESYNTH_CACHE", str(tmp_path))
     parse_module._parser.cache_clear()
     try:
+        # three texts: a text parsed once is remembered and would not reach the parser
         first = parse_module.parse_branches("RR-(RR,R,R)")
         (table,) = tmp_path.glob("parser-*.lark")
         parse_module._parser.cache_clear()
-        assert parse_module.parse_branches("RR-(RR,R,R)") == first       # loaded from the file
+        assert parse_module.parse_branches("RR-(RR,R)") == parse_module.Branch(
+            ("R", "R"), (parse_module.Branch(("R", "R")), parse_module.Branch(("R",))))
         table.write_bytes(b"not a pickle")
         parse_module._parser.cache_clear()
-        assert parse_module.parse_branches("RR-(RR,R,R)") == first       # built again
+        assert parse_module.parse_branches("RR-(RR, R,R)") == first       # built again
         assert table.read_bytes() != b"not a pickle"
         with pytest.raises(TopologyError, match="column 7"):
             parse_module.parse_branches("RR-(RX")
     finally:
         parse_module._parser.cache_clear()
+
+
+def test_a_text_parsed_once_is_remembered_and_errors_are_not(tmp_path, monkeypatch):
+    """The second parse of a text reads the cache folder (no Lark import: see
+    test_codegen's warm solve); a damaged memo is parsed again, an error is never kept."""
+    import json
+    import sys
+    parse_module = sys.modules["treesynth_cas.parse"]
+    monkeypatch.setenv("TREESYNTH_CACHE", str(tmp_path))
+    first = parse_module.parse_branches("3R-(4R,4R,5R)")
+    (memo,) = tmp_path.glob("parsed-*.json")
+    assert list(json.loads(memo.read_text())) == ["3R-(4R,4R,5R)"]
+    monkeypatch.setattr(parse_module, "_parser", None)       # the parser is not called
+    assert parse_module.parse_branches("3R-(4R,4R,5R)") == first
+    monkeypatch.undo()
+    monkeypatch.setenv("TREESYNTH_CACHE", str(tmp_path))
+    memo.write_text(json.dumps({"3R-(4R,4R,5R)": [["Q"], []], "RR-(RX": [["R"], []]}))
+    assert parse_module.parse_branches("3R-(4R,4R,5R)") == first          # parsed again
+    with pytest.raises(TopologyError, match="column 7"):
+        parse_module.parse_branches("RR-(RX")          # what the memo says is never an error's

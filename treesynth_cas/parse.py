@@ -5,6 +5,12 @@ with Lark (LALR), turns the parse tree into :class:`Branch` objects with a
 Transformer, and turns every Lark error into a :class:`TopologyError` that
 names the column, shows the text with a caret under the fault and says what
 was expected there.  Which joint letters exist is read from the joint registry.
+
+A text that parsed once is remembered in the cache folder (``parsed-<hash>.json``,
+the hash of the package version, the grammar and this module and the joint
+registry): a warm ``treesynth solve`` then imports no Lark at all, whose modules
+cost 60 ms of a 0.8 s run (docs/speed.md).  Only texts that parsed are kept, so
+every error still comes from the parser.
 """
 
 from __future__ import annotations
@@ -13,8 +19,6 @@ import json
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
-
-import lark
 
 from .joints import JOINTS, LETTERS
 
@@ -80,11 +84,13 @@ def _grammar_text() -> str:
 
 
 @lru_cache(maxsize=1)
-def _parser() -> lark.Lark:
+def _parser():
     """The LALR parser, its tables kept in the cache folder: building them takes
     75 ms, loading them 2 ms (docs/speed.md); a missing, stale or
     unreadable table file is built again."""
     import hashlib
+
+    import lark
 
     from .files import cache_root, write_bytes
     text = _grammar_text()
@@ -127,7 +133,17 @@ def _describe(expected) -> str:
     return ", ".join(names[:-1]) + " or " + names[-1]
 
 
-class _ToBranches(lark.Transformer):
+@lru_cache(maxsize=1)
+def _transformer():
+    """The Transformer class, made on first use (it needs Lark)."""
+    import lark
+
+    class ToBranches(_ToBranches, lark.Transformer):
+        pass
+    return ToBranches
+
+
+class _ToBranches:
     def __init__(self, text: str):
         super().__init__()
         self.text = text
@@ -177,7 +193,9 @@ def _column_of_end(text: str) -> int:
     return len(text.rstrip()) + 1
 
 
-def _syntax_error(err: lark.exceptions.UnexpectedInput, text: str) -> TopologyError:
+def _syntax_error(err, text: str) -> TopologyError:
+    """A :class:`TopologyError` for Lark's ``UnexpectedInput`` ``err``."""
+    import lark
     if isinstance(err, lark.exceptions.UnexpectedCharacters):
         ch = _escaped(text[err.pos_in_stream])
         return TopologyError(f"unexpected character '{ch}': expected {_describe(err.allowed)}",
@@ -228,6 +246,73 @@ def _check_size(text: str) -> None:
             raise TopologyError(f"forks nest more than {MAX_DEPTH} deep", text, i + 1)
 
 
+MEMO_ENTRIES = 256      # texts remembered; the oldest go first
+
+
+@lru_cache(maxsize=1)
+def _memo_key() -> str:
+    import hashlib
+
+    from . import __version__
+    here = Path(__file__).resolve().parent
+    h = hashlib.sha256(__version__.encode())
+    for part in (_grammar_text().encode(), (here / "parse.py").read_bytes(),
+                 (here / "joints.py").read_bytes()):
+        h.update(hashlib.sha256(part).digest())
+    return h.hexdigest()[:16]
+
+
+def _memo_path() -> Path:
+    from .files import cache_root
+    return cache_root() / f"parsed-{_memo_key()}.json"
+
+
+def _to_json(b: Branch) -> list:
+    return [list(b.chain), [_to_json(c) for c in b.children]]
+
+
+def _from_json(v) -> Branch:
+    chain, children = v
+    if not (isinstance(chain, list) and all(isinstance(c, str) and c in JOINTS for c in chain)):
+        raise ValueError("not a chain of joint letters")
+    return Branch(tuple(chain), tuple(_from_json(c) for c in children))
+
+
+def _branch_text(b: Branch) -> str:
+    inner = ",".join(_branch_text(c) for c in b.children)
+    return "".join(b.chain) + (("-(" if b.chain else "(") + inner + ")" if b.children else "")
+
+
+def _expanded(text: str):
+    """The text with its counts written out (``3R`` -> ``RRR``), or None if it has
+    anything but letters, digits and ``-(),``: what a remembered tree must print as."""
+    import re
+    if not re.fullmatch(r"[A-Z0-9(),\-]+", text):
+        return None
+    return re.sub(r"(\d+)([A-Z])", lambda mt: mt.group(2) * int(mt.group(1)), text)
+
+
+def _memo() -> dict:
+    try:
+        with open(_memo_path(), encoding="utf-8") as f:
+            memo = json.load(f)
+        return memo if isinstance(memo, dict) else {}
+    except (OSError, ValueError):
+        return {}
+
+
+def _remember(text: str, branch: Branch, memo: dict) -> None:
+    from .files import write_json
+    memo.pop(text, None)
+    memo[text] = _to_json(branch)
+    while len(memo) > MEMO_ENTRIES:
+        memo.pop(next(iter(memo)))
+    try:
+        write_json(_memo_path(), memo)
+    except Exception:           # a read-only cache costs Lark's import, nothing else
+        pass
+
+
 def parse_branches(text: str) -> Branch:
     """Parse topology text into nested :class:`Branch` objects (not yet contracted)."""
     if not isinstance(text, str):
@@ -235,13 +320,24 @@ def parse_branches(text: str) -> Branch:
     if not text.strip():
         raise TopologyError("empty topology: expected a joint letter or '('", text, 1)
     _check_size(text)
+    memo = _memo()
+    if text in memo:
+        try:
+            branch = _from_json(memo[text])
+            if _branch_text(branch) == _expanded(text):      # else damaged: parse again
+                return branch
+        except (TypeError, ValueError, RecursionError):
+            pass
+    import lark
     try:
         tree = _parser().parse(text)
     except lark.exceptions.UnexpectedInput as err:
         raise _syntax_error(err, text) from None
     try:
-        return _ToBranches(text).transform(tree)
+        branch = _transformer()(text).transform(tree)
     except lark.exceptions.VisitError as err:
         if isinstance(err.orig_exc, TopologyError):
             raise err.orig_exc from None
         raise
+    _remember(text, branch, memo)
+    return branch
