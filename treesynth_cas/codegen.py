@@ -39,7 +39,7 @@ from .files import cache_root, write_json
 MANIFEST_FORMAT = "treesynth-manifest/1"
 # -O1, by measurement: GCC 12 at -O2 makes the generated straight-line code of the
 # Table 5 Jacobian 4x slower (51 us a call against 12 us, and compiles no faster);
-# c/lm.c runs as fast at -O1 (docs/speed.md)
+# c/lm.c asks for -O3 itself (a pragma: 1.12x faster than at -O1, docs/speed.md)
 DEFAULT_CFLAGS = ("-O1",)
 
 

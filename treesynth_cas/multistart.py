@@ -7,13 +7,13 @@ does not depend on how many processes ran them.  A local method takes it to a
 root, and Newton polishes it to machine precision:
 
 * ``oriented`` (the default): Levenberg-Marquardt on the rotation rows and joint
-  constraints first, then on all rows -- 141 converged solves per CPU-second on
+  constraints first, then on all rows -- 108 converged solves per CPU-second on
   the Table 5 task (benchmarks/results/solve.json);
 * ``lm``: Levenberg-Marquardt with Marquardt's diagonal scaling on the compiled
-  residual and Jacobian, looping in C (``c/lm.c``) -- 90 per CPU-second;
-* ``ipopt``: Ipopt through CasADi ``nlpsol`` -- 2.3 per CPU-second;
+  residual and Jacobian, looping in C (``c/lm.c``) -- 57 per CPU-second;
+* ``ipopt``: Ipopt through CasADi ``nlpsol`` -- 0.9 per CPU-second;
 * ``continuation``: parameter continuation from the random mechanism's own task
-  to the target -- every start converges, 6.2 per CPU-second;
+  to the target -- every start converges, 1.3 per CPU-second;
 * ``staged``: position by position, through underdetermined systems
   (:mod:`~treesynth_cas.staged`), Levenberg-Marquardt where the last, square
   stage folds.
