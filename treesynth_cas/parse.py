@@ -302,14 +302,26 @@ def _memo() -> dict:
 
 
 def _remember(text: str, branch: Branch, memo: dict) -> None:
-    from .files import write_json
+    """Add the text to the memo file: renamed into place, without the fsync of the
+    files the user keeps (a torn memo reads as empty and costs one parse)."""
+    import os
+    import tempfile
     memo.pop(text, None)
     memo[text] = _to_json(branch)
     while len(memo) > MEMO_ENTRIES:
         memo.pop(next(iter(memo)))
+    path = _memo_path()
     try:
-        write_json(_memo_path(), memo)
-    except Exception:           # a read-only cache costs Lark's import, nothing else
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=".parsed-", dir=path.parent)
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8") as f:
+                json.dump(memo, f, separators=(",", ":"))
+            os.replace(tmp, path)
+        except BaseException:
+            os.unlink(tmp)
+            raise
+    except OSError:             # a read-only cache costs Lark's import, nothing else
         pass
 
 
