@@ -103,11 +103,14 @@ class CompiledLM:
         state = np.zeros(2 + len(x) + STALL_STEPS)
         w = None if weights is None else np.ascontiguousarray(weights, dtype=float)
         per_call = max(1, CALL_WORK // len(x) ** 2)
+        evaluations = np.zeros(2)          # residuals and Jacobians over all calls
         while True:
             todo = min(per_call, max_iter - int(state[1]))
             status = self.fn(task.ctypes.data_as(_DBL), x.ctypes.data_as(_DBL), todo, tol,
                              None if w is None else w.ctypes.data_as(_DBL),
                              info.ctypes.data_as(_DBL), state.ctypes.data_as(_DBL))
+            evaluations += info[2:]
             if status != 1 or int(state[1]) >= max_iter:
+                info[2:] = evaluations
                 return status, x, info
             interrupt.check()
