@@ -250,3 +250,24 @@ def test_a_solutions_file_carries_its_task(tmp_path, capsys):
     mech = tmp_path / "t.mechanism.json"
     assert main(["check", "RR", str(mech), str(out)]) == 2
     assert "does not carry its task" in capsys.readouterr().err
+
+
+def test_a_signal_a_library_swallowed_still_ends_the_command(monkeypatch, capsys):
+    """SIGTERM raised inside a command whose callee catches every exception (as code in
+    a library may): the signal was recorded, so the command does not report success."""
+    import os
+    import signal
+    import time
+
+    import treesynth_cas.cli as cli
+
+    def swallowing(args):
+        try:
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(2)
+        except KeyboardInterrupt:
+            pass
+        return 0
+    monkeypatch.setattr(cli, "cmd_parse", swallowing)
+    assert cli.main(["parse", "RR"]) == 128 + signal.SIGTERM
+    assert "interrupted (SIGTERM)" in capsys.readouterr().err

@@ -760,7 +760,12 @@ def _main(argv) -> int:
             print(f"{command}: warning: {message}", file=sys.stderr)
         warnings.showwarning = show
         warnings.simplefilter("always", TreesynthWarning)
-        return args.func(args)
+        code = args.func(args)
+        if interrupt.requested() is not None and code == 0:
+            # a signal that a library swallowed (a KeyboardInterrupt caught inside it)
+            # and that no check saw: the command did its work, but it was asked to stop
+            return _interrupted(command, interrupt.requested())
+        return code
     except (TopologyError, UsageError, FileError) as err:
         print(f"{command}: {_shown(str(err))}", file=sys.stderr)
         return 2

@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import dualquat as dq
+from . import interrupt
 from .joints import JOINTS
 
 PRIME = 2 ** 31 - 1
@@ -186,6 +187,9 @@ def rank_mod(A: np.ndarray) -> int:
     for col in range(cols):
         if r == rows:
             break
+        # the counts of a hand take seconds: Ctrl-C and SIGTERM are honoured here even
+        # where a library swallowed the KeyboardInterrupt the first time
+        interrupt.check()
         nz = np.flatnonzero(A[r:, col])
         if nz.size == 0:
             continue
@@ -211,6 +215,7 @@ def _eliminate_joint_columns(J: np.ndarray, n_c: int):
     used = np.zeros((K, R), dtype=bool)
     ks = np.arange(K)
     for col in range(n_c, n):
+        interrupt.check()
         cand = (M[:, :, col] != 0) & ~used
         has = cand.any(axis=1)
         if not has.any():
