@@ -187,8 +187,10 @@ def _finite(obj):
     return obj
 
 
-def write_bytes(path, data: bytes) -> None:
-    """Write a file whole or not at all (see the module's docstring)."""
+def write_bytes(path, data: bytes, durable: bool = True) -> None:
+    """Write a file whole or not at all (see the module's docstring).  ``durable``:
+    flushed to the disk before it is renamed into place; a cache file that is only
+    worth a recomputation when lost (the remembered topologies) skips that."""
     target = output_target(path)
     tmp = None
     try:
@@ -205,7 +207,8 @@ def write_bytes(path, data: bytes) -> None:
             with os.fdopen(fd, "wb") as f:
                 f.write(data)
                 f.flush()
-                os.fsync(f.fileno())
+                if durable:
+                    os.fsync(f.fileno())
             os.replace(tmp, target)
             tmp = None
     except OSError as err:

@@ -43,7 +43,7 @@ from . import dualquat as dq
 from . import executors, interrupt
 from .files import TreesynthWarning
 from .joints import JOINTS
-from .native import CompiledLM, NativeSystem
+from .native import STALL_DROP, STALL_STEPS, CompiledLM, NativeSystem
 from .task import random_mechanism
 from .tracking import blend, follow
 
@@ -195,7 +195,6 @@ def same_mechanism(a: np.ndarray, b: np.ndarray, scale: float) -> bool:
 
 
 GEO_H, GEO_ALPHA = 0.1, 0.75     # as c/lm.c: finite-difference step, largest 2|a|/|v|
-STALL_STEPS, STALL_DROP = 50, 1e-6   # as c/lm.c: stalled if the cost fell less over so many steps
 
 
 def _dense_steps(J, r, D, rr=None, x=None):

@@ -78,10 +78,15 @@ class NativeSystem:
 
 # multiply-adds of work per call of the C loop, about: a call runs max(1, CALL_WORK / n^2)
 # iterations and hands its state to the next, so that a Ctrl-C or a deadline is seen
-# between calls -- within about 0.1 s on the hand (832 unknowns, 22 ms an iteration:
-# 5 a call), while Table 5 (48) runs a whole solve in one call
-CALL_WORK = 4_000_000
-STALL_STEPS = 50            # c/lm.c's: the state carries that many past costs
+# between calls.  Each call sets up again (the ordering, the symbolic factorisation, the
+# n x n buffers: 25 ms on the hand), so calls are made long: on the hand (832 unknowns,
+# about 10 ms an iteration) 28 iterations, a check every 0.3 s or so, and an LM solve
+# from near a root costs 0.14 s against 0.18 s at a fifth of this and 0.12 s in one call;
+# Table 5 (48) and 3R-(3R,3R,3R) (168) run a whole solve in one call
+CALL_WORK = 20_000_000
+# c/lm.c's stall rule (the numpy twin in multistart reads it here): stalled if the cost
+# fell by less than STALL_DROP over STALL_STEPS steps; the state carries that many costs
+STALL_STEPS, STALL_DROP = 50, 1e-6
 
 
 class CompiledLM:

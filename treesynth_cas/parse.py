@@ -302,26 +302,16 @@ def _memo() -> dict:
 
 
 def _remember(text: str, branch: Branch, memo: dict) -> None:
-    """Add the text to the memo file: renamed into place, without the fsync of the
-    files the user keeps (a torn memo reads as empty and costs one parse)."""
-    import os
-    import tempfile
+    """Add the text to the memo file, whole or not at all but without the fsync of the
+    files the user keeps (a lost memo costs one parse)."""
+    from .files import FileError, write_bytes
     memo.pop(text, None)
     memo[text] = _to_json(branch)
     while len(memo) > MEMO_ENTRIES:
         memo.pop(next(iter(memo)))
-    path = _memo_path()
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=".parsed-", dir=path.parent)
-        try:
-            with os.fdopen(fd, "w", encoding="utf-8") as f:
-                json.dump(memo, f, separators=(",", ":"))
-            os.replace(tmp, path)
-        except BaseException:
-            os.unlink(tmp)
-            raise
-    except OSError:             # a read-only cache costs Lark's import, nothing else
+        write_bytes(_memo_path(), json.dumps(memo, separators=(",", ":")).encode(), durable=False)
+    except FileError:           # a read-only cache costs Lark's import, nothing else
         pass
 
 

@@ -116,7 +116,8 @@ typedef struct {
   int m, n, nnz, na;
   int *rowptr, *pc, *src;
   int *act;               /* the na rows of nonzero weight: the others are left out */
-  int *pos, *first;       /* the order of the unknowns, and the profile of J^T J in it */
+  int *pos, *first;       /* the order of the unknowns, and the profile of U (and of
+                             J^T J) in it: column j's first nonzero row */
   int *runptr, *run;      /* row i of the Cholesky factor U is nonzero (structurally) on
                              the runs [run[2r], run[2r + 1]), r = runptr[i] .. runptr[i+1]-1 */
 } rows_t;
@@ -187,13 +188,15 @@ static int symbolic(rows_t *R) {
   R->run = malloc((2 * (size_t)nruns + 1) * sizeof(int));
   if (R->runptr && R->run) {
     int r = 0;
+    for (int j = 0; j < n; j++) R->first[j] = -1;
     for (int i = 0; i < n; i++) {
       const unsigned char *Pi = P + (size_t)i * n;
       R->runptr[i] = r;
       for (int j = i; j < n;) {
         if (!Pi[j]) { j++; continue; }
         R->run[2 * r] = j;
-        while (j < n && Pi[j]) j++;
+        for (; j < n && Pi[j]; j++)
+          if (R->first[j] < 0) R->first[j] = i;     /* column j's first row: its profile */
         R->run[2 * r + 1] = j;
         r++;
       }
@@ -286,12 +289,6 @@ static int rows_alloc(rows_t *R, const casadi_int *sp) {
         R->pc[at] = p;
         R->src[at] = (int)e;
       }
-    }
-    for (int p = 0; p < n; p++) R->first[p] = p;
-    for (int k = 0; k < m; k++) {
-      int b = R->rowptr[k], lo = R->pc[b];
-      for (int e = b; e < R->rowptr[k + 1]; e++)
-        if (R->first[R->pc[e]] > lo) R->first[R->pc[e]] = lo;
     }
   }
   free(fill); free(inv);
