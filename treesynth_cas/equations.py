@@ -404,18 +404,23 @@ def compile(topology, positions: int = None, name: str = None,
     task = ca.MX.sym("task", L.n_task)
     u = x[:L.n_structural]
     Q = ca.reshape(x[L.n_structural:], L.n_q, m - 1)
-    rows, poses = [], []
+    rows, res_rows, poses = [], [], []
     J = _RowAssembler()
     for i, k in enumerate(kernels):
         P = ca.reshape(task[8 * m * i:8 * m * (i + 1)], 8, m)
         uk, qk = x[k.u_index.tolist()], Q[k.q_rows.tolist(), :]
         r_k, JT = k.jac.map(m - 1)(uk, qk, P[:, 1:], P[:, 0])
         rows.append(ca.vec(r_k))
+        # the residual alone from the residual kernel: the Jacobian kernel computes
+        # every derivative even when its JT output is not wanted (3.5 us against the
+        # residual kernel's 1.x on Table 5, and LM takes 2-4 residuals per Jacobian)
+        res_rows.append(ca.vec(k.res.map(m - 1)(uk, qk, P[:, 1:], P[:, 0])))
         poses.append(k.fk.map(m - 1)(uk, qk))
         J.rows(JT, [np.concatenate([k.u_index, L.n_structural + pos * L.n_q + k.q_rows])
                     for pos in range(m - 1) for _ in range(k.nrow)])
     c, dcT = cons(u)
     rows.append(c)
+    res_rows.append(c)
     r_of_dc, c_of_dc = dcT.sparsity().get_triplet()       # J^T pattern of the constraints
     J.rows(dcT.nz[:] if dcT.nnz() else ca.MX(0, 1),
            [np.asarray(r_of_dc, dtype=int)[np.asarray(c_of_dc) == i] for i in range(c.numel())])
@@ -423,13 +428,15 @@ def compile(topology, positions: int = None, name: str = None,
         nc = pcons.numel_out(0)
         cq, JTq = pcons.map(m - 1)(u, Q)
         rows.append(ca.vec(cq))
+        res_rows.append(ca.vec(cq))
         J.rows(JTq, [np.concatenate([np.arange(L.n_structural),
                                      L.n_structural + pos * L.n_q + np.arange(L.n_q)])
                      for pos in range(m - 1) for _ in range(nc)])
     r = ca.vertcat(*rows)
     Jm = J.build(L.n_x)
 
-    residual = ca.Function(f"{name}_residual", [x, task], [r], ["x", "task"], ["r"])
+    residual = ca.Function(f"{name}_residual", [x, task], [ca.vertcat(*res_rows)],
+                           ["x", "task"], ["r"])
     jacobian = ca.Function(f"{name}_jacobian", [x, task], [r, Jm], ["x", "task"], ["r", "J"])
     fk = ca.Function(f"{name}_fk", [x], [ca.horzcat(*poses)], ["x"], ["poses"])
     return DesignSystem(t, m, L, residual, jacobian, fk, counts, name)

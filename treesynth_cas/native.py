@@ -19,26 +19,30 @@ _INT = ctypes.c_longlong              # casadi_int of the generated code
 
 
 class _Function:
-    """One generated CasADi function ``NAME_key(arg, res, iw, w, mem)``."""
+    """One generated CasADi function ``NAME_key(arg, res, iw, w, mem)`` on fixed numpy
+    buffers: their addresses are written into ``arg``/``res`` once, because numpy's
+    ``.ctypes`` costs about 10 us an array, three times the residual it would wrap."""
 
-    def __init__(self, lib, symbol: str, n_in: int, n_out: int):
+    def __init__(self, lib, symbol: str, inputs, outputs):
         self.fn = getattr(lib, symbol)
         self.fn.restype = ctypes.c_int
+        self.fn.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_int]
         work = getattr(lib, f"{symbol}_work")
         sizes = [_INT() for _ in range(4)]
         work(*[ctypes.byref(s) for s in sizes])
         sz_arg, sz_res, sz_iw, sz_w = (max(int(s.value), 1) for s in sizes)
-        self.arg = (_DBL * max(sz_arg, n_in))()
-        self.res = (_DBL * max(sz_res, n_out))()
-        self.iw = (_INT * sz_iw)()
-        self.w = (ctypes.c_double * sz_w)()
-
-    def __call__(self, inputs, outputs) -> None:
+        self.inputs, self.outputs = inputs, outputs
+        arg = (_DBL * max(sz_arg, len(inputs)))()
+        res = (_DBL * max(sz_res, len(outputs)))()
         for i, a in enumerate(inputs):
-            self.arg[i] = a.ctypes.data_as(_DBL)
+            arg[i] = a.ctypes.data_as(_DBL)
         for i, a in enumerate(outputs):
-            self.res[i] = a.ctypes.data_as(_DBL)
-        if self.fn(self.arg, self.res, self.iw, self.w, 0):
+            res[i] = a.ctypes.data_as(_DBL)
+        self._keep = (arg, res, (_INT * sz_iw)(), (ctypes.c_double * sz_w)())
+        self.args = [ctypes.addressof(v) for v in self._keep] + [0]
+
+    def __call__(self) -> None:
+        if self.fn(*self.args):
             raise RuntimeError(f"the compiled {self.fn.__name__} failed")
 
 
@@ -52,28 +56,29 @@ class NativeSystem:
     def __init__(self, system, task: np.ndarray):
         self._lib = ctypes.CDLL(system.library)
         name = system.name
-        self.task = np.ascontiguousarray(task, dtype=float)
+        self.task = np.ascontiguousarray(task, dtype=float).copy()
         sp = system.jacobian.sparsity_out(1)
         self.shape = sp.shape
         rows, cols = (np.asarray(v, dtype=np.intp) for v in sp.get_triplet())
         self.flat = np.ravel_multi_index((rows, cols), self.shape)
         self.nnz = len(self.flat)
-        self._res = _Function(self._lib, f"{name}_residual", 2, 1)
-        self._jac = _Function(self._lib, f"{name}_jacobian", 2, 2)
+        self._x = np.zeros(self.shape[1])
+        self._r, self._nz = np.zeros(self.shape[0]), np.zeros(self.nnz)
+        self._res = _Function(self._lib, f"{name}_residual", (self._x, self.task), (self._r,))
+        self._jac = _Function(self._lib, f"{name}_jacobian", (self._x, self.task),
+                              (self._r, self._nz))
 
     def r(self, x) -> np.ndarray:
-        x = np.ascontiguousarray(x, dtype=float)
-        out = np.empty(self.shape[0])
-        self._res((x, self.task), (out,))
-        return out
+        self._x[:] = x
+        self._res()
+        return self._r.copy()
 
     def rj(self, x):
-        x = np.ascontiguousarray(x, dtype=float)
-        r, nz = np.empty(self.shape[0]), np.empty(self.nnz)
-        self._jac((x, self.task), (r, nz))
+        self._x[:] = x
+        self._jac()
         J = np.zeros(self.shape)
-        J.flat[self.flat] = nz
-        return r, J
+        J.flat[self.flat] = self._nz
+        return self._r.copy(), J
 
 
 # multiply-adds of work per call of the C loop, about: a call runs max(1, CALL_WORK / n^2)
