@@ -19,12 +19,16 @@ from _common import header, write_results
 
 import numpy as np  # noqa: E402
 
-import treesynth_cas.multistart as ms  # noqa: E402
+from treesynth_cas.solver import prepare  # noqa: E402
 from treesynth_cas import compile  # noqa: E402
 from treesynth_cas import dualquat as dq  # noqa: E402
-from treesynth_cas.homotopy import ComplexSystem, track  # noqa: E402
-from treesynth_cas.tracking import blend  # noqa: E402
-from treesynth_cas.staged import Stages  # noqa: E402
+from treesynth_cas.solver.homotopy import ComplexSystem, track  # noqa: E402
+from treesynth_cas.solver.identity import canonical, normal_form, same_mechanism  # noqa: E402
+from treesynth_cas.solver.problem import Problem  # noqa: E402
+from treesynth_cas.solver.staged import Stages  # noqa: E402
+from treesynth_cas.solver.starts import BOX_FRACTION, initial_point, task_scale  # noqa: E402
+from treesynth_cas.solver.tracking import blend  # noqa: E402
+from treesynth_cas.solver.verify import polish  # noqa: E402
 from treesynth_cas.task import builtin_task, feasible_task  # noqa: E402
 
 GAMMA = 0.7
@@ -32,16 +36,16 @@ GAMMA = 0.7
 
 def table5(starts=30):
     t = builtin_task()
-    c, _ = ms.prepare(compile(t.topology), "lm")
+    c, _ = prepare(compile(t.topology), "lm")
     task = c.task_vector(t.poses)
     cs = ComplexSystem(c)
     m, n_ee = c.m, len(c.layout.end_effectors)
     target = task.reshape(n_ee, m, 8)
-    scale = ms.BOX_FRACTION * ms.task_scale(t.poses)
-    solver = ms.LocalSolver(c, task, "lm")
+    scale = BOX_FRACTION * task_scale(t.poses)
+    problem = Problem(c, task)
     arrived, real, keys, t0 = 0, 0, [], time.perf_counter()
     for i in range(starts):
-        xA = ms.initial_point(c, 0, i, scale)
+        xA = initial_point(c, 0, i, scale)
         Q = np.asarray(c.fk(xA)).reshape(8, n_ee, m - 1)
         start = target.copy()
         for e in range(n_ee):
@@ -56,11 +60,11 @@ def table5(starts=30):
             continue
         arrived += 1
         if np.abs(z.imag).max() < 1e-6:
-            x, r, _ = solver.polish(z.real)
+            x, r, _ = polish(problem, z.real)
             if np.abs(r).max() <= 1e-10:
                 real += 1
-                key = ms.canonical(c, ms.normal_form(c, x))
-                if not any(ms.same_mechanism(key, k, scale) for k in keys):
+                key = canonical(c, normal_form(c, x))
+                if not any(same_mechanism(key, k, scale) for k in keys):
                     keys.append(key)
     return {"paths": starts, "arrived": arrived, "at_a_real_mechanism": real,
             "distinct_real": len(keys), "seconds": round(time.perf_counter() - t0, 1),
@@ -68,13 +72,13 @@ def table5(starts=30):
 
 
 def hand(seed=0, gammas=(0.5, 1.0)):
-    c, _ = ms.prepare(compile("3R-(4R,4R,5R,5R,5R)"), "staged")
+    c, _ = prepare(compile("3R-(4R,4R,5R,5R,5R)"), "staged")
     _, poses = feasible_task(c, seed=seed)
     task = c.task_vector(poses)
     st = Stages(c, task)
     cs = ComplexSystem(c)
     m, rng = c.m, np.random.default_rng(0)
-    x = ms.initial_point(c, seed, 0, ms.BOX_FRACTION * ms.task_scale(poses))
+    x = initial_point(c, seed, 0, BOX_FRACTION * task_scale(poses))
     t0 = time.perf_counter()
     for k in range(2, m):
         z = None

@@ -14,7 +14,7 @@ from _common import header, write_results
 
 from treesynth_cas import compile  # noqa: E402
 from treesynth_cas.criteria import criteria  # noqa: E402
-from treesynth_cas.multistart import solve  # noqa: E402
+from treesynth_cas.solver import solve  # noqa: E402
 from treesynth_cas.task import builtin_task, feasible_task  # noqa: E402
 
 

@@ -30,7 +30,9 @@ from _common import header, write_results
 
 import numpy as np  # noqa: E402
 
-import treesynth_cas.multistart as ms  # noqa: E402
+import treesynth_cas.solver as ms  # noqa: E402
+from treesynth_cas.solver.starts import BOX_FRACTION, initial_point, task_scale  # noqa: E402
+from treesynth_cas.solver.worker import StartRunner  # noqa: E402
 from treesynth_cas import compile  # noqa: E402
 from treesynth_cas.task import builtin_task, feasible_task  # noqa: E402
 
@@ -56,14 +58,9 @@ def multistart(system, poses, method, budget, jobs):
 def attempt(solver, system, scale, method, budget, seed):
     t0, tries, solved_at = time.perf_counter(), 0, None
     while time.perf_counter() - t0 < budget:
-        x0 = ms.initial_point(system, seed, tries, scale)
+        x0 = initial_point(system, seed, tries, scale)
         tries += 1
-        if method == "continuation":
-            x, r = solver.continuation(x0, time_limit=budget)
-        elif method == "oriented":
-            x, r = solver.oriented(x0)
-        else:
-            x, r = solver.levenberg_marquardt(x0)
+        x, r = solver.method(solver.problem, x0)[0]
         if np.all(np.isfinite(r)) and np.max(np.abs(r)) <= 1e-10:
             solved_at = time.perf_counter() - t0
             break
@@ -74,11 +71,11 @@ def attempt(solver, system, scale, method, budget, seed):
 def traced_start(system, task, scale, seed, attempts):
     """One start alone; then ``attempts`` more last-stage attempts (fresh fits of the
     last position, Levenberg-Marquardt) from its root of positions 1..m-1."""
-    solver = ms.LocalSolver(system, task, "staged")
+    solver = StartRunner(system, task, "staged", seed, scale)
     t0 = time.perf_counter()
-    found = solver.staged(ms.initial_point(system, seed, 0, scale))
+    found = solver.method(solver.problem, initial_point(system, seed, 0, scale))
     best = min((float(np.max(np.abs(r))) for _, r in found), default=float("inf"))
-    stages = solver._stages
+    stages = solver.problem.memo("stages", None)
     out = {"positions_reached": stages.last_run["positions_reached"],
            "roots_found": int(stages.last_run["roots"]),
            "last_stage_attempts": stages.last_run["final_attempts"],
@@ -134,13 +131,13 @@ def main():
         x, poses = feasible_task(c, seed=seed)
         task = c.task_vector(poses)
         sv = np.linalg.svd(np.asarray(c.jacobian(x, task)[1].full()), compute_uv=False)
-        scale = ms.BOX_FRACTION * ms.task_scale(poses)
+        scale = BOX_FRACTION * task_scale(poses)
         row = {"seed": seed, "condition_at_generating_mechanism": float(f"{sv[0] / sv[-1]:.3g}"),
                "staged": multistart(c, poses, "staged", args.budget, args.jobs)}
         if not args.staged_only:
             row["staged_one_start"] = traced_start(c, task, scale, seed, args.attempts)
         for method in methods:
-            solver = ms.LocalSolver(c, task, method, max_iter=200)
+            solver = StartRunner(c, task, method, seed, scale)
             row[method] = attempt(solver, c, scale, method, args.other_budget, seed)
         tasks.append(row)
         print(row, flush=True)

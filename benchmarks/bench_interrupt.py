@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 from _common import header, write_results
 
-from treesynth_cas.multistart import METHODS  # noqa: E402
+from treesynth_cas.solver import METHODS  # noqa: E402
 
 
 def _start(folder: Path, *args):

@@ -24,7 +24,9 @@ from pathlib import Path
 import numpy as np
 from _common import header, write_results
 
-import treesynth_cas.multistart as ms  # noqa: E402
+import treesynth_cas.solver as ms  # noqa: E402
+from treesynth_cas.solver.problem import Problem  # noqa: E402
+from treesynth_cas.solver.starts import BOX_FRACTION, initial_point, task_scale  # noqa: E402
 from treesynth_cas import compile  # noqa: E402
 from treesynth_cas.codegen import LM_SOURCE  # noqa: E402
 from treesynth_cas.task import builtin_task, feasible_task  # noqa: E402
@@ -62,8 +64,8 @@ class Build:
 def compare(system, poses, starts: int, passes: int, tmp: Path) -> dict:
     system, _ = ms.prepare(system, "oriented")
     task = system.task_vector(poses)
-    scale = ms.BOX_FRACTION * ms.task_scale(poses)
-    weights = ms.LocalSolver(system, task, "oriented").rotation_weights
+    scale = BOX_FRACTION * task_scale(poses)
+    weights = Problem(system, task).rotation_weights
     old = subprocess.run(["git", "-C", str(REPO), "show", f"{BASELINE}:treesynth_cas/c/lm.c"],
                          check=True, capture_output=True, text=True).stdout
     builds = []
@@ -71,7 +73,7 @@ def compare(system, poses, starts: int, passes: int, tmp: Path) -> dict:
         d = tmp / f"{system.name}-{len(builds)}"
         d.mkdir()
         builds.append(Build(system, source, d, label))
-    x0s = [ms.initial_point(system, 1, i, scale) for i in range(starts)]
+    x0s = [initial_point(system, 1, i, scale) for i in range(starts)]
     seconds, iterations, converged = (np.zeros(len(builds)) for _ in range(3))
     for _ in range(passes):
         for x0 in x0s:

@@ -26,7 +26,7 @@ from pathlib import Path
 
 from _common import header, write_results
 
-import treesynth_cas.multistart as ms  # noqa: E402
+import treesynth_cas.solver as ms  # noqa: E402
 from treesynth_cas import compile  # noqa: E402
 from treesynth_cas.counts import tree_counts  # noqa: E402
 from treesynth_cas.task import feasible_task  # noqa: E402

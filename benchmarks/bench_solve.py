@@ -17,7 +17,8 @@ import time
 
 from _common import header, write_results
 
-import treesynth_cas.multistart as ms  # noqa: E402
+import treesynth_cas.solver as ms  # noqa: E402
+import treesynth_cas.solver.starts as starts_module  # noqa: E402
 from treesynth_cas import compile  # noqa: E402
 from treesynth_cas.task import builtin_task  # noqa: E402
 
@@ -61,14 +62,14 @@ def main():
     speedup = through[1][0] / through[2][0]
 
     box = {}
-    keep = ms.BOX_FRACTION
+    keep = starts_module.BOX_FRACTION
     try:
         for frac in (0.1, 0.25, 0.5, 1.0):
-            ms.BOX_FRACTION = frac
+            starts_module.BOX_FRACTION = frac
             out = ms.solve(system, task, starts=256, jobs=1, seed=5, method="lm")
             box[str(frac)] = round(out.converged / out.starts, 3)
     finally:
-        ms.BOX_FRACTION = keep
+        starts_module.BOX_FRACTION = keep
 
     result = {
         **header("treesynth solve on the Table 5 task (RR-(RR,R,R), m 3), compile cached"),

@@ -21,7 +21,9 @@ import time
 
 from _common import header, write_results
 
-import treesynth_cas.multistart as ms  # noqa: E402
+import treesynth_cas.solver as ms  # noqa: E402
+from treesynth_cas.solver.starts import BOX_FRACTION, initial_point, task_scale  # noqa: E402
+from treesynth_cas.solver.worker import StartRunner  # noqa: E402
 from treesynth_cas import compile  # noqa: E402
 from treesynth_cas.task import feasible_task  # noqa: E402
 
@@ -34,8 +36,8 @@ PARTS = {
     "last stage: walk": ("staged.py", "walk"),
     "last stage: sweep": ("staged.py", "sweep"),
     "last stage: attempts (walk, fit, LM)": ("staged.py", "final_attempt"),
-    "Levenberg-Marquardt (the C loop)": ("multistart.py", "levenberg_marquardt"),
-    "Newton polish and verification": ("multistart.py", "_verified"),
+    "Levenberg-Marquardt (the C loop)": ("lm.py", "levenberg_marquardt"),
+    "Newton polish and verification": ("verify.py", "verified"),
 }
 
 
@@ -47,12 +49,13 @@ def main():
     system, _ = ms.prepare(system, "staged")
     _, poses = feasible_task(system, seed=args.seed)
     task = system.task_vector(poses)
-    solver = ms.LocalSolver(system, task, "staged")
-    x0 = ms.initial_point(system, args.seed, 0, ms.BOX_FRACTION * ms.task_scale(poses))
+    scale = BOX_FRACTION * task_scale(poses)
+    solver = StartRunner(system, task, "staged", args.seed, scale)
+    x0 = initial_point(system, args.seed, 0, scale)
     prof = cProfile.Profile()
     t0, c0 = time.perf_counter(), time.process_time()
     prof.enable()
-    found = solver.run_all(x0)
+    found = solver.candidates(x0)
     prof.disable()
     prof.dump_stats(str(Path(tempfile.gettempdir()) / "hand_profile.pstats"))   # kept, to read
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
@@ -73,7 +76,7 @@ def main():
     result.update({
         "wall_seconds": round(wall, 1), "cpu_seconds": round(cpu, 1),
         "solutions": len(found),
-        "report": json.loads(json.dumps(getattr(solver._stages, "last_run", None),
+        "report": json.loads(json.dumps(getattr(solver.problem.memo("stages", None), "last_run", None),
                                         default=lambda o: o.item() if hasattr(o, "item") else str(o))),
         "cumulative_seconds_by_part": parts, **calls,
         "numpy_own_seconds": round(numpy_time, 2),

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from treesynth_cas import compile, parse
 from treesynth_cas.draw import draw_tree
-from treesynth_cas.multistart import solve
+from treesynth_cas.solver import solve
 from treesynth_cas.plot import plot_mechanism
 from treesynth_cas.task import builtin_task
 

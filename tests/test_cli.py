@@ -260,6 +260,7 @@ def test_a_signal_a_library_swallowed_still_ends_the_command(monkeypatch, capsys
     import time
 
     import treesynth_cas.cli as cli
+    import treesynth_cas.cli.design as design
 
     def swallowing(args):
         try:
@@ -268,6 +269,6 @@ def test_a_signal_a_library_swallowed_still_ends_the_command(monkeypatch, capsys
         except KeyboardInterrupt:
             pass
         return 0
-    monkeypatch.setattr(cli, "cmd_parse", swallowing)
+    monkeypatch.setattr(design, "cmd_parse", swallowing)
     assert cli.main(["parse", "RR"]) == 128 + signal.SIGTERM
     assert "interrupted (SIGTERM)" in capsys.readouterr().err

@@ -258,7 +258,7 @@ def test_compile_into_a_file_is_refused(capsys, tmp_path):
 def test_a_late_write_failure_keeps_the_results(capsys, tmp_path, monkeypatch):
     """The disk fills during the run: the results are printed and written elsewhere,
     the message says where."""
-    import treesynth_cas.cli as cli
+    import treesynth_cas.cli.solve as cli
     real = cli.write_json
     asked = tmp_path / "sols.json"
 

@@ -177,7 +177,7 @@ def test_solve_rebuilds_a_truncated_library(tmp_path):
 def test_the_solvers_cache_rebuilds_a_damaged_entry(how, tmp_path, monkeypatch):
     import warnings
     from treesynth_cas.codegen import cache_dir, damaged
-    from treesynth_cas.multistart import prepare
+    from treesynth_cas.solver import prepare
     monkeypatch.setenv("TREESYNTH_CACHE", str(tmp_path))
     s = compile("RR")
     prepare(s)
@@ -209,7 +209,7 @@ def test_a_cached_system_loads_without_its_graph(tmp_path, monkeypatch):
     """What `solve` does with a warm cache: the entry built from these sources is
     loaded as it is; one built from other sources, or damaged, is not used."""
     from treesynth_cas import codegen
-    from treesynth_cas.multistart import prepare
+    from treesynth_cas.solver import prepare
     monkeypatch.setenv("TREESYNTH_CACHE", str(tmp_path))
     assert codegen.cached("RR-(R,R)", 3) is None                  # nothing built yet
     s = compile("RR-(R,R)")

@@ -78,7 +78,7 @@ def test_links_made_to_cross_have_no_clearance():
 
 def test_table_5_solutions_have_criteria():
     from treesynth_cas import compile
-    from treesynth_cas.multistart import solve
+    from treesynth_cas.solver import solve
     from treesynth_cas.task import builtin_task
     task = builtin_task()
     s = compile(task.topology)

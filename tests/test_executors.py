@@ -7,7 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from treesynth_cas import executors, interrupt
+from treesynth_cas import interrupt
+from treesynth_cas.solver import executors
+from treesynth_cas.solver.executors import pool as pool_module
 
 _MARKS = {}
 
@@ -108,8 +110,8 @@ class _BreaksAtSecondSubmit:
 
 
 def test_a_chunk_refused_by_a_broken_pool_is_run_again(monkeypatch):
-    monkeypatch.setitem(executors._WORKER, "parent", os.getppid())
-    monkeypatch.setattr(os, "getppid", lambda: executors._WORKER["parent"])
+    monkeypatch.setitem(pool_module._WORKER, "parent", os.getppid())
+    monkeypatch.setattr(os, "getppid", lambda: pool_module._WORKER["parent"])
     _setup()
     events = []
     pool = executors.ProcessPool(_square, range(12), 2, None, _setup, (), events.append,

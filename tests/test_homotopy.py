@@ -3,9 +3,9 @@ import pytest
 
 from treesynth_cas import compile
 from treesynth_cas import dualquat as dq
-from treesynth_cas.homotopy import ComplexSystem, Cx, track
-from treesynth_cas.tracking import blend
-from treesynth_cas.multistart import initial_point
+from treesynth_cas.solver.homotopy import ComplexSystem, Cx, track
+from treesynth_cas.solver.tracking import blend
+from treesynth_cas.solver.starts import initial_point
 from treesynth_cas.task import feasible_task
 
 

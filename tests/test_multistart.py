@@ -5,7 +5,9 @@ import numpy as np
 import pytest
 
 from treesynth_cas import compile, solve
-from treesynth_cas.multistart import canonical, normal_form, same_mechanism, verify
+from treesynth_cas.solver import verify
+from treesynth_cas.solver.starts import initial_point
+from treesynth_cas.solver.identity import canonical, normal_form, same_mechanism
 from treesynth_cas.task import builtin_task, feasible_task, random_unit_dq
 
 _spec = importlib.util.spec_from_file_location("helpers", Path(__file__).with_name("helpers.py"))
@@ -181,24 +183,38 @@ def test_orientation_first_converges_more_often_than_plain_lm():
     assert len(oriented) >= len(plain) - 1
 
 
-def test_sparse_levenberg_marquardt_follows_the_dense_one(monkeypatch):
-    import treesynth_cas.multistart as ms
+def test_sparse_levenberg_marquardt_takes_the_dense_steps(monkeypatch):
+    """Above DENSE_LIMIT the LM step solves the augmented sparse system instead of the
+    normal equations: the same step (J^T J + lam D) dx = -J^T r, and it converges from
+    the starts the dense loop converges from (whose geodesic acceleration it lacks)."""
+    from treesynth_cas.solver import problem as problem_module
+    from treesynth_cas.solver.lm import _dense_steps, _sparse_steps, levenberg_marquardt
+    from treesynth_cas.solver.starts import BOX_FRACTION, task_scale
     t = builtin_task()
     s = compile(t.topology).expand()
     task = s.task_vector(t.poses)
-    scale = ms.BOX_FRACTION * ms.task_scale(t.poses)
-    dense = ms.LocalSolver(s, task, "lm")
-    monkeypatch.setattr(ms, "DENSE_LIMIT", 0)
-    sparse = ms.LocalSolver(s, task, "lm")
-    same = 0
+    scale = BOX_FRACTION * task_scale(t.poses)
+    dense = problem_module.Problem(s, task)
+    monkeypatch.setattr(problem_module, "DENSE_LIMIT", 0)
+    sparse = problem_module.Problem(s, task)
+    assert dense.dense and not sparse.dense
+    x0 = initial_point(s, 0, 0, scale)
+    r, J = dense.rj(x0)
+    _, Js = sparse.sparse_jacobian(x0)
+    D0 = np.zeros(len(x0))
+    Dd, step_d = _dense_steps(J, r, D0)
+    Ds, step_s = _sparse_steps(sparse, Js, r, D0)
+    assert np.allclose(Dd, Ds, rtol=1e-12)
+    for lam in (1e-3, 1.0, 1e3):
+        (dd, pd), (ds, ps) = step_d(lam), step_s(lam)
+        assert np.allclose(dd, ds, rtol=1e-7, atol=1e-10 * np.abs(dd).max())
+        assert pd == pytest.approx(ps, rel=1e-7)
     for i in range(6):
-        x0 = ms.initial_point(s, 0, i, scale)
-        xd, rd = dense.levenberg_marquardt(x0)
-        xs, rs = sparse.levenberg_marquardt(x0)
+        x0 = initial_point(s, 0, i, scale)
+        _, rd = levenberg_marquardt(dense, x0)
+        _, rs = levenberg_marquardt(sparse, x0)
         if np.abs(rd).max() < 1e-9:
             assert np.abs(rs).max() < 1e-9
-            same += np.abs(xd - xs).max() < 1e-6
-    assert same >= 2
 
 
 def test_the_time_limit_holds_while_starts_are_still_running():
@@ -214,5 +230,5 @@ def test_the_time_limit_holds_while_starts_are_still_running():
 @pytest.mark.parametrize("topology, method", [("RR-(RR,R,R)", "oriented"),
                                               ("3R-(4R,4R,5R,5R,5R)", "staged")])
 def test_the_default_method_is_the_one_measured_best_for_the_size(topology, method):
-    from treesynth_cas.multistart import default_method
+    from treesynth_cas.solver import default_method
     assert default_method(compile(topology)) == method

@@ -6,8 +6,11 @@ import numpy as np
 import pytest
 
 from treesynth_cas import compile
-from treesynth_cas.multistart import LocalSolver, initial_point, prepare
-from treesynth_cas.native import NativeSystem
+from treesynth_cas.solver import prepare
+from treesynth_cas.solver.lm import levenberg_marquardt
+from treesynth_cas.solver.problem import Problem
+from treesynth_cas.solver.native import NativeSystem
+from treesynth_cas.solver.starts import initial_point
 from treesynth_cas.task import feasible_task, random_unit_dq
 
 needs_cc = pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
@@ -37,12 +40,12 @@ def test_the_c_loop_and_its_numpy_twin_reach_the_same_root():
     s, _ = prepare(compile("RR-(R,R)"), "lm")
     x, poses = feasible_task(s, seed=5)
     task = s.task_vector(poses)
-    c_loop = LocalSolver(s, task, "lm")
-    numpy_loop = LocalSolver(s, task, "lm")
-    numpy_loop.clm = None
+    c_loop = Problem(s, task)
+    numpy_loop = Problem(s, task, c_loop=False)
+    assert c_loop.clm is not None and numpy_loop.clm is None
     start = x + np.random.default_rng(1).normal(scale=0.05, size=len(x))
-    xc, rc = c_loop.levenberg_marquardt(start.copy())
-    xn, rn = numpy_loop.levenberg_marquardt(start.copy())
+    xc, rc = levenberg_marquardt(c_loop, start.copy())
+    xn, rn = levenberg_marquardt(numpy_loop, start.copy())
     assert np.abs(rc).max() < 1e-9 and np.abs(rn).max() < 1e-9
     np.testing.assert_allclose(xc, xn, atol=1e-6)
 
@@ -57,7 +60,7 @@ def test_the_c_loop_stops_when_the_cost_no_longer_falls():
     rng = np.random.default_rng(2)
     poses = {ee: [random_unit_dq(rng, 1.0) for _ in range(8)] for ee in s.layout.end_effectors}
     task = s.task_vector(poses)
-    solver = LocalSolver(s, task, "lm")
+    solver = Problem(s, task)
     status, x, info = solver.clm(task, initial_point(s, 0, 0, 1.0), 5000, 1e-9)
     assert status == 2 and 50 <= info[0] < 5000     # the stall rule (50 steps), not the budget
     r, J = solver.native.rj(x)
@@ -69,11 +72,11 @@ def test_the_c_loop_stops_when_the_cost_no_longer_falls():
 def test_a_solve_cut_into_calls_takes_the_same_steps(monkeypatch):
     """The C loop hands its state from call to call (so that Ctrl-C and deadlines are
     seen between calls): one iteration a call ends where one call ends, bit for bit."""
-    import treesynth_cas.native as native
+    import treesynth_cas.solver.native as native
     s, _ = prepare(compile("RR-(RR,R,R)"), "lm")
     x, poses = feasible_task(s, seed=4)
     task = s.task_vector(poses)
-    solver = LocalSolver(s, task, "lm")
+    solver = Problem(s, task)
     start = initial_point(s, 3, 0, 1.0)
     whole = solver.clm(task, start, 300, 1e-9)
     monkeypatch.setattr(native, "CALL_WORK", 1)

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from treesynth_cas.multistart import METHODS
+from treesynth_cas.solver import METHODS
 
 HAND = "3R-(4R,4R,5R,5R,5R)"
 
@@ -122,7 +122,7 @@ def test_a_killed_parent_leaves_its_file_and_no_workers(jobs, tmp_path):
 def serial_300():
     """The Table 5 starts 0..299 (seed 3) run one by one in this process."""
     from treesynth_cas import compile
-    from treesynth_cas.multistart import solve
+    from treesynth_cas.solver import solve
     from treesynth_cas.task import builtin_task
     task = builtin_task()
     return solve(compile(task.topology), task, starts=300, jobs=1, seed=3)

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from treesynth_cas import compile
-from treesynth_cas.multistart import initial_point
-from treesynth_cas.sparse import column_sumsq, damped_solver, matvec, min_norm_solver, plugin
+from treesynth_cas.solver.starts import initial_point
+from treesynth_cas.solver.sparse import column_sumsq, damped_solver, matvec, min_norm_solver, plugin
 from treesynth_cas.task import feasible_task
 
 
@@ -46,7 +46,7 @@ def test_damped_step_solves_the_levenberg_marquardt_equations(jacobian):
 
 
 def test_nothing_reaches_standard_output_when_the_solvers_are_freed():
-    code = ("from treesynth_cas.sparse import min_norm_solver\n"
+    code = ("from treesynth_cas.solver.sparse import min_norm_solver\n"
             "import casadi as ca, numpy as np\n"
             "J = ca.DM(np.eye(3)[:2]); f = min_norm_solver(J.sparsity(), [0, 1], [0, 1, 2])\n"
             "print(float(f(J, ca.DM([1, 2]))[0]))\n"

@@ -4,8 +4,11 @@ import numpy as np
 import pytest
 
 from treesynth_cas import compile, solve
-from treesynth_cas.multistart import LocalSolver, initial_point, prepare, task_scale
-from treesynth_cas.staged import Stages
+from treesynth_cas.solver import prepare
+from treesynth_cas.solver.problem import Problem
+from treesynth_cas.solver.starts import initial_point, task_scale
+from treesynth_cas.solver.verify import verified
+from treesynth_cas.solver.staged import Stages, staged
 from treesynth_cas.task import builtin_task, feasible_task
 
 
@@ -84,13 +87,14 @@ def test_staged_start_reports_how_far_it_went():
     t = builtin_task()
     s, _ = prepare(compile(t.topology), "staged")
     task = s.task_vector(t.poses)
-    solver = LocalSolver(s, task, "staged")
-    found = solver.staged(initial_point(s, 0, 3, 0.25 * task_scale(t.poses)))
-    assert solver._stages.last_run["positions_reached"] == s.m
+    problem = Problem(s, task)
+    found = staged(problem, initial_point(s, 0, 3, 0.25 * task_scale(t.poses)))
+    stages = problem.memo("stages", None)
+    assert stages.last_run["positions_reached"] == s.m
     # roots to the local tolerance, which Newton polishes to a verified solution
     assert found and all(np.abs(r).max() < 1e-8 for _, r in found)
-    assert all(solver._verified(x, r) is not None for x, r in found)
-    assert solver._stages.last_run["roots"] == len(found)
+    assert all(verified(problem, x, r) is not None for x, r in found)
+    assert stages.last_run["roots"] == len(found)
 
 
 def test_the_last_stage_sweep_brackets_solutions_of_table_5():

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from treesynth_cas.tracking import blend, follow
+from treesynth_cas.solver.tracking import blend, follow
 
 
 def newton(f, df):

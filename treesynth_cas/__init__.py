@@ -2,15 +2,15 @@
 
 The pipeline, one module per stage: ``parse`` (text -> branches), ``topology``
 (rooted tree, re-rooting, matrices, subgraphs), ``counts`` (Sections 4-8),
-``equations`` (Eq. 35 in CasADi), ``multistart`` (solve, with ``staged``, ``sparse``,
-``tracking`` and ``homotopy`` beneath it), ``codegen``; ``cli`` on top.
+``equations`` (Eq. 35 in CasADi), ``codegen``, ``solver`` (the multistart, its local
+methods and executors); ``cli`` on top.
 """
 
 import os as _os
 
 # MUMPS (in casadi's Ipopt and linear-solver plugins) writes through the Fortran
 # runtime, which reads this when a plugin first loads: unbuffered, what MUMPS prints
-# when a solver is freed goes where treesynth_cas.sparse sends it (nowhere), and
+# when a solver is freed goes where treesynth_cas.solver.sparse sends it (nowhere), and
 # cannot surface later on standard output
 _os.environ.setdefault("GFORTRAN_UNBUFFERED_PRECONNECTED", "y")
 
@@ -44,8 +44,8 @@ def load(directory, prefer="so"):
 
 
 def solve(system, task, **options):
-    """Multistart synthesis of a compiled system for a task: see :mod:`treesynth_cas.multistart`."""
-    from .multistart import solve as _solve
+    """Multistart synthesis of a compiled system for a task: see :mod:`treesynth_cas.solver`."""
+    from .solver import solve as _solve
     return _solve(system, task, **options)
 
 

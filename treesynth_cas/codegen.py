@@ -16,6 +16,13 @@ manifest, nothing is regenerated or rebuilt.  Files are written under temporary
 names and renamed into place, the manifest last: a directory with a manifest is
 complete.  ``load(DIR)`` gives back a :class:`DesignSystem` whose Functions are
 the compiled ones (``casadi.external``), or the serialized ones.
+
+For a machine that shares no file system with this one (a Dask worker),
+``portable(system)`` packs what it needs -- the generated C, ``lm.c``, the
+serialized Functions and the manifest, not the shared library -- and
+``from_portable(payload)`` builds it there once into that machine's own cache
+(``REMOTE-NAME-HASH``), or falls back to the serialized Functions as an SX graph
+when it has no C compiler, and says so.
 """
 
 from __future__ import annotations
@@ -28,6 +35,7 @@ import shutil
 import subprocess
 import tempfile
 import time
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -47,7 +55,9 @@ class BuildError(RuntimeError):
     """The C compiler failed or is missing; the message has its command and output."""
 
 
-LM_SOURCE = Path(__file__).resolve().parent / "c" / "lm.c"
+# the solver's C loop, built into every generated library beside the residual and
+# Jacobian it calls (read here as data: nothing of the solver is imported)
+LM_SOURCE = Path(__file__).resolve().parent / "solver" / "c" / "lm.c"
 
 
 def compiler_command(name: str, cflags=DEFAULT_CFLAGS, cc: str = None) -> list:
@@ -98,7 +108,7 @@ def content_hash(system, command: list) -> str:
 # what the generated files are made from: a cached system whose manifest records the
 # same hash of these sources is loaded without building its CasADi graph again
 _SOURCES = ("equations.py", "dualquat.py", "joints.py", "algebra.py", "topology.py", "parse.py",
-            "codegen.py", "c/lm.c")
+            "codegen.py", "solver/c/lm.c")
 
 
 def source_hash(name: str, topology: str, m: int, command: list) -> str:
@@ -291,3 +301,91 @@ def load(directory, prefer: str = "so"):
     system.manifest = man
     system.library = str((d / man["files"]["so"]).resolve())
     return system
+
+
+# -- a compiled system for another machine --------------------------------------------
+
+PORTABLE_FORMAT = "treesynth-portable/1"
+_PORTABLE_FILES = ("c", "h", "lm", "casadi")
+
+
+def portable(system) -> dict:
+    """What a machine with no access to this one's files needs to evaluate a system
+    loaded from a generated directory: its sources, serialized Functions and manifest
+    (compressed: 1.1 MB for the Table 5 system, 5 MB for the hand, before)."""
+    man = getattr(system, "manifest", None)
+    if not man or not getattr(system, "library", None):
+        raise ValueError("only a system loaded from a generated directory can travel")
+    d = Path(system.library).parent
+    return {"format": PORTABLE_FORMAT, "manifest": man, "key": man["hash"],
+            "files": {k: zlib.compress((d / man["files"][k]).read_bytes(), 1)
+                      for k in _PORTABLE_FILES}}
+
+
+def from_portable(payload: dict, root=None):
+    """(system, note) on this machine from :func:`portable`'s payload: built into
+    ``root`` (default the cache) on first use, loaded from there after; ``note`` is
+    None, or says that there is no working C compiler here and the system runs on
+    CasADi's SX virtual machine instead."""
+    if not isinstance(payload, dict) or payload.get("format") != PORTABLE_FORMAT:
+        raise ValueError("not a treesynth portable system")
+    man = payload["manifest"]
+    name = man["name"]
+    root = Path(root) if root is not None else cache_root()
+    same = root / name          # a worker on the machine that made it: its own cache entry
+    if _read_manifest(same / "manifest.json").get("hash") == payload["key"]:
+        try:
+            return load(same), None
+        except (OSError, ValueError):
+            pass
+    d = root / f"REMOTE-{name}-{payload['key'][:16]}"
+    if (d / "manifest.json").exists():
+        try:
+            return load(d), None
+        except (OSError, ValueError):
+            pass                # damaged: built again below, under a new name
+    root.mkdir(parents=True, exist_ok=True)
+    work = Path(tempfile.mkdtemp(prefix=".remote-", dir=root))
+    try:
+        files = dict(man["files"])
+        for k in _PORTABLE_FILES:
+            (work / files[k]).write_bytes(zlib.decompress(payload["files"][k]))
+        try:
+            command = compiler_command(name, tuple(man["compiler"]["cflags"]))
+            run = subprocess.run(command, cwd=work, capture_output=True, text=True)
+            if run.returncode != 0:
+                raise BuildError(f"the C compiler failed: {run.stderr.strip()[-300:]}")
+        except (BuildError, FileNotFoundError, OSError) as err:
+            return _serialized(work / files["casadi"], man), (
+                f"no working C compiler on {_host()} ({str(err).splitlines()[0][:200]}): "
+                "it evaluates the design equations on CasADi's SX virtual machine, about "
+                "19x slower on the Table 5 system (benchmarks/results/equations.json)")
+        local = dict(man, compiler={"command": command, "cflags": man["compiler"]["cflags"]},
+                     sha256={k: _sha256(work / f) for k, f in files.items()})
+        write_json(work / "manifest.json", local)
+        try:
+            os.rename(work, d)
+        except OSError:         # another process of this machine got there first
+            if not (d / "manifest.json").exists():
+                shutil.rmtree(d, ignore_errors=True)
+                os.rename(work, d)
+        return load(d), None
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+
+def _serialized(path: Path, man: dict):
+    from .equations import DesignSystem, _layout
+    from .topology import parse as parse_topology
+    t = parse_topology(man["topology"])
+    rows = man.get("rows_per_position")
+    layout = _layout(t, man["m"], rows if isinstance(rows, list) else None)
+    fns = ca.FileDeserializer(str(path)).unpack()
+    system = DesignSystem(t, man["m"], layout, *fns, counts=None, name=man["name"]).expand()
+    system.manifest = man
+    return system
+
+
+def _host() -> str:
+    import socket
+    return f"{socket.gethostname()} (pid {os.getpid()})"

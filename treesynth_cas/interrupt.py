@@ -36,6 +36,10 @@ class TimeUp(Exception):
     """The run's deadline has passed."""
 
 
+class Cancelled(Exception):
+    """The run this thread works for asked for what it has (:func:`scope`'s ``stop``)."""
+
+
 _state = {"signal": None, "deadline": None, "defer": 0, "held": None}
 
 
@@ -60,12 +64,40 @@ def requested() -> int | None:
 
 def check() -> None:
     """Raise :class:`Interrupted` if a signal was recorded, :class:`TimeUp` past the
-    deadline; cheap enough for every iteration of a loop."""
+    deadline (the process's, or this thread's :func:`scope`), :class:`Cancelled` if the
+    scope's ``stop()`` says so; cheap enough for every iteration of a loop."""
     if _state["signal"] is not None and not _state["defer"]:
         raise Interrupted(_state["signal"])
     deadline = _state["deadline"]
     if deadline is not None and time.monotonic() >= deadline:
         raise TimeUp()
+    sc = getattr(_thread, "scope", None)
+    if sc is not None:
+        now = time.monotonic()
+        if sc[0] is not None and now >= sc[0]:
+            raise TimeUp()
+        if sc[1] is not None and now >= sc[3]:
+            sc[3] = now + sc[2]
+            if sc[1]():
+                raise Cancelled()
+
+
+_thread = threading.local()
+
+
+@contextmanager
+def scope(deadline: float | None = None, stop=None, poll: float = 0.5):
+    """Within the block, :func:`check` in this thread also enforces ``deadline``
+    (``time.monotonic()`` seconds) and calls ``stop()`` at most every ``poll`` seconds,
+    raising :class:`Cancelled` when it is true: how the starts of a run on a thread
+    of another process (a Dask worker) hear of its deadline and of its end, where no
+    signal reaches them."""
+    saved = getattr(_thread, "scope", None)
+    _thread.scope = [deadline, stop, poll, time.monotonic() + poll]
+    try:
+        yield
+    finally:
+        _thread.scope = saved
 
 
 def reset(deadline: float | None = None) -> None:

@@ -11,7 +11,7 @@ already reaches positions 1..k-1:
 2. position k's poses move from where the fitted mechanism puts them to the
    target's, along the normalised blend of the two unit dual quaternions;
 3. the root is tracked with a secant predictor and minimum-norm Gauss-Newton
-   corrector (the KKT system of :func:`~treesynth_cas.sparse.min_norm_solver`),
+   corrector (the KKT system of :func:`~treesynth_cas.solver.sparse.min_norm_solver`),
    on the sparse compiled Jacobian restricted to positions 1..k.
 
 While the system is underdetermined the path is generically free of singular
@@ -22,7 +22,7 @@ near t = 1e-3.
 The last stage is square, and a path of a square real system folds.  So the last
 stage leaves one rotational row out: it reaches a point of the curve C on which
 every other row vanishes, and C is swept both ways by pseudo-arclength (bordered
-systems of :func:`~treesynth_cas.sparse.bordered_solver`) while the left-out row's
+systems of :func:`~treesynth_cas.solver.sparse.bordered_solver`) while the left-out row's
 value is watched.  Each change of its sign brackets a solution of the whole
 system, which Newton finishes; one start can give several distinct solutions.
 (Leaving a translational row out lets a line escape to infinity along C.)  Where
@@ -45,8 +45,8 @@ import zlib
 
 import numpy as np
 
-from . import dualquat as dq
-from . import interrupt
+from .. import dualquat as dq
+from .. import interrupt
 from .sparse import bordered_solver, matvec, min_norm_solver, square_solver
 from .tracking import blend, follow
 
@@ -367,3 +367,16 @@ class Stages:
         if y is None:
             y = self.fit(self.walk(x, self.m - 1, rng), self.m, rng)[0]
         return self.final(y, max_iter=FINAL_ITERATIONS)
+
+
+def staged(problem, x0) -> list:
+    """The ``staged`` local method: every (x, r) the stages of one start give (the sweep
+    of the last stage can give several), Levenberg-Marquardt where it gives none; on a
+    system with more rows than unknowns, Levenberg-Marquardt alone."""
+    from .lm import levenberg_marquardt
+    if problem.system.shape[0] > problem.system.shape[1]:
+        return [levenberg_marquardt(problem, x0)]
+    stages = problem.memo("stages", lambda: Stages(
+        problem.system, problem.task,
+        final=lambda y, **kw: levenberg_marquardt(problem, y, **kw)))
+    return stages.run(x0)

@@ -107,7 +107,7 @@ class CompiledLM:
 
     def __call__(self, task: np.ndarray, x0: np.ndarray, max_iter: int, tol: float,
                  weights: np.ndarray = None):
-        from . import interrupt
+        from .. import interrupt
         x = np.ascontiguousarray(x0, dtype=float).copy()
         info = np.zeros(4)
         state = np.zeros(2 + len(x) + STALL_STEPS)

@@ -20,8 +20,8 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from . import dualquat as dq
-from .equations import _chain_motion, constraint_rows, path_blocks
+from .. import dualquat as dq
+from ..equations import _chain_motion, constraint_rows, path_blocks
 from .sparse import square_solver
 from .tracking import follow
 

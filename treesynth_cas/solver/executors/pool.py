@@ -1,11 +1,9 @@
-"""Where starts run: in this process, one at a time, or in a pool of worker processes.
+"""The process pool: the starts on forked worker processes of this machine.
 
-Both are iterables of lists of ``run_one(index)`` results, yielded as they finish,
-with ``drain()`` and ``close()``; they know nothing of kinematics.  What they
-guarantee (README, "Interruptions, bad input and bounds"):
+What it guarantees (README, "Interruptions, bad input and bounds"):
 
-* every finished start is handed over: the serial runner yields after each start,
-  a worker that reaches the deadline returns the starts of its chunk done so far;
+* every finished start is handed over: a worker that reaches the deadline returns
+  the starts of its chunk done so far;
 * the deadline holds inside a start: workers and this process get it through
   :mod:`~treesynth_cas.interrupt`, whose ``check()`` the long loops call;
 * on an interruption, :meth:`ProcessPool.drain` asks the workers (SIGUSR1) for the
@@ -28,36 +26,8 @@ import time
 from collections import deque
 from concurrent.futures import FIRST_COMPLETED, wait
 
-from . import interrupt
-
-GRACE = 1.0          # s after the deadline for workers to hand over their finished starts
-MAX_RESTARTS = 3
-
-
-class WorkersDied(RuntimeError):
-    """Worker processes kept dying; the run stopped with what it had."""
-
-
-class Serial:
-    """Run the starts in this process, one ``[result]`` after each start."""
-
-    def __init__(self, run_one, indices, initializer, initargs):
-        self.run_one, self.indices = run_one, indices
-        self.initializer, self.initargs = initializer, initargs
-        self.cpu = 0.0           # counted by the caller's own process time
-
-    def __iter__(self):
-        self.initializer(*self.initargs)
-        for i in self.indices:
-            interrupt.check()
-            yield [self.run_one(i)]
-
-    def drain(self) -> list:
-        return []                # every finished start was handed over already
-
-    def close(self) -> None:
-        pass
-
+from ... import interrupt
+from .base import GRACE, MAX_RESTARTS, WorkersDied, chunk_size
 
 def _orphan_guard(parent: int) -> None:
     try:
@@ -100,13 +70,6 @@ def _chunk(run_one, indices):
     return out, time.process_time(), time.perf_counter() - t0
 
 
-# A chunk is sized to take about this long (from the time its starts took so far): big
-# enough that the parent's share of the cores stays small for millisecond starts,
-# small enough that results, progress and checkpoints come often, and that a dead
-# worker or an interruption costs little.
-CHUNK_SECONDS = 0.25
-
-
 class ProcessPool:
     """Run the starts ``indices`` on ``jobs`` forked processes, in chunks of at most
     ``max_chunk`` starts sized by CHUNK_SECONDS; iterating yields each chunk's results
@@ -120,14 +83,12 @@ class ProcessPool:
         self.run_one, self.queue, self.jobs, self.deadline = run_one, deque(indices), jobs, deadline
         self.initargs = (os.getpid(), deadline, initializer, initargs)
         self.on_event, self.max_chunk = on_event, max_chunk
+        self.workers = jobs
         self.executor, self.pending, self.procs, self.cpu, self.restarts = None, {}, {}, 0.0, 0
         self.timed = [0, 0.0]           # starts timed, their seconds
 
     def _chunk_size(self) -> int:
-        if not self.timed[0]:
-            return 1
-        per_start = self.timed[1] / self.timed[0]
-        return max(1, min(self.max_chunk, int(CHUNK_SECONDS / max(per_start, 1e-6))))
+        return chunk_size(self.timed, self.max_chunk)
 
     def _open(self):
         import multiprocessing as mp

@@ -3,8 +3,8 @@ predictor-corrector loop.
 
 Every continuation here moves poses from where a mechanism puts them to the
 target's and follows a root: ``continuation`` (the whole task, real),
-:mod:`~treesynth_cas.staged` (one position at a time, minimum-norm) and
-:mod:`~treesynth_cas.homotopy` (complex parameter).  They differ only in their
+:mod:`~treesynth_cas.solver.staged` (one position at a time, minimum-norm) and
+:mod:`~treesynth_cas.solver.homotopy` (complex parameter).  They differ only in their
 corrector.
 """
 
@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 
-from . import interrupt
+from .. import interrupt
 
 
 def blend(start: np.ndarray, goal: np.ndarray, t) -> np.ndarray:

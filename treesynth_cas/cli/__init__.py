@@ -1,0 +1,98 @@
+"""The ``treesynth`` command: a thin layer over the pipeline's Python API.
+
+Every expected failure (a bad topology, a bad task file, a wrong option, an
+output that cannot be written) becomes one message on stderr and exit status 2,
+never a traceback.  SIGINT and SIGTERM stop a command cleanly: ``solve`` keeps and
+writes what it found, and the exit status is 128 + the signal.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import sys
+import warnings
+
+from .. import interrupt
+from ..files import FileError, TreesynthWarning
+from ..parse import TopologyError
+from .common import UsageError, _stdout_to_null
+from .parser import build_parser
+
+
+def _os_error(err: OSError) -> str:
+    what = err.strerror or str(err)
+    return f"{err.filename}: {what}" if err.filename else what
+
+
+def main(argv=None) -> int:
+    # the handlers and the warning hook are the command's: a caller's come back after
+    code = None
+    try:
+        with interrupt.watching(), warnings.catch_warnings():
+            code = _main(argv)
+    except KeyboardInterrupt as err:        # as the command ends: its work is done
+        if code is None:
+            code = 128 + getattr(err, "signum", signal.SIGINT)
+    return code
+
+
+def _shown(message: str) -> str:
+    """A message with any control character that came from the input escaped (the
+    line breaks of a topology's caret display are the message's own)."""
+    return "\n".join("".join(c if c.isprintable() else json.dumps(c)[1:-1] for c in line)
+                     for line in message.split("\n"))
+
+
+def _interrupted(command: str, signum: int) -> int:
+    print(f"\n{command}: interrupted ({signal.Signals(signum).name})", file=sys.stderr)
+    return 128 + signum
+
+
+def _main(argv) -> int:
+    command = "treesynth"
+    try:
+        args = build_parser().parse_args(argv)
+        command = f"treesynth {args.command}"
+
+        def show(message, category, filename, lineno, file=None, line=None):
+            print(f"{command}: warning: {message}", file=sys.stderr)
+        warnings.showwarning = show
+        warnings.simplefilter("always", TreesynthWarning)
+        code = args.func(args)
+        if interrupt.requested() is not None and code == 0:
+            # a signal that a library swallowed (a KeyboardInterrupt caught inside it)
+            # and that no check saw: the command did its work, but it was asked to stop
+            return _interrupted(command, interrupt.requested())
+        return code
+    except (TopologyError, UsageError, FileError) as err:
+        print(f"{command}: {_shown(str(err))}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt as err:
+        return _interrupted(command, getattr(err, "signum", signal.SIGINT))
+    except BrokenPipeError:
+        _stdout_to_null()
+        return 0
+    except OSError as err:
+        print(f"{command}: {_os_error(err)}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print(f"{command}: out of memory", file=sys.stderr)
+        return 1
+    except Exception:
+        if interrupt.requested() is None:   # else a signal that struck inside a C extension
+            raise
+        return _interrupted(command, interrupt.requested())
+
+
+def console() -> None:
+    """The ``treesynth`` command.  Signals are ignored outside :func:`main`, which
+    installs its own handlers while it runs: a Ctrl-C pressed as the process ends has
+    nothing left to stop and must not turn a clean exit into a traceback."""
+    for s in interrupt.SIGNALS:
+        signal.signal(s, signal.SIG_IGN)
+    sys.exit(main())
+
+
+
+__all__ = ["UsageError", "build_parser", "console", "main"]

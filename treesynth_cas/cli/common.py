@@ -1,0 +1,114 @@
+"""What the commands share: the one-line user error, argument types, loading a task or a system."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+from .. import topology as topo
+from ..files import FileError, check_writable
+
+
+EXAMPLE_TOPOLOGY = "3R-(4R,4R,5R,5R,5R)"
+
+
+class UsageError(Exception):
+    """A user error the CLI reports in one line."""
+
+
+def _compile(topology: str, m):
+    from ..equations import compile as compile_system
+    try:
+        return compile_system(topo.parse(topology), m)
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+
+
+def _writable(path):
+    try:
+        return check_writable(path)
+    except FileError as err:
+        raise UsageError(str(err)) from None
+
+
+def _load_task(path, topology=None):
+    from ..task import TaskError, load_task
+    try:
+        return load_task(path, topology)
+    except TaskError as err:
+        raise UsageError(str(err)) from None
+
+
+def _system_for(task, topology_text, method="auto"):
+    """The design system for a task's number of positions, with a warning when that
+    is not the topology's m (least squares, approximate results).  Loaded from the
+    cache when it holds the compiled system (Ipopt needs the CasADi graph itself)."""
+    system = None
+    if method != "ipopt":
+        from ..codegen import cached
+        system = cached(topology_text, task.m)
+    if system is None:
+        system = _compile(topology_text, task.m)
+    if not system.square:
+        from ..counts import fmt, tree_counts
+        m = tree_counts(topo.parse(topology_text)).m
+        why = (f"the topology takes m = {fmt(m)} positions (Eq. 42)" if m != task.m
+               else f"its design equations are {system.shape[0]} x {system.shape[1]}")
+        print(f"warning: the task has {task.m} positions and {why}: solving in the "
+              "least-squares sense; the results are approximate", file=sys.stderr)
+    return system
+
+
+def _fmt_vec(v, width=7, prec=3):
+    return "(" + ", ".join(f"{float(c):{width}.{prec}f}" for c in v) + ")"
+
+
+def _whole(lo: int, hi: int, what: str):
+    """An argparse type: a whole number from lo to hi, said in the message."""
+    def parse(text: str) -> int:
+        t = text.strip()
+        if len(t.lstrip("+-")) > 20:
+            raise argparse.ArgumentTypeError(f"{what} from {lo} to {hi}, not a number of "
+                                             f"{len(t)} characters")
+        try:
+            v = int(t)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"{what} from {lo} to {hi}, not {v}")
+        return v
+    return parse
+
+
+def _positive(hi: float, what: str):
+    """An argparse type: a finite number > 0 and at most hi."""
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+        if not (math.isfinite(v) and 0 < v <= hi):
+            raise argparse.ArgumentTypeError(f"{what} above 0 and at most {hi:g}, not {text!r}")
+        return v
+    return parse
+
+
+def _nonempty(what: str):
+    def parse(text: str) -> str:
+        if not text.strip():
+            raise argparse.ArgumentTypeError(f"{what} is empty")
+        return text
+    return parse
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with its errors in one line (the usage is one --help away)."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
+
+
+def _stdout_to_null() -> None:
+    import os
+    os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second complaint at exit

@@ -1,0 +1,185 @@
+"""The commands about a topology before any task is solved: parse, draw, analyze, task, compile."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from .. import topology as topo
+from ..files import write_json
+from ..parse import TopologyError
+from .common import UsageError, _compile, _writable
+
+
+def _describe_topology(t: topo.Topology) -> str:
+    lines = [f"topology  {t}   ({len(t.joints)} joints, {len(t.edges)} edges, "
+             f"{len(t.vertices)} vertices, {t.b} end-effectors; root {t.root})", "", "edges"]
+    for e in t.edges:
+        lines.append(f"  {e.name:<4} {e.tail} -> {e.head:<4} {e.chain:<8} "
+                     + " ".join(j.name for j in e.joints))
+    lines += ["", "end-effectors (joints on the path from the root)"]
+    for ee in t.end_effectors:
+        origin = f"  [{ee.origin}]" if ee.origin else ""
+        lines.append(f"  {ee.name:<4} {ee.vertex:<4} " + " ".join(j.name for j in ee.joints) + origin)
+    lines += ["", "reduced path matrix [T] (Eqs. 36-37): edge i on the path root -> vertex j",
+              t.path_matrix().format(), "",
+              "reduced incidence matrix [B] (Eqs. 38-39): vertex i is an end of edge j",
+              t.incidence_matrix().format()]
+    return "\n".join(lines)
+
+
+def cmd_parse(args) -> int:
+    t = topo.parse(args.topology)
+    rerooting = _rerooted(t, args.root) if args.root else None
+    if args.json:
+        out = (rerooting.topology if rerooting else t).to_dict()
+        if rerooting:
+            out["rerooted_from"] = {
+                "topology": str(t), "root": rerooting.root_end_effector,
+                "end_effectors": rerooting.end_effector_origin,
+                "joints": {k: {"joint": v[0], "reversed": v[1]}
+                           for k, v in rerooting.joint_origin.items()},
+                "poses": f"P*_i = P_{rerooting.root_end_effector}^-1 P_i (Eq. 1)"}
+        print(json.dumps(out, indent=2))
+        return 0
+    if rerooting:
+        r = rerooting
+        print(f"{t} re-rooted at {r.root_end_effector}: task poses become "
+              f"P*_i = P_{r.root_end_effector}^-1 P_i (Eq. 1); the old base is "
+              f"an end-effector with poses P_{r.root_end_effector}^-1\n")
+        print(_describe_topology(r.topology))
+        print("\njoints (original joint, '-' where the chain is walked backwards)")
+        print("  " + "  ".join(f"{k}={v[0]}{'-' if v[1] else ''}"
+                               for k, v in r.joint_origin.items()))
+    else:
+        print(_describe_topology(t))
+    return 0
+
+
+def _rerooted(t, root):
+    try:
+        return t.reroot(root)
+    except KeyError as err:
+        raise UsageError(f"--root {root}: {err.args[0]}") from None
+    except ValueError as err:
+        raise UsageError(f"--root {root}: {err}") from None
+
+
+def cmd_draw(args) -> int:
+    from ..draw import PlotError, draw_tree, picture_format
+    t = topo.parse(args.topology)
+    if args.root:
+        t = _rerooted(t, args.root).topology
+    try:
+        picture_format(args.output)
+        _writable(args.output)
+        draw_tree(t, args.output)
+    except PlotError as err:
+        raise UsageError(str(err)) from None
+    print(f"wrote {args.output}: the rooted tree of {t} ({len(t.vertices)} vertices, "
+          f"{len(t.edges)} edges, {t.b} end-effectors)")
+    return 0
+
+
+def _row(label: str, chain: str, c, extra: str = "") -> str:
+    from ..counts import fmt
+    return (f"  {label:<9}{chain:<22}{c.nj:>4}{c.ns:>6}{c.d:>4}{c.dR:>4}{c.dT:>4}{c.nRs:>5}{c.nRj:>5}"
+            f"  {fmt(c.m):>7}{fmt(c.mR):>8}{fmt(c.mT):>8}  {c.L:<6}{extra}")
+
+
+def _describe_analysis(a) -> str:
+    from ..counts import fmt
+    verdict = "solvable" if a.solvable else "not solvable"
+    lines = [f"{a.topology}: {verdict}, m = {fmt(a.counts.m)} (Definition 8.3)", "",
+             "counts (Table 2 columns, by exact ranks of the design-equation map; per-edge sums: "
+             "Eqs. 40-43)",
+             f"  {'':<9}{'chain':<22}{'nj':>4}{'ns':>6}{'d':>4}{'dR':>4}{'dT':>4}{'nRs':>5}{'nRj':>5}"
+             f"  {'m':>7}{'mR':>8}{'mT':>8}  {'L':<6}Eqs. 22, 25, 26",
+             _row("tree", str(a.topology), a.counts),
+             _row("by edges", "", a.per_edge)]
+    for e in a.edges:
+        cond = f"r={e.redundancy} " + ("finite" if e.finite else
+                                      "NOT finite" + (f" -> {e.substitute}" if e.substitute else ""))
+        lines.append(_row(e.name, e.chain, e.counts, cond))
+    lines += ["", "separately solvable subgraphs, every rooting (Table 3; m_i in Q+, Eq. 46)",
+              f"  {'root':<6}{'end-effectors':<22}{'topology':<24}{'b':>3}{'nj':>4}{'r':>3}"
+              f"{'m':>8}{'mR':>8}{'mT':>8}{'nf = nx':>9}"]
+    full = [("base", ", ".join(ee.name for ee in a.topology.end_effectors), str(a.topology),
+             a.topology.b, a.counts)]
+    full += [(s.root, ", ".join(s.end_effectors), s.topology, s.b, s.counts)
+             for s in a.separately_solvable]
+    for root, ees, text, b, c in full:
+        lines.append(f"  {root:<6}{ees:<22}{text:<24}{b:>3}{c.nj:>4}{c.r:>3}{fmt(c.m):>8}"
+                     f"{fmt(c.mR):>8}{fmt(c.mT):>8}{fmt(c.nx()):>9}")
+    if a.scenario:
+        what = {1: "every position may carry an arbitrary rotation",
+                2: f"only {fmt(a.positions_with_rotation)} position(s) may carry arbitrary "
+                   "rotations; the others give translations",
+                3: f"only {fmt(a.positions_with_rotation)} position(s) may carry rotations and "
+                   "the translations are not finitely solvable"}[a.scenario]
+        lines += ["", f"task scenario (Section 6.4): {a.scenario}: {what}"]
+    if a.messages:
+        lines += [""] + [f"note: {m}" for m in a.messages]
+    return "\n".join(lines)
+
+
+def cmd_analyze(args) -> int:
+    from ..counts import analyze
+    try:
+        a = analyze(topo.parse(args.topology))
+    except ValueError as err:
+        if isinstance(err, TopologyError):
+            raise
+        raise UsageError(str(err)) from None
+    print(json.dumps(a.to_dict(), indent=2) if args.json else _describe_analysis(a))
+    return 0
+
+
+def cmd_task(args) -> int:
+    import numpy as np
+    from .. import task as tasks
+    out = Path(args.output)
+    mech = out.with_name(out.stem + ".mechanism.json")
+    _writable(args.output), _writable(mech)      # the text as given: "out/" names a folder
+    system = _compile(args.topology, args.m)
+    x, poses = tasks.feasible_task(system, seed=args.seed, scale=args.scale)
+    write_json(out, tasks.task_dict(
+        str(system.topology), poses,
+        source=f"treesynth task --seed {args.seed} --scale {args.scale}: poses of a random "
+               f"mechanism, written beside it as {out.stem}.mechanism.json"))
+    r, J = system.jacobian(x, system.task_vector(poses))
+    J = np.asarray(J.full())
+    cond = float(np.linalg.cond(J)) if system.square else None
+    write_json(mech, tasks.solutions_dict(str(system.topology), system.m, [{
+        "residual": float(np.abs(np.asarray(r)).max()), "jacobian_condition": cond,
+        "joints": system.mechanism(x)}]))
+    print(f"wrote {out} ({system.topology}, {system.m} positions, end-effectors "
+          f"{', '.join(system.layout.end_effectors)}) and its mechanism {mech}")
+    return 0
+
+
+def cmd_compile(args) -> int:
+    import shlex
+    from ..codegen import DEFAULT_CFLAGS, BuildError, generate
+    try:
+        cflags = shlex.split(args.cflags) if args.cflags is not None else list(DEFAULT_CFLAGS)
+    except ValueError as err:
+        raise UsageError(f"--cflags {args.cflags!r}: {err}") from None
+    out = Path(args.output)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"{args.output}: is a file; -o names the directory to write")
+    system = _compile(args.topology, args.m)
+    try:
+        b = generate(system, out, cflags=cflags, force=args.force)
+    except BuildError as err:
+        raise UsageError(str(err)) from None
+    man = b.manifest
+    J = man["functions"]["jacobian"]["outputs"][1]
+    state = "up to date (content hash matches), nothing rebuilt" if b.skipped else (
+        f"generated in {man['seconds']['generate']:.2f} s, compiled in "
+        f"{man['seconds']['compile']:.2f} s")
+    print(f"{man['name']}: {man['topology']}, m = {man['m']}, x {len(man['x_names'])}, "
+          f"r {len(man['r_names'])}, J {J['rows']}x{J['cols']} ({J['nnz']} nonzeros)\n"
+          f"  {b.directory}/{man['files']['c']} ({man['c_bytes'] / 1e3:.0f} kB), .h, .so, .casadi, "
+          f"manifest.json: {state}\n  {' '.join(man['compiler']['command'])}")
+    return 0

@@ -1,0 +1,150 @@
+"""The ``treesynth`` command line: every subcommand, its options and their types."""
+
+from __future__ import annotations
+
+import argparse
+
+from . import design, results
+from . import solve as solve_command
+from .common import EXAMPLE_TOPOLOGY, _nonempty, _Parser, _positive, _whole
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from .. import __version__
+    from ..parse import MAX_JOINTS
+    from ..task import MAX_POSITIONS
+    p = _Parser(
+        prog="treesynth",
+        description="Kinematic synthesis of tree-topology articulated systems "
+                    "(Simo-Serra & Perez-Gracia), compiled to CasADi.",
+        epilog="Exit status: 0 done; 1 a check failed or the output had to go elsewhere; 2 bad "
+               "input (one message says what and where); 128 + N stopped by signal N (what was "
+               "found is kept). Put -- before a topology that starts with '-'. "
+               f"Bounds: {MAX_JOINTS} joints, {MAX_POSITIONS} positions.")
+    p.add_argument("--version", action="version", version=f"treesynth_cas {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    sp = sub.add_parser("parse", help="parse a topology and show its rooted tree and matrices")
+    sp.add_argument("topology", nargs="?", default=EXAMPLE_TOPOLOGY,
+                    help=f"topology text, e.g. 'RR-(RR,R,R)' (default: the paper's hand "
+                         f"{EXAMPLE_TOPOLOGY})")
+    sp.add_argument("--root", metavar="EJ", type=_nonempty("--root"),
+                    help="re-root the tree at end-effector EJ (Eq. 1)")
+    sp.add_argument("--json", action="store_true", help="print a JSON object instead of text")
+    sp.set_defaults(func=design.cmd_parse)
+
+    sd = sub.add_parser("draw", help="draw the contracted rooted tree (Fig. 4) as .png, .svg "
+                                     "or .pdf (needs the [plot] extra)")
+    sd.add_argument("topology")
+    sd.add_argument("--root", metavar="EJ", type=_nonempty("--root"),
+                    help="re-rooted at end-effector EJ (Eq. 1)")
+    sd.add_argument("-o", "--output", type=_nonempty("the output name"), required=True,
+                    help="picture to write: .png, .svg or .pdf")
+    sd.set_defaults(func=design.cmd_draw)
+
+    sa = sub.add_parser("analyze", help="counts, edge conditions and solvability (Sections 4-8)")
+    sa.add_argument("topology", nargs="?", default=EXAMPLE_TOPOLOGY,
+                    help=f"topology text (default: {EXAMPLE_TOPOLOGY})")
+    sa.add_argument("--json", action="store_true", help="print a JSON object instead of text")
+    sa.set_defaults(func=design.cmd_analyze)
+
+    positions = _whole(2, MAX_POSITIONS, "positions")
+    seed = _whole(0, 2 ** 63 - 1, "a seed")
+    output = _nonempty("the output name")
+
+    st = sub.add_parser("task", help="a random feasible task: a random mechanism's poses")
+    st.add_argument("topology")
+    st.add_argument("-m", type=positions, help="positions (default: the derived m)")
+    st.add_argument("--seed", type=seed, default=0)
+    st.add_argument("--scale", type=_positive(1e4, "a scale"), default=1.0,
+                    help="size of the box the joint axes and poses are drawn in (default 1)")
+    st.add_argument("-o", "--output", type=output, required=True, help="task file to write")
+    st.set_defaults(func=design.cmd_task)
+
+    sc = sub.add_parser("compile", help="generate and build C for the design equations")
+    sc.add_argument("topology")
+    sc.add_argument("-m", type=positions, help="positions (default: the derived m)")
+    sc.add_argument("-o", "--output", type=output, required=True, help="directory to write")
+    sc.add_argument("--cflags", help="compiler flags (default: -O1, the fastest code by measurement)")
+    sc.add_argument("--force", action="store_true", help="regenerate even if up to date")
+    sc.set_defaults(func=design.cmd_compile)
+
+    so = sub.add_parser("solve", help="find every mechanism that reaches a task exactly "
+                                      "(default: the paper's Table 5 task)")
+    so.add_argument("topology", nargs="?", help="topology (default: the task file's)")
+    so.add_argument("task", nargs="?", help="task file (default: the paper's Table 5 task)")
+    so.add_argument("--starts", type=_whole(1, 10 ** 9, "starts"), default=256,
+                    help="random starts (default 256)")
+    so.add_argument("--time-limit", type=_positive(1e7, "a time limit"), metavar="S",
+                    help="stop after S seconds (also inside a start)")
+    so.add_argument("--until-distinct", type=_whole(1, 10 ** 6, "a number of solutions"),
+                    metavar="K", help="stop once K distinct solutions are known")
+    so.add_argument("--jobs", type=_whole(1, 256, "processes"),
+                    help="processes (default: every core; 1 runs in this process); with --dask "
+                         "the local cluster's workers")
+    where = so.add_mutually_exclusive_group()
+    where.add_argument("--dask", action="store_true",
+                       help="run the starts on a local Dask cluster of --jobs worker processes "
+                            '(pip install "treesynth_cas[dask]")')
+    where.add_argument("--scheduler", metavar="ADDRESS", type=_nonempty("the scheduler address"),
+                       help="run the starts on the Dask cluster of this scheduler "
+                            "(tcp://HOST:PORT, as `dask scheduler` prints it)")
+    where.add_argument("--scheduler-file", metavar="FILE", type=_nonempty("the scheduler file"),
+                       help="the same, the scheduler named in the file `dask scheduler "
+                            "--scheduler-file FILE` wrote")
+    so.add_argument("--seed", type=seed, default=0)
+    so.add_argument("--method", choices=["auto", "oriented", "lm", "ipopt", "continuation", "staged"],
+                    default="auto",
+                    help="local method (default auto: oriented -- LM on the rotations first, then "
+                         "on everything -- up to 400 unknowns, staged -- position by position "
+                         "through underdetermined systems -- above; each measured best there)")
+    so.add_argument("--sort", choices=["compact", "travel", "singularity", "clearance"],
+                    default="compact", help="order of the solutions (default compact: the "
+                    "smallest max |s0| first); another order also writes --criteria")
+    so.add_argument("--criteria", action="store_true",
+                    help="write every solution's criteria (link lengths, joint travel, smallest "
+                         "singular value and clearance along the motion) into the file")
+    so.add_argument("-o", "--output", type=output,
+                    help="solutions file to write (written whole or not at all; checked before "
+                         "the run, rewritten as solutions are found)")
+    so.set_defaults(func=solve_command.cmd_solve)
+
+    se = sub.add_parser("export", help="a solution as URDF, MJCF or Denavit-Hartenberg tables")
+    se.add_argument("solutions", help="solutions file (it carries its task; else --task)")
+    se.add_argument("--solution", type=_whole(1, 10 ** 6, "a solution number"), default=1,
+                    help="which solution, 1 = the first listed (default)")
+    se.add_argument("--task", help="the task file (default: the one the solutions file carries)")
+    se.add_argument("--format", choices=["urdf", "mjcf", "dh"], required=True,
+                    help="urdf (ROS), mjcf (MuJoCo): one body per rigid body, joints named as in "
+                         "the topology; dh: modified (Craig) convention, per path, with base "
+                         "and tip transforms")
+    se.add_argument("-o", "--output", type=_nonempty("the output name"), required=True)
+    se.set_defaults(func=results.cmd_export)
+
+    sl = sub.add_parser("plot", help="a solution in 3D at every task position, and its motion "
+                                     "(needs the [plot] extra)")
+    sl.add_argument("solutions", help="solutions file (it carries its task; else --task)")
+    sl.add_argument("--solution", type=_whole(1, 10 ** 6, "a solution number"), default=1,
+                    help="which solution, 1 = the first listed (default)")
+    sl.add_argument("--task", help="the task file (default: the one the solutions file carries)")
+    sl.add_argument("-o", "--output", type=_nonempty("the output name"), required=True,
+                    help="picture to write: .png, .svg or .pdf")
+    sl.add_argument("--animate", metavar="GIF", type=_nonempty("the motion's name"),
+                    help="also the motion from position 1 through m, as a GIF")
+    sl.set_defaults(func=results.cmd_plot)
+
+    sr = sub.add_parser("rank", help="order a solutions file by a criterion and print them all")
+    sr.add_argument("solutions", help="solutions file (it carries its task; else --task)")
+    sr.add_argument("--by", choices=["compact", "travel", "singularity", "clearance"],
+                    required=True)
+    sr.add_argument("--task", help="the task file (default: the one the solutions file carries)")
+    sr.add_argument("-o", "--output", type=_nonempty("the output name"),
+                    help="write the ordered file here (default: rewrite SOLUTIONS in place)")
+    sr.set_defaults(func=results.cmd_rank)
+
+    ck = sub.add_parser("check", help="verify a solutions file against a task")
+    ck.add_argument("topology")
+    ck.add_argument("task")
+    ck.add_argument("solutions")
+    ck.set_defaults(func=results.cmd_check)
+    return p

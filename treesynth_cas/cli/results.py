@@ -1,0 +1,140 @@
+"""The commands on a solutions file: check, plot, rank, export."""
+
+from __future__ import annotations
+
+from ..files import write_json
+from .common import UsageError, _compile, _load_task, _writable
+
+
+def cmd_check(args) -> int:
+    from ..solver.verify import verify
+    from ..task import TaskError, load_solutions
+    task = _load_task(args.task, args.topology)
+    system = _compile(args.topology, task.m)
+    try:
+        xs = load_solutions(args.solutions, system)
+    except TaskError as err:
+        raise UsageError(str(err)) from None
+    failed = 0
+    for n, x in enumerate(xs, start=1):
+        v = verify(system, task.poses, x)
+        failed += not v["verified"]
+        cond = v["jacobian_condition"]
+        print(f"solution {n}: {'verified' if v['verified'] else 'NOT verified'}: largest residual "
+              f"{v['residual']:.2e}, joint constraints {v['constraints']:.2e}, Jacobian condition "
+              + (f"{cond:.2e}" if cond is not None else "n/a (not square)"))
+        worst = max(v["per_position"].items(), key=lambda kv: kv[1])
+        for ee in system.layout.end_effectors:
+            row = "  ".join(f"P{k} {v['per_position'][(ee, k)]:.1e}" for k in range(2, system.m + 1))
+            print(f"  {ee}: {row}")
+        if not v["verified"]:
+            print(f"  worst: {worst[0][0]} at position {worst[0][1]} ({worst[1]:.2e})")
+    print(f"{len(xs) - failed} of {len(xs)} solution(s) verified (residual <= 1e-10, "
+          "nonsingular Jacobian)")
+    return 0 if failed == 0 else 1
+
+
+def _solutions_file(path, task_path=None):
+    """(data, system, task, xs) of a solutions file: its JSON, the compiled system, the
+    task it carries (or ``task_path``'s) and every solution's x."""
+    from ..files import read_json
+    from ..task import SOLUTIONS_FORMAT, TaskError, load_solutions, load_task
+    data = read_json(path, "solutions file")
+    if data.get("format") != SOLUTIONS_FORMAT or not isinstance(data.get("topology"), str):
+        raise UsageError(f"{path}: not a solutions file (format {SOLUTIONS_FORMAT!r} with a "
+                         "topology)")
+    try:
+        task = load_task(task_path or path, data["topology"])
+    except TaskError as err:
+        raise UsageError(f"{err}; give the task with --task") from None
+    system = _compile(task.topology, task.m)
+    try:
+        xs = load_solutions(path, system)
+    except TaskError as err:
+        raise UsageError(str(err)) from None
+    return data, system, task, xs
+
+
+def _one_solution(args):
+    """(system, task, joints) of solution ``args.solution`` of ``args.solutions``."""
+    _, system, task, xs = _solutions_file(args.solutions, args.task)
+    if not 1 <= args.solution <= len(xs):
+        raise UsageError(f"--solution {args.solution}: {args.solutions} has solutions 1 to "
+                         f"{len(xs)}")
+    return system, task, system.mechanism(xs[args.solution - 1])
+
+
+def cmd_plot(args) -> int:
+    from ..draw import PlotError, picture_format
+    from ..plot import animate_mechanism, plot_mechanism
+    try:
+        picture_format(args.output)
+        if args.animate and not args.animate.lower().endswith(".gif"):
+            raise PlotError(f"{args.animate}: the motion is written as .gif")
+    except PlotError as err:
+        raise UsageError(str(err)) from None
+    _writable(args.output)
+    if args.animate:
+        _writable(args.animate)
+    system, task, joints = _one_solution(args)
+    title = f"{system.topology}, solution {args.solution}"
+    try:
+        plot_mechanism(system.topology, joints, task.poses, args.output, title)
+        frames = animate_mechanism(system.topology, joints, task.poses, args.animate,
+                                   title=title) if args.animate else 0
+    except PlotError as err:
+        raise UsageError(str(err)) from None
+    print(f"wrote {args.output}: {title} at its {system.m} task positions"
+          + (f"; {args.animate}: the motion, {frames} frames" if args.animate else ""))
+    return 0
+
+
+def cmd_rank(args) -> int:
+    from ..criteria import ORDERS, criteria, order
+    from ..task import task_dict
+    _writable(args.output or args.solutions)
+    data, system, task, xs = _solutions_file(args.solutions, args.task)
+    for sol, x in zip(data["solutions"], xs):
+        sol["criteria"] = criteria(system.topology, system.mechanism(x), task.poses)
+    ranked = order([sol["criteria"] for sol in data["solutions"]], args.by)
+    data["solutions"] = [data["solutions"][i] for i in ranked]
+    data.setdefault("search", {})["sort"] = args.by
+    data["task"] = data.get("task") or task_dict(str(system.topology), task.poses)
+    write_json(args.output or args.solutions, data)
+    print(f"{system.topology}: {len(ranked)} solution(s) ordered by {args.by} "
+          f"({ORDERS[args.by][0]}, {'largest' if ORDERS[args.by][1] else 'smallest'} first)")
+    print(f"  {'new':>3} {'was':>4} {'max|s0|':>9} {'max a':>9} {'sum a':>9} {'travel':>8} "
+          f"{'min sigma':>10} {'clearance':>10}")
+    for n, i in enumerate(ranked, start=1):
+        c = data["solutions"][n - 1]["criteria"]
+        clear = "n/a" if c["clearance"] is None else f"{c['clearance']:.4g}"
+        print(f"  {n:>3} {i + 1:>4} {c['largest_offset']:9.4g} {c['largest_link']:9.4g} "
+              f"{c['total_link_length']:9.4g} {c['joint_travel']:8.4g} "
+              f"{c['smallest_singular_value']:10.3e} {clear:>10}")
+    print(f"wrote {args.output or args.solutions}")
+    return 0
+
+
+def cmd_export(args) -> int:
+    from ..export.bodies import ExportError
+    from ..export.dh import dh_chains, dh_text
+    from ..export.mjcf import mjcf_text
+    from ..export.urdf import urdf_text
+    from ..files import write_bytes
+    _writable(args.output)
+    system, task, joints = _one_solution(args)
+    tips = {ee: p[0] for ee, p in task.poses.items()}
+    try:
+        if args.format == "dh":
+            text = dh_text(dh_chains(system.topology, joints, tips), str(system.topology))
+            what = "Denavit-Hartenberg tables (modified convention) of every path"
+        elif args.format == "urdf":
+            text, what = urdf_text(system.topology, joints, tips), "URDF"
+        else:
+            text, what = mjcf_text(system.topology, joints, tips), "MJCF (MuJoCo)"
+    except ExportError as err:
+        raise UsageError(f"--format {args.format}: {err}") from None
+    write_bytes(args.output, text.encode())
+    print(f"wrote {args.output}: solution {args.solution} of {system.topology} as {what}; "
+          "joint values 0 are task position 1, tip frames E1.. are the task's")
+    return 0

@@ -1,0 +1,203 @@
+"""``treesynth solve``: the run, its progress line, its checkpoints, where it runs, its file."""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import time
+import warnings
+from pathlib import Path
+
+from .. import interrupt
+from ..files import FileError, TreesynthWarning, write_json
+from .common import UsageError, _fmt_vec, _load_task, _stdout_to_null, _system_for, _writable
+
+
+def _describe_solutions(out) -> str:
+    s = out.system
+    rate = 100.0 * out.converged / max(out.starts, 1)
+    lines = [f"{s.topology}, {s.m} positions: {len(out)} distinct solution(s) from {out.starts} "
+             f"starts ({out.converged} converged, {rate:.0f} %), {out.seconds:.2f} s "
+             f"({out.cpu_seconds:.2f} CPU-s), method {out.method}"
+             + ("" if out.stopped == "starts" else f"; stopped: {out.stopped}"),
+             {"compact": "ordered by the largest link offset max |s0|, the most compact mechanism "
+                         "first", "travel": "ordered by the joint travel, the least first",
+              "singularity": "ordered by the smallest singular value along the motion, the "
+                             "farthest from a singularity first",
+              "clearance": "ordered by the clearance between links along the motion, the "
+                           "largest first"}[getattr(out, "sort", "compact")]
+             + ("; APPROXIMATE (least squares)" if out.approximate else "")]
+    for n, sol in enumerate(out.solutions, start=1):
+        cond = (f"{sol.jacobian_condition:.1e}" if sol.jacobian_condition is not None else "n/a")
+        lines += ["", f"solution {n}: reached from {sol.hits} start(s); largest residual "
+                      f"{sol.residual:.1e}; Jacobian condition {cond}"]
+        head = "".join(f"{'d' + str(k):>9}" for k in range(2, s.m + 1))
+        lines.append(f"  {'':<7}{'s':<26}{'s0':<29}{head}   (R, H: dtheta_k in rad; P: d_k)")
+        for joint in s.mechanism(sol.x):
+            for i, sc in enumerate(joint["screws"]):
+                label = joint["name"] + (f".{sc['kind']}{i + 1}" if len(joint["screws"]) > 1 else "")
+                vals = "".join(f"{v:9.3f}" for v in sc["values"])
+                extra = f"  pitch {sc['pitch']:.4f}" if "pitch" in sc else ""
+                lines.append(f"  {label:<7}{_fmt_vec(sc['s'], 6)}  {_fmt_vec(sc['s0'], 8)}{vals}{extra}")
+    return "\n".join(lines)
+
+
+class _Progress:
+    """A one-line progress bar on a terminal: starts done, converged, distinct, rate,
+    workers."""
+
+    def __init__(self, total, stream):
+        self.total, self.stream, self.t0, self.last = total, stream, time.perf_counter(), 0.0
+
+    def __call__(self, col):
+        now = time.perf_counter()
+        if now - self.last < 0.1 and col.done < self.total:
+            return
+        self.last = now
+        rate = col.done / max(now - self.t0, 1e-9)
+        width = 24
+        filled = int(width * col.done / max(self.total, 1))
+        self.stream.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {col.done}/{self.total} "
+                          f"starts, {col.converged} converged, {len(col.found)} distinct, "
+                          f"{rate:.0f}/s, {getattr(col, 'workers', 1)} worker(s) ")
+        self.stream.flush()
+
+    def close(self):
+        self.stream.write("\n")
+
+
+def _fallback_write(asked, data) -> Path | None:
+    """Where the results go when the asked file cannot be written at the end: beside it
+    under another name, then in the current directory, then in the temporary directory."""
+    import tempfile
+    name = f"{Path(asked).stem or 'solutions'}.{time.strftime('%Y%m%d-%H%M%S')}.json"
+    for folder in (Path(asked).parent, Path.cwd(), Path(tempfile.gettempdir())):
+        try:
+            write_json(folder / name, data)
+            return folder / name
+        except FileError:
+            continue
+    return None
+
+
+class _Checkpoint:
+    """Writes what a run knows whenever it finds a new solution: a process killed
+    outright (SIGKILL, power) leaves the file as of its last find."""
+
+    def __init__(self, path):
+        self.path, self.failed = path, False
+
+    def __call__(self, solutions):
+        if self.failed:
+            return
+        try:
+            write_json(self.path, solutions.to_dict())
+        except FileError as err:
+            self.failed = True
+            warnings.warn(TreesynthWarning(f"{err}; will try again at the end"))
+
+
+def cmd_solve(args) -> int:
+    from ..task import builtin_task
+    if args.topology and not args.task:
+        if args.topology.endswith(".json"):
+            args.topology, args.task = None, args.topology
+        else:
+            raise UsageError("give TOPOLOGY and TASK.json, or a task file alone, or nothing "
+                             "(the paper's Table 5 task)")
+    if args.output is not None:
+        _writable(args.output)          # before the run, not after minutes of it
+    if args.task:
+        task = _load_task(args.task, args.topology)
+    else:
+        task = builtin_task()
+    client, cluster = _cluster(args)
+    try:
+        system = _system_for(task, task.topology, args.method)
+        # from here on a signal stops the run, and the results are written and shown
+        # whatever arrives meanwhile: the run takes its signals itself, a later one is noted
+        with interrupt.deferred(swallow=True) as late:
+            status, out, wrote = _solve_and_write(args, system, task, client)
+    finally:
+        if client is not None:
+            with interrupt.deferred(swallow=True):
+                client.close()
+                if cluster is not None:
+                    cluster.close()
+    if out.stopped == "interrupted" or late.signum:
+        signum = out.signal or late.signum or signal.SIGINT
+        print(f"stopped by {signal.Signals(signum).name}: the solutions found so far are above"
+              + (f" and in {wrote}" if wrote else ""), file=sys.stderr)
+        return 128 + signum
+    if out.stopped == "workers died":
+        print("stopped: worker processes kept dying; the solutions found so far are above"
+              + (f" and in {wrote}" if wrote else ""), file=sys.stderr)
+        return 1
+    return status
+
+
+def _cluster(args):
+    """(client, cluster or None) of --dask, --scheduler or --scheduler-file, or (None,
+    None); the dashboard's address is said once."""
+    if not (args.dask or args.scheduler or args.scheduler_file):
+        return None, None
+    if args.method == "ipopt":
+        raise UsageError("--method ipopt runs only in this process or its process pool (it "
+                         "needs the CasADi graph); not with a Dask cluster")
+    if args.jobs is not None and not args.dask:
+        raise UsageError("--jobs sets the workers of --dask's local cluster; a running "
+                         "cluster has the workers that joined it")
+    from ..solver.executors.cluster import ClusterError, connect
+    try:
+        client, cluster = connect(args.scheduler, args.scheduler_file,
+                                  args.jobs or os.cpu_count() or 1)
+    except ClusterError as err:
+        raise UsageError(str(err)) from None
+    workers = len(client.scheduler_info(n_workers=-1).get("workers", {}))
+    print(f"{'local ' if cluster is not None else ''}Dask cluster: {workers} Dask workers, "
+          f"dashboard {client.dashboard_link}", file=sys.stderr)
+    return client, cluster
+
+
+def _solve_and_write(args, system, task, client=None):
+    from ..solver import solve
+    progress = _Progress(args.starts, sys.stderr) if sys.stderr.isatty() else None
+    out = solve(system, task, starts=args.starts, time_limit=args.time_limit,
+                until_distinct=args.until_distinct, jobs=args.jobs, seed=args.seed,
+                method=args.method, progress=progress,
+                checkpoint=_Checkpoint(args.output) if args.output else None, executor=client)
+    if progress:
+        progress.close()
+    status, wrote = 0, None
+    data = out.to_dict()
+    # the criteria cost more than a small solve (benchmarks/results/criteria.json): on request
+    if args.criteria or args.sort != "compact":
+        from ..criteria import criteria, order
+        for sol in data["solutions"]:
+            sol["criteria"] = criteria(system.topology, sol["joints"], task.poses)
+    out.sort = args.sort
+    if args.sort != "compact":
+        ranked = order([sol["criteria"] for sol in data["solutions"]], args.sort)
+        data["solutions"] = [data["solutions"][i] for i in ranked]
+        out.solutions = [out.solutions[i] for i in ranked]
+    data["search"]["sort"] = args.sort
+    if args.output:
+        try:
+            write_json(args.output, data)
+            wrote = args.output
+        except FileError as err:
+            status = 1
+            where = _fallback_write(args.output, data)
+            print(f"treesynth solve: {err}; " + (f"the solutions are in {where} instead"
+                                                 if where else "the solutions are printed below"),
+                  file=sys.stderr)
+            wrote = where
+    try:
+        print(_describe_solutions(out))
+        if wrote:
+            print(f"\nwrote {len(out)} solution(s) to {wrote}")
+        sys.stdout.flush()
+    except BrokenPipeError:     # the reader went away (Ctrl-C kills `| less` too): go on
+        _stdout_to_null()
+    return status, out, wrote

@@ -1,0 +1,188 @@
+"""The driver of a multistart run: starts -> executor -> merge -> Solutions.
+
+Each start ``i`` has its own random initial point (:mod:`.starts`); a local method
+(:mod:`.methods`: ``oriented`` by default up to DENSE_LIMIT unknowns, ``staged``
+above) takes it to a root, Newton polishes it and it is verified (:mod:`.verify`);
+solutions that describe one mechanism merge (:mod:`.identity`).  The starts run
+where the caller says (:mod:`.executors`: serially, on forked processes, on any
+``concurrent.futures.Executor`` or a Dask cluster); what is found depends only on the
+seed and the list of starts.  Solutions are ordered by their largest link offset
+``max |s0|`` (the most compact mechanism first).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+import warnings
+
+import numpy as np
+
+from .. import interrupt
+from ..files import TreesynthWarning
+from . import executors
+from .identity import Collector
+from .problem import DENSE_LIMIT, prepare
+from .solutions import Solutions
+from . import starts as _starts
+from .worker import init_forked, run_forked
+
+
+def default_method(system) -> str:
+    """``oriented`` up to DENSE_LIMIT unknowns, ``staged`` above, by measurement: on the
+    Table 5 task (48 unknowns) ``oriented`` finds all 8 solutions about 240x faster; on
+    the hand (832) it solves none of 5 tasks, ``staged`` 5 (benchmarks/results/hand.json)."""
+    return "oriented" if system.layout.n_x <= DENSE_LIMIT else "staged"
+
+
+def _warn(text: str) -> None:
+    warnings.warn(TreesynthWarning(text), stacklevel=3)
+
+
+def _runner(executor, system, graph, task, method, seed, scale, starts, jobs, deadline,
+            event, chunk):
+    """The executor of a run's starts (see :mod:`.executors`), named for the record."""
+    indices = range(starts)
+    if executor is None:
+        init = (system, task, method, seed, scale, graph)
+        if jobs == 1:
+            runner = executors.Serial(run_forked, indices, init_forked, init)
+            runner.name = "serial"
+        else:
+            runner = executors.ProcessPool(run_forked, indices, jobs, deadline, init_forked,
+                                           init, event, max_chunk=chunk)
+            runner.name = "processes"
+        return runner
+    from ..codegen import portable
+    from .worker import RunSpec
+    if method == "ipopt":
+        raise ValueError("method ipopt runs only in this process or its process pool: it "
+                         "needs the CasADi graph, which does not travel to other workers")
+    payload = portable(system)
+    spec = RunSpec.make(payload["key"], task, method, seed, scale)
+    if type(executor).__module__.startswith("distributed"):
+        from .executors.cluster import DaskRunner
+        runner = DaskRunner(executor, payload, spec, indices, deadline, event, max_chunk=chunk)
+        runner.name = "dask"
+        return runner
+    from concurrent.futures import Executor
+    if not isinstance(executor, Executor):
+        raise ValueError(f"executor must be a distributed.Client or a concurrent.futures."
+                         f"Executor, not {type(executor).__name__}")
+    from .executors.futures import FuturesRunner
+    runner = FuturesRunner(executor, system, payload, spec, indices, deadline, event,
+                           max_chunk=chunk)
+    runner.name = type(executor).__name__
+    return runner
+
+
+# a new distinct solution is written out (``checkpoint``) at most this often, so that a
+# process killed outright loses at most this much of what it found
+CHECKPOINT_SECONDS = 1.0
+
+
+def solve(system, poses, starts: int = 256, time_limit: float = None,
+          until_distinct: int = None, jobs: int = None, seed: int = 0, method: str = "auto",
+          chunk: int = None, progress=None, checkpoint=None, executor=None) -> Solutions:
+    """Multistart solution of ``system`` for a task (a :class:`~treesynth_cas.task.Task`
+    or poses per end-effector).
+
+    Stops after ``starts`` starts, at ``time_limit`` seconds (also inside a start), once
+    ``until_distinct`` distinct solutions are known, on SIGINT (KeyboardInterrupt) or
+    SIGTERM, or when worker processes keep dying -- whichever comes first -- and returns
+    what was found so far (``stopped`` says why; a start cut short does not count).
+    ``converged`` counts the starts that gave at least one solution (``staged`` can give
+    several).  ``progress(collector)`` is called as results arrive; ``checkpoint(
+    solutions)`` with what is known whenever a new distinct solution appears (at most
+    every CHECKPOINT_SECONDS).
+
+    Where the starts run: ``executor``, a ``distributed.Client`` (a Dask cluster) or any
+    ``concurrent.futures.Executor``; without one, with ``jobs`` = 1 in this process, one
+    at a time, and otherwise on ``jobs`` forked worker processes.  Except serially, in
+    chunks sized to take about :data:`~treesynth_cas.solver.executors.CHUNK_SECONDS`
+    each and of at most ``chunk`` starts (default 32, or 8 when waiting for
+    ``until_distinct``).  Which starts run, and so what is found, depends only on
+    (seed, start): every executor gives the same solutions, hits and first starts for
+    the same starts.
+    """
+    poses = getattr(poses, "poses", poses)
+    method = default_method(system) if method == "auto" else method
+    # at most 8 starts a chunk when waiting for ``until_distinct``: few run past the moment
+    # enough are known (chunks are sized by time below that bound: executors.CHUNK_SECONDS)
+    chunk = chunk or (8 if until_distinct else 32)
+    system, graph = prepare(system, method)
+    task = system.task_vector(poses)
+    scale = _starts.BOX_FRACTION * _starts.task_scale(poses)
+    jobs = jobs or os.cpu_count() or 1
+    approximate = not system.square
+    col = Collector(system, scale, approximate)
+    t0, c0 = time.perf_counter(), time.process_time()
+    deadline = None if time_limit is None else time.monotonic() + time_limit
+    state = {"stopped": "starts", "signal": None, "notes": [], "written": 0, "at": -np.inf}
+    pool_cpu = []
+
+    def result():
+        return Solutions(system, sorted(col.found, key=lambda s: (s.offset(system), s.first_start)),
+                         col.done, col.converged, time.perf_counter() - t0,
+                         time.process_time() - c0 + sum(pool_cpu), method, state["stopped"],
+                         approximate, list(col.first_found_after), list(state["notes"]),
+                         state["signal"], poses, runner.name, runner.workers)
+
+    def event(text):
+        state["notes"].append(text)
+        _warn(text)
+
+    runner = _runner(executor, system, graph, task, method, seed, scale, starts, jobs,
+                     deadline, event, chunk)
+    col.workers = runner.workers
+
+    def take(results):
+        for i, res in results:
+            col.add(i, res)
+        col.workers = runner.workers
+        if progress:
+            progress(col)
+
+    with interrupt.watching(deadline):
+        try:
+            for results in runner:
+                take(results)
+                if checkpoint and len(col.found) > state["written"] and \
+                        time.perf_counter() - state["at"] >= CHECKPOINT_SECONDS:
+                    state["written"], state["at"] = len(col.found), time.perf_counter()
+                    state["stopped"] = "running"
+                    checkpoint(result())
+                    state["stopped"] = "starts"
+                if until_distinct is not None and len(col.found) >= until_distinct:
+                    state["stopped"] = "distinct"
+                    break
+        except KeyboardInterrupt as err:
+            state["stopped"], state["signal"] = "interrupted", getattr(err, "signum", None)
+            try:
+                with interrupt.deferred():      # what the running starts finished
+                    for results in runner.drain():
+                        take(results)
+            except KeyboardInterrupt:
+                pass
+        except interrupt.TimeUp:
+            state["stopped"] = "time limit"
+        except executors.WorkersDied as err:
+            state["stopped"] = "workers died"
+            state["notes"].append(str(err))
+        except Exception:
+            # the KeyboardInterrupt may surface as another error where it struck inside
+            # a C extension (numpy's __array__ on a CasADi DM gives SystemError)
+            if interrupt.requested() is None:
+                raise
+            state["stopped"], state["signal"] = "interrupted", interrupt.requested()
+        finally:
+            try:
+                runner.close()
+            except KeyboardInterrupt:
+                pass
+            pool_cpu.append(runner.cpu)
+        if state["stopped"] == "starts" and deadline is not None and time.monotonic() >= deadline:
+            state["stopped"] = "time limit"      # the pool stops itself at the deadline
+    return result()
+
+

@@ -1,0 +1,71 @@
+"""What a multistart run gives: its solutions, each with its residual, condition, hits."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+def largest_offset(system, x) -> float:
+    """max |s0| (and |p|) over the joints: how far the mechanism's lines reach."""
+    best = 0.0
+    for b in system.layout.blocks:
+        for name, start, size in b.structural:
+            if name.startswith("s0") or name == "p":
+                best = max(best, float(np.linalg.norm(x[start:start + size])))
+    return best
+
+
+@dataclass
+class Solution:
+    x: np.ndarray
+    residual: float
+    jacobian_condition: float
+    hits: int = 1
+    first_start: int = 0
+    approximate: bool = False
+
+    def offset(self, system) -> float:
+        return largest_offset(system, self.x)
+
+
+@dataclass
+class Solutions:
+    """What a multistart run found, with its statistics."""
+
+    system: object
+    solutions: list = field(default_factory=list)
+    starts: int = 0
+    converged: int = 0
+    seconds: float = 0.0
+    cpu_seconds: float = 0.0
+    method: str = "oriented"
+    stopped: str = "starts"   # starts | time limit | distinct | interrupted | workers died | running
+    approximate: bool = False
+    first_found_after: list = field(default_factory=list)   # starts done when each appeared
+    notes: list = field(default_factory=list)     # what happened on the way (a worker died ...)
+    signal: int = None                            # the signal that stopped it, if any
+    poses: dict = None                            # the task it solved (written with it)
+    executor: str = "serial"                      # where the starts ran
+    workers: int = 1                              # on how many workers (at the end)
+
+    def __len__(self):
+        return len(self.solutions)
+
+    def to_dict(self) -> dict:
+        from ..task import solutions_dict, task_dict
+        s = self.system
+        out = solutions_dict(str(s.topology), s.m, [{
+            "residual": sol.residual, "jacobian_condition": sol.jacobian_condition,
+            "hits": sol.hits, "approximate": sol.approximate,
+            "joints": s.mechanism(sol.x)} for sol in self.solutions])
+        out["search"] = {"method": self.method, "starts": self.starts, "converged": self.converged,
+                         "seconds": round(self.seconds, 3), "cpu_seconds": round(self.cpu_seconds, 3),
+                         "stopped": self.stopped, "approximate": self.approximate,
+                         "executor": self.executor, "workers": self.workers,
+                         "notes": self.notes}
+        if self.poses is not None:      # what was solved: the file is enough to use the results
+            out["task"] = task_dict(str(s.topology), self.poses)
+        return out
+

@@ -1,0 +1,136 @@
+"""What runs where the starts run: one start, and a chunk of starts on any executor.
+
+:class:`StartRunner` is one start from its index to its verified solutions in normal
+form with their canonical keys (so the parent only compares keys: it shares the
+cores with the workers).  It is built once per worker process -- by the process
+pool's initializer from the forked parent's objects, or, for an executor whose
+workers share nothing with this process (Dask, a user's executor), from a
+:class:`RunSpec` and the portable system (:func:`~treesynth_cas.codegen.portable`)
+that travel with the work, remembered per process by the spec's key.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import threading
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import interrupt
+from .identity import canonical, normal_form
+from .methods import local_method
+from .problem import Problem
+from .starts import initial_point
+from .verify import verified
+
+
+class StartRunner:
+    """Start ``i`` -> (i, [(x, residual, condition, key), ...]) for one system and task."""
+
+    def __init__(self, system, task, method: str, seed: int, scale: float, graph=None):
+        os.environ.setdefault("OMP_NUM_THREADS", "1")
+        self.system, self.seed, self.scale = system, seed, scale
+        self.problem = Problem(system, task, graph, c_loop=method in ("lm", "oriented", "staged"))
+        self.method = local_method(method)
+
+    def candidates(self, x0) -> list:
+        """Every verified solution one start gives: (x, residual, condition)."""
+        with np.errstate(all="ignore"):
+            try:
+                found = self.method(self.problem, x0)
+            except (RuntimeError, np.linalg.LinAlgError, ValueError):
+                return []
+            return [v for v in (verified(self.problem, x, r) for x, r in found) if v is not None]
+
+    def __call__(self, i: int):
+        found = []
+        for x, res, cond in self.candidates(initial_point(self.system, self.seed, i, self.scale)):
+            x = normal_form(self.system, x)
+            found.append((x, res, cond, canonical(self.system, x)))
+        return i, found
+
+
+# -- the process pool: the runner built by each forked worker's initializer -------------
+
+_FORKED = {}
+
+
+def init_forked(system, task, method, seed, scale, graph=None):
+    _FORKED["runner"] = StartRunner(system, task, method, seed, scale, graph)
+
+
+def run_forked(i: int):
+    return _FORKED["runner"](i)
+
+
+# -- executors that share nothing with this process -------------------------------------
+
+@dataclass(frozen=True)
+class RunSpec:
+    """What a start needs besides the system: small, sent with every chunk."""
+
+    key: str                 # the system's content hash + this run's task, method, seed
+    task: np.ndarray
+    method: str
+    seed: int
+    scale: float
+
+    @staticmethod
+    def make(payload_key: str, task, method: str, seed: int, scale: float) -> "RunSpec":
+        h = hashlib.sha256(payload_key.encode())
+        h.update(np.ascontiguousarray(task, dtype=float).tobytes())
+        h.update(f"{method}/{seed}/{scale!r}".encode())
+        return RunSpec(h.hexdigest(), np.array(task, dtype=float), method, seed, scale)
+
+
+_RUNNERS, _NOTES, _LOCK = {}, {}, threading.Lock()
+_RUNNERS_KEPT = 4            # runs remembered per process (each holds a loaded library)
+
+
+def _runner(payload, spec: RunSpec):
+    with _LOCK:
+        if spec.key not in _RUNNERS:
+            if isinstance(payload, dict):
+                from ..codegen import from_portable
+                system, note = from_portable(payload)
+            else:                   # the system itself: a thread of this process
+                system, note = payload, None
+            if len(_RUNNERS) >= _RUNNERS_KEPT:
+                _RUNNERS.pop(next(iter(_RUNNERS)))
+            # one runner per thread: the ctypes buffers of a Problem are not shared
+            _RUNNERS[spec.key] = (system, threading.local())
+            _NOTES[spec.key] = note
+        system, per_thread = _RUNNERS[spec.key]
+    runner = getattr(per_thread, "runner", None)
+    if runner is None:
+        runner = per_thread.runner = StartRunner(system, spec.task, spec.method, spec.seed,
+                                                 spec.scale)
+    return runner, _NOTES[spec.key]
+
+
+STOP_POLL = 0.5      # s between looks at a remote stop flag (a round trip to the scheduler)
+
+
+def run_chunk(payload, spec: RunSpec, indices, deadline: float = None, stop=None):
+    """Run starts ``indices`` where this is called: (results, CPU seconds of this
+    thread, wall seconds, note).  ``deadline`` in ``time.time()`` seconds (the clocks
+    of the machines are taken to agree); ``stop()``, looked at every STOP_POLL seconds
+    inside the starts too, asks for the starts finished so far.  The note says once per
+    process if the system could not be compiled here."""
+    t0, c0 = time.perf_counter(), time.thread_time()
+    runner, note = _runner(payload, spec)
+    local = None if deadline is None else time.monotonic() + (deadline - time.time())
+    out = []
+    with interrupt.scope(local, stop, STOP_POLL):
+        try:
+            for i in indices:
+                interrupt.check()
+                out.append(runner(i))
+        except (interrupt.TimeUp, interrupt.Cancelled, KeyboardInterrupt):
+            pass
+    with _LOCK:
+        note, _NOTES[spec.key] = _NOTES.get(spec.key), None
+    return out, time.thread_time() - c0, time.perf_counter() - t0, note
