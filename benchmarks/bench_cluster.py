@@ -19,6 +19,7 @@ One run of this script, this machine, one executor after the other:
 
 Writes benchmarks/results/cluster.json.
     python benchmarks/bench_cluster.py [--repeats 3] [--hand-tasks 2] [--hand-budget 420]
+                                       [--hand-only]
 """
 
 from __future__ import annotations
@@ -109,6 +110,16 @@ def task_overhead(client, repeats=40):
                            "worst_ms": round(1e3 * max(over), 2),
                            "starts_ms_per_start": (round(1e3 * statistics.median(inside) / size, 2)
                                                    if size else None)}
+    # throughput, not latency: many empty tasks in flight at once, as a run on many
+    # workers keeps them; what the client and scheduler get through per second
+    bursts = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        futs = [client.submit(run_chunk, pf, spec, [], pure=False) for _ in range(400)]
+        client.gather(futs)
+        bursts.append(400 / (time.perf_counter() - t0))
+    rows["tasks_per_second_400_in_flight"] = {"median": round(statistics.median(bursts), 1),
+                                              "min": round(min(bursts), 1)}
     return rows
 
 
@@ -150,7 +161,18 @@ def main():
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--hand-tasks", type=int, default=2)
     ap.add_argument("--hand-budget", type=float, default=420.0)
+    ap.add_argument("--hand-only", action="store_true",
+                    help="only part 3; parts 1 and 2 are kept from the results file")
     args = ap.parse_args()
+    if args.hand_only:
+        import json
+        from _common import RESULTS
+        result = json.loads((RESULTS / "cluster.json").read_text())
+        result["hand"] = {"budget_seconds": args.hand_budget, "until_distinct": 3,
+                          "date": time.strftime("%Y-%m-%d"),
+                          "tasks": hand(args.hand_tasks, args.hand_budget)}
+        write_results("cluster", result)
+        return
     client, cluster = _cluster(2)
     try:
         t5 = table5(client, args.starts, args.repeats)
@@ -161,15 +183,16 @@ def main():
     result = header("where the starts run: serial, process pool, threads, Dask LocalCluster")
     result["table5"] = {"starts": args.starts, "repeats": args.repeats, "executors": t5}
     result["dask_task_overhead"] = over
-    per_task = over["0"]["round_trip_beyond_the_starts_ms"] / 1e3
-    per_start = over["32"]["starts_ms_per_start"] / 1e3
+    rate = over["tasks_per_second_400_in_flight"]["min"]
     result["implied"] = {
-        "what": "a task of k starts costs k * c + o; one client feeds at most about "
-                "(k * c) / o_client workers, where o_client (the client's share of a task's "
-                "round trip, at most o) bounds the results it can take in per second",
-        "o_seconds": per_task, "c_table5_seconds": per_start,
-        "workers_one_client_feeds_table5_chunks_of_0.25_s": int(0.25 / per_task),
-        "workers_one_client_feeds_hand_starts_of_100_s": int(100 / per_task),
+        "what": "N workers each finish a task every T seconds (a chunk of CHUNK_SECONDS = "
+                "0.25 s on Table 5, one start of about 100 s on the hand); one client and "
+                "scheduler get through R tasks a second (the slowest of 3 bursts), so they "
+                "keep at most R * T workers busy; the round trip of one task (its latency, "
+                "hidden while 2 tasks per worker are in flight) does not limit it",
+        "tasks_per_second": rate,
+        "workers_kept_busy_table5": int(rate * 0.25),
+        "workers_kept_busy_hand": int(rate * 100),
     }
     if args.hand_tasks:
         result["hand"] = {"budget_seconds": args.hand_budget, "until_distinct": 3,
