@@ -52,21 +52,30 @@ def rr_rr():
 
 
 @pytest.fixture(scope="module")
-def client():
+def own_cache(tmp_path_factory):
+    """The workers' own cache: they share no file system with this process's."""
+    return tmp_path_factory.mktemp("worker-cache")
+
+
+@pytest.fixture(scope="module")
+def client(own_cache):
     cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                       dashboard_address=":0", silence_logs=50)
+                                       dashboard_address=":0", silence_logs=50,
+                                       env={"TREESYNTH_CACHE": str(own_cache)})
     c = distributed.Client(cluster)
     yield c
     c.close()
     cluster.close()
 
 
-def test_a_local_cluster_finds_what_serial_finds(client, table5, rr_rr):
+def test_a_local_cluster_finds_what_serial_finds(client, table5, rr_rr, own_cache):
     system, t, serial = table5
     assert len(serial) == 8
     out = solve(system, t, starts=STARTS, seed=3, executor=client)
     assert out.executor == "dask" and out.workers == 2 and not out.notes
     _same(serial, out)
+    # the workers built the system once into their own cache (both workers, one entry)
+    assert len(list(own_cache.glob("REMOTE-treesynth_RRoRRcRcRx_m3-*/manifest.json"))) == 1
     system, poses, serial = rr_rr
     _same(serial, solve(system, poses, starts=STARTS, seed=4, executor=client))
 
@@ -124,20 +133,6 @@ def test_a_worker_without_a_compiler_says_so_and_still_solves(table5, tmp_path):
     assert any("no working C compiler" in n and "SX" in n for n in out.notes), out.notes
     assert {s.first_start for s in out.solutions} == \
         {s.first_start for s in serial.solutions if s.first_start < 12}
-
-
-def test_a_worker_builds_the_system_into_its_own_cache(table5, tmp_path):
-    system, t, serial = table5
-    env = {"TREESYNTH_CACHE": str(tmp_path / "own")}
-    cluster = distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
-                                       dashboard_address=":0", silence_logs=50, env=env)
-    with distributed.Client(cluster) as c:
-        out = solve(system, t, starts=12, seed=3, executor=c)
-    cluster.close()
-    built = list((tmp_path / "own").glob("REMOTE-*/manifest.json"))
-    assert len(built) == 1 and not out.notes
-    assert [s.first_start for s in out.solutions] == \
-        [s.first_start for s in serial.solutions if s.first_start < 12]
 
 
 @pytest.mark.parametrize("kind", ["threads", "processes"])
@@ -239,15 +234,19 @@ def test_ctrl_c_on_a_local_cluster_keeps_what_was_found(tmp_path):
                              "--jobs", "2", "--starts", "1000000", "-o", str(out)],
                             cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, start_new_session=True)
-    t0 = time.monotonic()
-    while not out.exists():
-        assert proc.poll() is None, proc.communicate()[1]
-        assert time.monotonic() - t0 < 120
-        time.sleep(0.05)
-    before = json.loads(out.read_text())
-    time.sleep(1.0)
-    os.killpg(proc.pid, signal.SIGINT)
-    stdout, stderr = proc.communicate(timeout=60)
+    try:
+        t0 = time.monotonic()
+        while not out.exists():
+            assert proc.poll() is None, proc.communicate()[1]
+            assert time.monotonic() - t0 < 120
+            time.sleep(0.05)
+        before = json.loads(out.read_text())
+        time.sleep(1.0)
+        os.killpg(proc.pid, signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:         # never leave a cluster running behind a failure
+            os.killpg(proc.pid, signal.SIGKILL)
     assert proc.returncode == 130, stderr
     after = json.loads(out.read_text())
     assert after["search"]["stopped"] == "interrupted"

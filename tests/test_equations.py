@@ -80,16 +80,24 @@ def test_random_feasible_task_at_other_m(text, m):
 @pytest.mark.parametrize("text,gauge", [("PP", 2), ("P-(PP,PP)", 5), ("RR-(RR,R,R)", 0), ("E", None)])
 def test_gauge_of_prismatic_runs(text, gauge):
     """The rank says only the span of consecutive slides is structural (Table 2: PP
-    has ns 2); per-joint unknowns leave the directions free to turn inside it."""
-    s = compile(text, 2 if text == "E" else None)
+    has ns 2): per-joint unknowns leave the directions free to turn inside it, so
+    without its normalization the system is wide by the gauge; with it (the default at
+    the tree's own m) square and of full rank."""
+    from treesynth_cas.equations import compile as compile_with
+    m = 2 if text == "E" else None
+    plain = compile_with(text, m, normalization=[])
     if gauge is None:
-        assert s.gauge == 0
+        assert plain.gauge == 0
         return
-    assert s.gauge == gauge
-    assert s.square == (gauge == 0)
+    assert plain.gauge == gauge and plain.square == (gauge == 0)
+    x, poses = feasible_task(plain, seed=1)
+    J = np.asarray(plain.jacobian(x, plain.task_vector(poses))[1].full())
+    assert np.linalg.matrix_rank(J, tol=1e-9) == J.shape[1] - gauge
+    s = compile(text, m)
+    assert s.gauge == 0 and s.square and len(s.layout.normalization) == gauge
     x, poses = feasible_task(s, seed=1)
     J = np.asarray(s.jacobian(x, s.task_vector(poses))[1].full())
-    assert np.linalg.matrix_rank(J, tol=1e-9) == J.shape[1] - gauge
+    assert np.linalg.matrix_rank(J, tol=1e-9) == J.shape[1]
 
 
 def test_spherical_joint_is_degenerate_at_its_count():

@@ -74,8 +74,12 @@ def _finish(proc, timeout=60):
     return stdout, stderr, time.monotonic() - t0
 
 
-@pytest.mark.parametrize("jobs", [1, 2])
-@pytest.mark.parametrize("method", METHODS)
+# every method in this process and on 2 processes; staged (seconds a start) on 1 only: its
+# 2-process case is the hand's, which test_the_time_limit_holds_on_the_hand runs
+_RUNS = [(m, j) for m in METHODS for j in (1, 2) if (m, j) != ("staged", 2)]
+
+
+@pytest.mark.parametrize("method,jobs", _RUNS)
 def test_ctrl_c_keeps_what_was_found(method, jobs, tmp_path):
     proc, out = _start(tmp_path, "--method", method, "--jobs", str(jobs), "--starts", "100000")
     before = json.loads(out.read_text())
@@ -90,8 +94,7 @@ def test_ctrl_c_keeps_what_was_found(method, jobs, tmp_path):
     assert f"{len(after['solutions'])} distinct solution(s)" in stdout
 
 
-@pytest.mark.parametrize("jobs", [1, 2])
-@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("method,jobs", _RUNS)
 def test_sigterm_keeps_what_was_found(method, jobs, tmp_path):
     proc, out = _start(tmp_path, "--method", method, "--jobs", str(jobs), "--starts", "100000")
     before = json.loads(out.read_text())

@@ -107,8 +107,8 @@ def content_hash(system, command: list) -> str:
 
 # what the generated files are made from: a cached system whose manifest records the
 # same hash of these sources is loaded without building its CasADi graph again
-_SOURCES = ("equations.py", "dualquat.py", "joints.py", "algebra.py", "topology.py", "parse.py",
-            "codegen.py", "solver/c/lm.c")
+_SOURCES = ("equations.py", "normalize.py", "dualquat.py", "joints.py", "algebra.py",
+            "topology.py", "parse.py", "codegen.py", "solver/c/lm.c")
 
 
 def source_hash(name: str, topology: str, m: int, command: list) -> str:
@@ -257,6 +257,7 @@ def generate(system, directory, cflags=DEFAULT_CFLAGS, cc: str = None, force: bo
         "task_names": L.task_names,
         "r_names": L.r_names,
         "rows_per_position": L.rows_per_position,
+        "normalization": L.normalization,
     }
     write_json(mpath, manifest)
     return Build(d, manifest, False)
@@ -281,7 +282,8 @@ def load(directory, prefer: str = "so"):
     try:
         t = parse_topology(man["topology"])
         rows = man.get("rows_per_position")
-        layout = _layout(t, man["m"], rows if isinstance(rows, list) else None)
+        layout = _layout(t, man["m"], rows if isinstance(rows, list) else None,
+                         man.get("normalization") or [])
         names = (man["x_names"], man["task_names"], man["r_names"])
     except (KeyError, TypeError, ValueError) as err:
         raise ValueError(f"{mpath}: not a usable manifest ({err})") from None
@@ -379,7 +381,8 @@ def _serialized(path: Path, man: dict):
     from .topology import parse as parse_topology
     t = parse_topology(man["topology"])
     rows = man.get("rows_per_position")
-    layout = _layout(t, man["m"], rows if isinstance(rows, list) else None)
+    layout = _layout(t, man["m"], rows if isinstance(rows, list) else None,
+                     man.get("normalization") or [])
     fns = ca.FileDeserializer(str(path)).unpack()
     system = DesignSystem(t, man["m"], layout, *fns, counts=None, name=man["name"]).expand()
     system.manifest = man

@@ -24,6 +24,8 @@ import numpy as np
 
 from . import dualquat as dq
 from .joints import JOINTS
+from .normalize import names as gauge_names
+from .normalize import rows as gauge_rows
 from .topology import Topology
 from .topology import parse as parse_topology
 
@@ -54,6 +56,8 @@ class Layout:
     r_names: list = field(default_factory=list)
     x_position: list = field(default_factory=list)   # k of each scalar of x, 0 if structural
     r_position: list = field(default_factory=list)   # k of each row of r, 0 if structural
+    # rows that remove a gauge (:mod:`treesynth_cas.normalize`), after the joints' own
+    normalization: list = field(default_factory=list)
 
     @property
     def n_x(self) -> int:
@@ -77,11 +81,12 @@ class Layout:
         return by_name[joint]
 
 
-def _layout(t: Topology, m: int, rows: list = None) -> Layout:
+def _layout(t: Topology, m: int, rows: list = None, normalization: list = ()) -> Layout:
     """Where every scalar of x, task and r sits.  ``rows``: design rows per position of
     each end-effector (6, or 3 for a path whose locus space has no rotation: R3
     paths); derived from the locus space when not given (a loaded manifest gives
-    them, so that loading a cached system needs no sympy)."""
+    them, so that loading a cached system needs no sympy).  ``normalization``: the
+    gauge-removing rows, named after the joints' structural constraints."""
     blocks, start, q_off = [], 0, 0
     for j in t.joints:
         model = JOINTS[j.type].model
@@ -95,7 +100,8 @@ def _layout(t: Topology, m: int, rows: list = None) -> Layout:
         from .algebra import locus_space
         rows = [6 if locus_space(frozenset(j.type for j in ee.joints)).dR else 3
                 for ee in t.end_effectors]
-    L = Layout(m, blocks, start, q_off, [ee.name for ee in t.end_effectors], rows)
+    L = Layout(m, blocks, start, q_off, [ee.name for ee in t.end_effectors], rows,
+               normalization=[list(item) for item in normalization])
     for b in blocks:
         for name, _, size in b.structural:
             L.x_names += [f"{b.joint}.{name}"] if size == 1 and name == "pitch" else \
@@ -117,6 +123,7 @@ def _layout(t: Topology, m: int, rows: list = None) -> Layout:
     models = [(b, JOINTS[b.type].model) for b in blocks]
     L.r_names += [f"{b.joint}.c{i}" for b, model in models
                   for i in range(len(model.constraints(_unknowns(b, zeros))))]
+    L.r_names += gauge_names(L.normalization)
     L.r_position += [0] * (len(L.r_names) - len(L.r_position))
     per_k = [(b, i) for b, model in models
              for i in range(len(model.position_constraints(_unknowns(b, zeros),
@@ -232,7 +239,7 @@ def constraint_rows(L: Layout, u, q) -> tuple:
         un = _unknowns(b, u)
         c += model.constraints(un)
         cq += model.position_constraints(un, [q[b.q_offset + i] for i in range(b.per_position)])
-    return c, cq
+    return c + gauge_rows(L, u, L.normalization), cq
 
 
 def _constraints(L: Layout):
@@ -299,6 +306,16 @@ class DesignSystem:
     def square(self) -> bool:
         rows, cols = self.shape
         return rows == cols
+
+    @property
+    def exact(self) -> bool:
+        """The system is at the topology's own m (Eq. 42): a task it solves is reached
+        exactly, and a point that misses it is no solution, square system or not."""
+        c = self.counts
+        if c is not None:
+            return bool(c.m.is_finite and c.m == self.m)
+        m = ((getattr(self, "manifest", None) or {}).get("counts") or {}).get("m")
+        return m is not None and str(m) == str(self.m)
 
     @property
     def gauge(self) -> int:
@@ -377,10 +394,14 @@ class DesignSystem:
 
 
 def compile(topology, positions: int = None, name: str = None,
-            normalize: bool = False) -> DesignSystem:
+            normalize: bool = False, normalization: list = None) -> DesignSystem:
     """Compile a topology into CasADi design equations at ``positions`` positions.
 
-    ``positions`` defaults to the rank-derived m (Eq. 42) when it is an integer.
+    ``positions`` defaults to the rank-derived m (Eq. 42) when it is an integer.  At
+    that m a tree whose unknowns carry a gauge (a run of prismatic joints, ``TS``) gets
+    the rows that remove it (:mod:`treesynth_cas.normalize`), chosen at a random
+    feasible point, so that its system is square and its roots isolated; or give
+    ``normalization`` (as a manifest records it).
     """
     from .counts import fmt, tree_counts
 
@@ -396,7 +417,9 @@ def compile(topology, positions: int = None, name: str = None,
         raise ValueError(f"the number of positions must be an integer of at least 2, not {positions}")
     m = int(positions)
     name = name or c_name(t, m)
-    L = _layout(t, m)
+    if normalization is None:
+        normalization = _normalization(t, m, counts, name)
+    L = _layout(t, m, normalization=normalization)
     kernels = _kernels(t, L, normalize)
     cons, pcons = _constraints(L)
 
@@ -443,6 +466,25 @@ def compile(topology, positions: int = None, name: str = None,
 
 
 C_NAME_CHARS = 96      # file names (NAME.c, NAME.so, .NAME.so.xxxx) stay under 255 bytes
+
+
+def _normalization(t, m: int, counts, name: str) -> list:
+    """The gauge-removing rows of ``t`` at ``m``: none unless m is the topology's own and
+    the system without them is wide by a gauge."""
+    if not (counts.m.is_finite and counts.m == m):
+        return []
+    L = _layout(t, m)
+    n_constraints = len(L.r_names) - sum(L.rows_per_position) * (m - 1)
+    n_structural_constraints = sum(p == 0 for p in L.r_position[len(L.r_position) - n_constraints:])
+    gauge = L.n_x - n_constraints - (counts.ns + (m - 1) * counts.nj)
+    structural = L.n_structural - n_structural_constraints - counts.ns
+    if gauge <= 0 or structural != gauge:
+        return []       # none; or one in the joint values, which no row here removes
+    plain = compile(t, m, name=name, normalization=[])
+    from .normalize import choose
+    from .task import feasible_task
+    x, poses = feasible_task(plain, seed=0)
+    return choose(plain, x, plain.task_vector(poses))
 
 
 def c_name(topology, m: int) -> str:

@@ -62,6 +62,13 @@ def requested() -> int | None:
     return _state["signal"]
 
 
+def check_signal() -> None:
+    """Raise :class:`Interrupted` if a signal was recorded (and no write is deferring
+    it); the deadline is not looked at (a runner waits out its grace past it)."""
+    if _state["signal"] is not None and not _state["defer"]:
+        raise Interrupted(_state["signal"])
+
+
 def check() -> None:
     """Raise :class:`Interrupted` if a signal was recorded, :class:`TimeUp` past the
     deadline (the process's, or this thread's :func:`scope`), :class:`Cancelled` if the

@@ -333,11 +333,36 @@ def feasible_task(system, seed: int = 0, scale: float = 1.0):
     ``Q_k`` the mechanism's relative displacement (Eq. 27, ``P_1k = P_k P_1^-1``).
     """
     rng = np.random.default_rng(seed)
-    x = random_mechanism(system, rng, scale)
-    Q = np.asarray(system.fk(x))
-    m = system.m
-    poses = {}
-    for i, ee in enumerate(system.layout.end_effectors):
-        P1 = random_unit_dq(rng, scale)
-        poses[ee] = [P1] + [np.array(dq.dqmul(Q[:, i * (m - 1) + k], P1)) for k in range(m - 1)]
-    return x, poses
+    for _ in range(NORMALIZATION_DRAWS):
+        x = random_mechanism(system, rng, scale)
+        Q = np.asarray(system.fk(x))
+        m = system.m
+        poses = {}
+        for i, ee in enumerate(system.layout.end_effectors):
+            P1 = random_unit_dq(rng, scale)
+            poses[ee] = [P1] + [np.array(dq.dqmul(Q[:, i * (m - 1) + k], P1))
+                                for k in range(m - 1)]
+        if not system.layout.normalization:
+            return x, poses
+        y = _onto_normalization(system, x, system.task_vector(poses))
+        if y is not None:
+            return y, poses
+    raise ValueError(f"{system.topology}: {NORMALIZATION_DRAWS} random mechanisms could not "
+                     "be written on its gauge-removing rows")
+
+
+# random mechanisms drawn for a task of a normalized system until one is written on its
+# rows (the continuation that moves it along its gauge can fail; another draw is as good)
+NORMALIZATION_DRAWS = 10
+
+
+def _onto_normalization(system, x, task):
+    """The same mechanism written to satisfy the gauge-removing rows (only they are
+    nonzero at a random mechanism): along its gauge, by :func:`~.normalize.onto`; or
+    None."""
+    from .normalize import onto
+
+    def f(y, t):
+        r, J = system.jacobian(y, t)
+        return np.asarray(r).ravel(), np.asarray(J.full())
+    return onto(f, x, task)

@@ -53,10 +53,15 @@ def _system_for(task, topology_text, method="auto"):
     if not system.square:
         from ..counts import fmt, tree_counts
         m = tree_counts(topo.parse(topology_text)).m
-        why = (f"the topology takes m = {fmt(m)} positions (Eq. 42)" if m != task.m
-               else f"its design equations are {system.shape[0]} x {system.shape[1]}")
-        print(f"warning: the task has {task.m} positions and {why}: solving in the "
-              "least-squares sense; the results are approximate", file=sys.stderr)
+        if m == task.m:
+            print(f"warning: {system.topology} keeps a gauge at m = {task.m} that no "
+                  f"normalization removed ({system.shape[0]} rows, {system.shape[1]} unknowns): "
+                  "solutions reach the task exactly but are not isolated, and one mechanism "
+                  "may be listed more than once", file=sys.stderr)
+        else:
+            print(f"warning: the task has {task.m} positions and the topology takes m = "
+                  f"{fmt(m)} positions (Eq. 42): solving in the least-squares sense; the results "
+                  "are approximate", file=sys.stderr)
     return system
 
 

@@ -114,7 +114,7 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
     task = system.task_vector(poses)
     scale = _starts.BOX_FRACTION * _starts.task_scale(poses)
     jobs = jobs or os.cpu_count() or 1
-    approximate = not system.square
+    approximate = not system.square and not system.exact
     col = Collector(system, scale, approximate)
     t0, c0 = time.perf_counter(), time.process_time()
     deadline = None if time_limit is None else time.monotonic() + time_limit

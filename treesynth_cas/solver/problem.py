@@ -33,6 +33,7 @@ class Problem:
     def __init__(self, system, task: np.ndarray, graph=None, c_loop: bool = True):
         self.system, self.task, self.graph = system, np.asarray(task, dtype=float), graph
         self.square = system.square
+        self.exact = system.exact
         self.n = system.layout.n_x
         self.dense = self.n <= DENSE_LIMIT      # dense normal equations, or sparse steps
         self.native = self.clm = None

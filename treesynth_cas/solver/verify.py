@@ -49,10 +49,14 @@ def _sparse_rj(problem, x):
 
 def verified(problem, x, r):
     """(x, largest residual, Jacobian condition or None) once polished, or None: not a
-    solution (of a square system: not a root, or not isolated)."""
+    solution (of a square system: not a root, or not isolated).  Only a system with
+    more positions than its topology's m is solved in the least-squares sense; at its
+    own m a point above SOLUTION_TOL is never a solution, whatever the system's shape
+    (a gauge the normalization could not remove leaves it wide)."""
+    least_squares = not problem.square and not problem.exact
     try:
         if not np.all(np.isfinite(r)) or np.max(np.abs(r)) > NEAR:
-            if problem.square or np.max(np.abs(r)) > 1e3:
+            if not least_squares or np.max(np.abs(r)) > 1e3:
                 return None
         x, r, J = polish(problem, x)
     except (RuntimeError, np.linalg.LinAlgError, ValueError):
@@ -60,10 +64,12 @@ def verified(problem, x, r):
     res = float(np.max(np.abs(r)))
     if not np.isfinite(res):
         return None
-    if not problem.square:
+    if least_squares:
         return x, res, None
     if res > SOLUTION_TOL:
         return None
+    if not problem.square:
+        return x, res, None         # a root, but not isolated: a gauge is left
     cond = float(np.linalg.cond(J if problem.dense else np.asarray(J.full())))
     if not np.isfinite(cond) or cond > CONDITION_LIMIT:
         return None

@@ -19,8 +19,11 @@ import time
 from collections import deque
 from concurrent.futures import BrokenExecutor, ThreadPoolExecutor
 
+from ... import interrupt
 from ..worker import run_chunk
 from .base import GRACE, MAX_RESTARTS, WorkersDied, chunk_size
+
+WAIT_SLICE = 0.2        # s: how long a wait goes without looking for a recorded signal
 
 
 class FuturesRunner:
@@ -67,13 +70,16 @@ class FuturesRunner:
         end = None if timeout is None else time.monotonic() + timeout
         done = set()
         while not done:
-            left = None if end is None else end - time.monotonic()
-            if left is not None and left <= 0:
+            # in slices, looking for a signal between them: a Ctrl-C that struck inside a
+            # library's callback (Dask's gc hook) is only recorded, never raised there
+            interrupt.check_signal()
+            left = WAIT_SLICE if end is None else min(WAIT_SLICE, end - time.monotonic())
+            if left <= 0:
                 break
             try:
                 fut = self.finished.get(timeout=left)
             except queue.Empty:
-                break
+                continue
             if fut in self.pending:
                 done.add(fut)
         while True:                 # and those that finished meanwhile

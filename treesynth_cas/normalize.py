@@ -1,0 +1,178 @@
+"""Rows that remove a gauge: freedoms of x that move no end-effector.
+
+Some trees carry more structural unknowns than their motions can tell apart: in a run
+of prismatic joints only the span of the directions is structural (``PP``: the plane,
+not the two directions in it), and in ``TS`` the Hooke joint's axis directions do not
+move the end-effector at all (the spherical joint after it absorbs them).  Their
+design equations are wide -- 42 rows for 45 unknowns in ``TS`` at its m = 7 -- so a
+root is a point of a curve or surface of roots that all describe one mechanism, and
+Newton cannot tell an isolated root from a drifting one.
+
+The gauge is removed the way Eq. 29's extra equations c enter: rows on the structural
+unknowns, chosen from a catalogue of normalizations that the orbits of these gauges
+meet, each kept only if it raises the rank of the Jacobian (at a random feasible point,
+in floating point, with a margin), until the rank is the number of unknowns.  Only a
+gauge in the structural unknowns is removed so; one in the joint values (``SS``: the
+turn about the line through the two centres, shared at every position) is left, and the
+system stays wide -- its solutions must still reach the task exactly:
+
+* ``("dot", A.s, B.s)``: two directions perpendicular, ``s_A . s_B = 0`` (Gram-Schmidt
+  inside a prismatic run);
+* ``("ortho", A.s, e)``: a direction perpendicular to a fixed unit vector ``e``, drawn
+  once from a seeded stream and recorded (turns what is left inside a span).
+
+A normalization is data: a list of such tuples, recorded in the manifest and named in
+the layout's rows (``gauge0: P1.s.P2.s``), so that a loaded system rebuilds the same rows.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .joints import JOINTS
+
+SEED = 20261216          # the fixed vectors e: one stream, the same for every run
+RANK_MARGIN = 1e-8       # relative singular value below which a direction adds nothing
+ORTHO_PER_DIRECTION = 3  # fixed vectors tried against each direction
+
+
+def directions(layout) -> list:
+    """(joint, unknown) of every direction among the structural unknowns."""
+    out = []
+    for b in layout.blocks:
+        model = JOINTS[b.type].model
+        for key, _, _ in model.lines:
+            out.append((b.joint, key))
+        if b.type == "T":
+            pass            # both of its axes are among its lines
+    return out
+
+
+def candidates(layout, topology=None) -> list:
+    """The catalogue, in the order it is tried: perpendicular pairs of prismatic
+    directions on one edge (a run whose span alone is structural: Gram-Schmidt), then
+    every direction against fixed vectors (what turns inside a span, or a frame that
+    moves nothing), then perpendicular pairs of prismatic directions across edges."""
+    dirs = directions(layout)
+    prismatic = [d for d in dirs if layout.block(d[0]).type == "P"]
+    edge_of = {}
+    for e in (topology.edges if topology is not None else []):
+        for j in e.joints:
+            edge_of[j.name] = e.name
+    pairs = [(a, b) for i, a in enumerate(prismatic) for b in prismatic[i + 1:]]
+    same = [p for p in pairs if edge_of.get(p[0][0], 0) == edge_of.get(p[1][0], 1)]
+    rng = np.random.default_rng(SEED)
+    ortho = []
+    for d in dirs:
+        for _ in range(ORTHO_PER_DIRECTION):
+            e = rng.normal(size=3)
+            ortho.append(("ortho", d, [float(v) for v in e / np.linalg.norm(e)]))
+    return ([("dot", a, b) for a, b in same] + ortho
+            + [("dot", a, b) for a, b in pairs if (a, b) not in same])
+
+
+def _vector(layout, u, ref):
+    joint, key = ref
+    b = layout.block(joint)
+    for name, start, size in b.structural:
+        if name == key:
+            return [u[start + i] for i in range(size)]
+    raise KeyError(f"{joint} has no unknown {key}")
+
+
+def rows(layout, u, items) -> list:
+    """The rows of a normalization on the structural unknowns ``u`` (any scalar type)."""
+    out = []
+    for item in items:
+        kind = item[0]
+        a = _vector(layout, u, tuple(item[1]))
+        if kind == "dot":
+            b = _vector(layout, u, tuple(item[2]))
+        elif kind == "ortho":
+            b = list(item[2])
+        else:
+            raise ValueError(f"unknown normalization {kind!r}")
+        out.append(sum(x * y for x, y in zip(a, b)))
+    return out
+
+
+def names(items) -> list:
+    out = []
+    for i, item in enumerate(items):
+        (ja, ka) = item[1]
+        other = (f"{item[2][0]}.{item[2][1]}" if item[0] == "dot"
+                 else "e(" + ",".join(f"{v:.3f}" for v in item[2]) + ")")
+        out.append(f"gauge{i}: {ja}.{ka}.{other}")
+    return out
+
+
+def choose(system, x, task) -> list:
+    """The normalization of ``system`` (compiled without one) that makes its Jacobian
+    at the feasible point ``x`` of ``task`` square and of full rank: greedily from
+    :func:`candidates`, each row kept if it raises the rank there.  The catalogue holds
+    only rows that every orbit of these gauges meets (Gram-Schmidt inside a prismatic
+    run; a direction that turns freely -- inside a span, or a whole frame -- set
+    perpendicular to fixed vectors); the rank says which of them the tree needs.  As
+    many rows as it finds (fewer than the gauge if no more of them help)."""
+    import casadi as ca
+    L = system.layout
+    J = np.asarray(system.jacobian(x, task)[1].full())
+    n = J.shape[1]
+    rank = _rank(J)
+    if rank < J.shape[0]:
+        return []       # the design rows are dependent there: no rows make it square
+    U = ca.SX.sym("u", L.n_structural)
+    picked, A = [], J
+    for item in candidates(L, system.topology):
+        if rank >= n:
+            break
+        (expr,) = rows(L, [U[i] for i in range(L.n_structural)], [item])
+        g = np.zeros(n)
+        g[:L.n_structural] = np.asarray(ca.Function("g", [U], [ca.gradient(expr, U)])(
+            x[:L.n_structural])).ravel()
+        B = np.vstack([A, g])
+        r = _rank(B)
+        if r > rank:
+            picked.append(item)
+            A, rank = B, r
+    return picked
+
+
+def onto(f, x, task):
+    """x moved along its gauge until every row of ``f(x, task) -> (r, J)`` vanishes, or
+    None: the rows' values at ``x`` (only the gauge rows are not 0 at a mechanism that
+    reaches ``task``) are brought to 0 in steps (continuation: Newton alone diverges
+    when a frame must turn far), each step corrected by minimum-norm Newton on all
+    rows, the step halved where the corrector fails."""
+    start = np.asarray(f(x, task)[0], dtype=float).ravel()
+    t, h = 0.0, 0.125
+    while t < 1.0:
+        if h < 1e-4:
+            return None
+        tn = min(1.0, t + h)
+        y = _newton(f, x, task, (1.0 - tn) * start)
+        if y is None:
+            h /= 2
+            continue
+        x, t, h = y, tn, min(0.5, h * 1.5)
+    return x
+
+
+def _newton(f, x, task, offset, iterations: int = 12):
+    last = np.inf
+    for _ in range(iterations):
+        r, J = (np.asarray(v, dtype=float) for v in f(x, task))
+        r = r.ravel() - offset
+        e = float(np.max(np.abs(r)))
+        if e < 1e-12:
+            return x
+        if not np.isfinite(e) or e > 2 * last:
+            return None
+        last = e
+        x = x - np.linalg.lstsq(J, r, rcond=None)[0]
+    return x if last < 1e-10 else None
+
+
+def _rank(A: np.ndarray) -> int:
+    s = np.linalg.svd(A, compute_uv=False)
+    return int(np.sum(s > RANK_MARGIN * max(s[0], 1.0))) if s.size else 0
