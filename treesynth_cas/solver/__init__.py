@@ -15,11 +15,11 @@ One module per concern (imports run downward, nothing here imports the CLI):
     multistart.py   the driver: solve()
 
 ``oriented`` (the default up to 400 unknowns): Levenberg-Marquardt on the rotation
-rows and joint constraints first, then on all rows -- 108 converged solves per
+rows and joint constraints first, then on all rows -- 96 converged solves per
 CPU-second on the Table 5 task (benchmarks/results/solve.json); ``lm``: the same on
-all rows from the start, 57; ``ipopt``: Ipopt through CasADi ``nlpsol``, 0.9;
+all rows from the start, 53; ``ipopt``: Ipopt through CasADi ``nlpsol``, 0.8;
 ``continuation``: from the random mechanism's own task to the target, every start
-converges, 1.3; ``staged`` (the default above): position by position through
+converges, 1.5; ``staged`` (the default above): position by position through
 underdetermined systems, Levenberg-Marquardt where the last, square stage folds.
 """
 

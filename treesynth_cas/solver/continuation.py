@@ -6,7 +6,7 @@ the normalised blend of the two unit dual quaternions, the first pose being the
 target's throughout.  The root is tracked (:func:`~.tracking.follow`) with a secant
 predictor and a Newton corrector on the sparse Jacobian; the step grows when the
 corrector converges fast and halves when it fails.  Every start converges on the
-Table 5 task, 1.3 per CPU-second (benchmarks/results/solve.json).
+Table 5 task, 1.5 per CPU-second (benchmarks/results/solve.json).
 """
 
 from __future__ import annotations

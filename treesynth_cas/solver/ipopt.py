@@ -1,8 +1,8 @@
 """The ``ipopt`` local method: Ipopt through CasADi ``nlpsol`` on the symbolic graph.
 
 The square system as equality constraints with no objective, a least-squares
-objective otherwise.  0.9 converged solves per CPU-second on the Table 5 task
-against 108 for ``oriented`` (benchmarks/results/solve.json): kept as the
+objective otherwise.  0.8 converged solves per CPU-second on the Table 5 task
+against 96 for ``oriented`` (benchmarks/results/solve.json): kept as the
 independent check it is, not for speed.
 """
 
