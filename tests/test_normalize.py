@@ -9,7 +9,7 @@ import pytest
 
 from treesynth_cas import compile, solve
 from treesynth_cas.counts import tree_counts
-from treesynth_cas.equations import _layout
+from treesynth_cas.equations import _layout, gauge_of
 from treesynth_cas.task import feasible_task
 from treesynth_cas.topology import parse
 
@@ -28,9 +28,7 @@ def _gauge_by_rank(topology: str):
     if not (c.m.is_finite and c.m.is_integer and c.m >= 2):
         return None
     m = int(c.m)
-    L = _layout(t, m)
-    constraints = len(L.r_names) - sum(L.rows_per_position) * (m - 1)
-    return m, L.n_x - constraints - (c.ns + (m - 1) * c.nj)
+    return m, gauge_of(_layout(t, m), c)[0]
 
 
 def test_the_rank_scan_finds_the_gauged_two_joint_chains():

@@ -266,8 +266,7 @@ def generate(system, directory, cflags=DEFAULT_CFLAGS, cc: str = None, force: bo
 def load(directory, prefer: str = "so"):
     """A :class:`~treesynth_cas.equations.DesignSystem` from a generated directory:
     its Functions are the compiled C (``prefer="so"``) or the serialized ones."""
-    from .equations import DesignSystem, _layout
-    from .topology import parse as parse_topology
+    from .equations import DesignSystem
 
     d = Path(directory)
     mpath = d / "manifest.json"
@@ -280,10 +279,7 @@ def load(directory, prefer: str = "so"):
     if why:
         raise ValueError(f"{d}: damaged: {why}; regenerate it with `treesynth compile --force`")
     try:
-        t = parse_topology(man["topology"])
-        rows = man.get("rows_per_position")
-        layout = _layout(t, man["m"], rows if isinstance(rows, list) else None,
-                         man.get("normalization") or [])
+        t, layout = _manifest_layout(man)
         names = (man["x_names"], man["task_names"], man["r_names"])
     except (KeyError, TypeError, ValueError) as err:
         raise ValueError(f"{mpath}: not a usable manifest ({err})") from None
@@ -376,13 +372,20 @@ def from_portable(payload: dict, root=None):
         shutil.rmtree(work, ignore_errors=True)
 
 
-def _serialized(path: Path, man: dict):
-    from .equations import DesignSystem, _layout
+def _manifest_layout(man: dict):
+    """(topology, layout) a manifest describes, built without sympy (its rows per
+    position and normalization are recorded)."""
+    from .equations import _layout
     from .topology import parse as parse_topology
     t = parse_topology(man["topology"])
     rows = man.get("rows_per_position")
-    layout = _layout(t, man["m"], rows if isinstance(rows, list) else None,
-                     man.get("normalization") or [])
+    return t, _layout(t, man["m"], rows if isinstance(rows, list) else None,
+                      man.get("normalization") or [])
+
+
+def _serialized(path: Path, man: dict):
+    from .equations import DesignSystem
+    t, layout = _manifest_layout(man)
     fns = ca.FileDeserializer(str(path)).unpack()
     system = DesignSystem(t, man["m"], layout, *fns, counts=None, name=man["name"]).expand()
     system.manifest = man

@@ -319,14 +319,11 @@ class DesignSystem:
 
     @property
     def gauge(self) -> int:
-        """Freedoms of x that change no motion: unknowns minus constraints minus the
-        rank-derived ``ns + (m - 1) nj``.  Zero for R, H, C, T, S, E joints; a run of
-        prismatic joints has one for each direction that can turn inside the span of
-        the run (``PP``: 2), since only that span is a structural parameter."""
+        """Freedoms of x that change no motion, left after the normalization rows: see
+        :func:`gauge_of`."""
         if self.counts is None:
             return None
-        n_constraints = self.shape[0] - sum(self.layout.rows_per_position) * (self.m - 1)
-        return self.layout.n_x - n_constraints - (self.counts.ns + (self.m - 1) * self.counts.nj)
+        return gauge_of(self.layout, self.counts)[0]
 
     # -- numbers in and out ---------------------------------------------------------
     def task_vector(self, poses: dict) -> np.ndarray:
@@ -468,16 +465,26 @@ def compile(topology, positions: int = None, name: str = None,
 C_NAME_CHARS = 96      # file names (NAME.c, NAME.so, .NAME.so.xxxx) stay under 255 bytes
 
 
+def gauge_of(L: Layout, counts) -> tuple:
+    """(gauge, its structural part) of a layout: unknowns minus constraint rows minus the
+    rank-derived ``ns + (m - 1) nj`` -- freedoms of x that change no motion -- and the
+    same over the structural unknowns alone (``n_structural`` - their constraints - ns).
+    A run of prismatic joints has one for each direction that can turn inside the span
+    of the run (``PP``: 2), ``TS`` the Hooke joint's frame (3), ``SS`` one turn in the
+    joint values at each position (6, none structural)."""
+    m = L.m
+    n_constraints = len(L.r_names) - sum(L.rows_per_position) * (m - 1)
+    structural_rows = sum(p == 0 for p in L.r_position[len(L.r_position) - n_constraints:])
+    return (L.n_x - n_constraints - (counts.ns + (m - 1) * counts.nj),
+            L.n_structural - structural_rows - counts.ns)
+
+
 def _normalization(t, m: int, counts, name: str) -> list:
     """The gauge-removing rows of ``t`` at ``m``: none unless m is the topology's own and
     the system without them is wide by a gauge."""
     if not (counts.m.is_finite and counts.m == m):
         return []
-    L = _layout(t, m)
-    n_constraints = len(L.r_names) - sum(L.rows_per_position) * (m - 1)
-    n_structural_constraints = sum(p == 0 for p in L.r_position[len(L.r_position) - n_constraints:])
-    gauge = L.n_x - n_constraints - (counts.ns + (m - 1) * counts.nj)
-    structural = L.n_structural - n_structural_constraints - counts.ns
+    gauge, structural = gauge_of(_layout(t, m), counts)
     if gauge <= 0 or structural != gauge:
         return []       # none; or one in the joint values, which no row here removes
     plain = compile(t, m, name=name, normalization=[])

@@ -41,10 +41,8 @@ def directions(layout) -> list:
     out = []
     for b in layout.blocks:
         model = JOINTS[b.type].model
-        for key, _, _ in model.lines:
+        for key, _, _ in model.lines:       # a T joint's two axes are two lines
             out.append((b.joint, key))
-        if b.type == "T":
-            pass            # both of its axes are among its lines
     return out
 
 
@@ -121,15 +119,16 @@ def choose(system, x, task) -> list:
     rank = _rank(J)
     if rank < J.shape[0]:
         return []       # the design rows are dependent there: no rows make it square
+    catalogue = candidates(L, system.topology)
     U = ca.SX.sym("u", L.n_structural)
+    every = ca.vertcat(*rows(L, [U[i] for i in range(L.n_structural)], catalogue))
+    G = np.zeros((len(catalogue), n))       # each candidate's gradient, all in one call
+    G[:, :L.n_structural] = np.asarray(ca.Function("g", [U], [ca.jacobian(every, U)])(
+        x[:L.n_structural]))
     picked, A = [], J
-    for item in candidates(L, system.topology):
+    for item, g in zip(catalogue, G):
         if rank >= n:
             break
-        (expr,) = rows(L, [U[i] for i in range(L.n_structural)], [item])
-        g = np.zeros(n)
-        g[:L.n_structural] = np.asarray(ca.Function("g", [U], [ca.gradient(expr, U)])(
-            x[:L.n_structural])).ravel()
         B = np.vstack([A, g])
         r = _rank(B)
         if r > rank:

@@ -60,7 +60,7 @@ class _Progress:
         filled = int(width * col.done / max(self.total, 1))
         self.stream.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {col.done}/{self.total} "
                           f"starts, {col.converged} converged, {len(col.found)} distinct, "
-                          f"{rate:.0f}/s, {getattr(col, 'workers', 1)} worker(s) ")
+                          f"{rate:.0f}/s, {col.workers} worker(s) ")
         self.stream.flush()
 
     def close(self):

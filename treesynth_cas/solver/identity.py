@@ -79,6 +79,7 @@ class Collector:
         self.found, self.keys = [], []
         self.done = self.converged = 0
         self.first_found_after = []
+        self.workers = 1            # where the run's starts run now (the progress line)
 
     def add(self, index, results):
         """The solutions of start ``index`` (none if it failed): (x, residual,

@@ -41,18 +41,14 @@ def _warn(text: str) -> None:
 
 def _runner(executor, system, graph, task, method, seed, scale, starts, jobs, deadline,
             event, chunk):
-    """The executor of a run's starts (see :mod:`.executors`), named for the record."""
+    """The executor of a run's starts (see :mod:`.executors`); its ``name`` is recorded."""
     indices = range(starts)
     if executor is None:
         init = (system, task, method, seed, scale, graph)
         if jobs == 1:
-            runner = executors.Serial(run_forked, indices, init_forked, init)
-            runner.name = "serial"
-        else:
-            runner = executors.ProcessPool(run_forked, indices, jobs, deadline, init_forked,
-                                           init, event, max_chunk=chunk)
-            runner.name = "processes"
-        return runner
+            return executors.Serial(run_forked, indices, init_forked, init)
+        return executors.ProcessPool(run_forked, indices, jobs, deadline, init_forked, init,
+                                     event, max_chunk=chunk)
     from ..codegen import portable
     from .worker import RunSpec
     if method == "ipopt":
@@ -62,18 +58,14 @@ def _runner(executor, system, graph, task, method, seed, scale, starts, jobs, de
     spec = RunSpec.make(payload["key"], task, method, seed, scale)
     if type(executor).__module__.startswith("distributed"):
         from .executors.cluster import DaskRunner
-        runner = DaskRunner(executor, payload, spec, indices, deadline, event, max_chunk=chunk)
-        runner.name = "dask"
-        return runner
+        return DaskRunner(executor, payload, spec, indices, deadline, event, max_chunk=chunk)
     from concurrent.futures import Executor
     if not isinstance(executor, Executor):
         raise ValueError(f"executor must be a distributed.Client or a concurrent.futures."
                          f"Executor, not {type(executor).__name__}")
     from .executors.futures import FuturesRunner
-    runner = FuturesRunner(executor, system, payload, spec, indices, deadline, event,
-                           max_chunk=chunk)
-    runner.name = type(executor).__name__
-    return runner
+    return FuturesRunner(executor, system, payload, spec, indices, deadline, event,
+                         max_chunk=chunk)
 
 
 # a new distinct solution is written out (``checkpoint``) at most this often, so that a

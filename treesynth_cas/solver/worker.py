@@ -33,7 +33,7 @@ class StartRunner:
     def __init__(self, system, task, method: str, seed: int, scale: float, graph=None):
         os.environ.setdefault("OMP_NUM_THREADS", "1")
         self.system, self.seed, self.scale = system, seed, scale
-        self.problem = Problem(system, task, graph, c_loop=method in ("lm", "oriented", "staged"))
+        self.problem = Problem(system, task, graph)
         self.method = local_method(method)
 
     def candidates(self, x0) -> list:

@@ -7,7 +7,9 @@ A runner is made for one run from ``run_one`` (a start index -> its result, see
 * ``drain()``: after an interruption, the results the running work finished;
 * ``close()``: stop its workers (never leaving one running for this run);
 * ``cpu``: CPU seconds its workers spent, beyond this process's own;
-* ``workers``: how many workers it runs on now.
+* ``workers``: how many workers it runs on now;
+* ``name``: where the starts ran (``serial``, ``processes``, ``dask``, an executor's class),
+  recorded in the solutions file.
 
 They know nothing of kinematics.  The result of a run depends only on the seed and
 the list of starts, never on the runner (tests/test_executors.py).

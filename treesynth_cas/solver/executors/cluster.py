@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import signal
 import threading
-import time
 import uuid
 
 from ..worker import STOP_POLL, run_chunk
@@ -92,6 +91,8 @@ class _Stop:
 class DaskRunner(FuturesRunner):
     """Chunks of ``indices`` as tasks of a ``distributed.Client``; see :mod:`.base`."""
 
+    name = "dask"
+
     def __init__(self, client, payload, spec, indices, deadline, on_event=None,
                  max_chunk: int = 32):
         distributed = _distributed()
@@ -141,21 +142,13 @@ class DaskRunner(FuturesRunner):
         except Exception:       # noqa: BLE001 -- the scheduler is gone: nothing to tell
             pass
 
-    def drain(self) -> list:
-        """What the running chunks finished: the run's Event tells them to hand over
-        (they look every STOP_POLL s), and they are waited for at most GRACE + that."""
-        self._ask_to_stop()
-        out = []
-        end = time.monotonic() + GRACE + STOP_POLL
-        while self.pending and time.monotonic() < end:
-            for fut in self._wait(max(0.0, end - time.monotonic())):
-                try:
-                    results = self._take(fut)
-                except Exception:       # noqa: BLE001 -- nothing more to take
-                    results = None
-                if results:
-                    out.append(results)
-        return out
+    # the running chunks hear of the end through the Event, which they look at every
+    # STOP_POLL s; a queued chunk starts, sees it at once and hands over nothing (a Dask
+    # future cannot tell queued from running, and cancelling a running one loses it)
+    drain_seconds = GRACE + STOP_POLL
+
+    def _drop_queued(self):
+        pass
 
     def close(self) -> None:
         self._ask_to_stop()

@@ -45,6 +45,11 @@ class FuturesRunner:
         # first of many that concurrent.futures and Dask futures both offer
         self.finished = queue.SimpleQueue()
 
+    @property
+    def name(self) -> str:
+        """Where the starts ran, for the record: the executor's class."""
+        return type(self.executor).__name__
+
     def _wall_deadline(self):
         if self.deadline is None:
             return None
@@ -142,19 +147,27 @@ class FuturesRunner:
     def _ask_to_stop(self):
         self._flag.set()
 
-    def drain(self) -> list:
-        """What the running chunks finished, asked for at once and waited for at most
-        GRACE seconds; chunks not yet started are dropped."""
-        self._ask_to_stop()
+    # how long drain() waits for the running chunks to hand over
+    drain_seconds = GRACE
+
+    def _drop_queued(self):
+        """Cancel the chunks not yet started (a concurrent.futures future that has
+        started cannot be cancelled, so only those go)."""
         for fut in list(self.pending):
             if fut.cancel():
                 del self.pending[fut]
-        out, end = [], time.monotonic() + GRACE
+
+    def drain(self) -> list:
+        """What the running chunks finished, asked for at once and waited for at most
+        ``drain_seconds``; chunks not yet started are dropped."""
+        self._ask_to_stop()
+        self._drop_queued()
+        out, end = [], time.monotonic() + self.drain_seconds
         while self.pending and time.monotonic() < end:
             for fut in self._wait(max(0.0, end - time.monotonic())):
                 try:
                     results = self._take(fut)
-                except (WorkersDied, Exception):    # noqa: BLE001 -- nothing more to take
+                except Exception:       # noqa: BLE001 -- a dead worker: nothing more to take
                     results = None
                 if results:
                     out.append(results)

@@ -78,6 +78,8 @@ class ProcessPool:
     the running chunks had finished; :meth:`close` stops the workers.  ``cpu`` adds up
     the workers' CPU seconds."""
 
+    name = "processes"
+
     def __init__(self, run_one, indices, jobs: int, deadline, initializer, initargs,
                  on_event=None, max_chunk: int = 32):
         self.run_one, self.queue, self.jobs, self.deadline = run_one, deque(indices), jobs, deadline

@@ -8,6 +8,8 @@ from ... import interrupt
 class Serial:
     """Run the starts in this process, one ``[result]`` after each start."""
 
+    name = "serial"
+
     def __init__(self, run_one, indices, initializer, initargs):
         self.run_one, self.indices = run_one, indices
         self.initializer, self.initargs = initializer, initargs
