@@ -101,7 +101,7 @@ def hand(seed=0, gammas=(0.5, 1.0)):
             return T.ravel()
 
         t1 = time.perf_counter()
-        z = track(cs, y, task_at, gamma, time_limit=600)
+        z = track(cs, y, task_at, gamma)
         rows.append({"gamma": gamma, "real_path_arrives": real_path, "complex_path_arrives": z is not None,
                      "max_abs_imaginary_part": None if z is None else float(f"{np.abs(z.imag).max():.3g}"),
                      "seconds": round(time.perf_counter() - t1, 1)})

@@ -83,18 +83,38 @@ def test_staged_finds_table_5_solutions():
     assert all(sol.residual <= 1e-10 for sol in out.solutions)
 
 
-def test_staged_start_reports_how_far_it_went():
+@pytest.fixture(scope="module")
+def table5_start():
+    """One staged start on the Table 5 task: (system, task, x0, roots, its report)."""
     t = builtin_task()
     s, _ = prepare(compile(t.topology), "staged")
     task = s.task_vector(t.poses)
     problem = Problem(s, task)
-    found = staged(problem, initial_point(s, 0, 3, 0.25 * task_scale(t.poses)))
-    stages = problem.memo("stages", None)
-    assert stages.last_run["positions_reached"] == s.m
+    x0 = initial_point(s, 0, 3, 0.25 * task_scale(t.poses))
+    found = staged(problem, x0)
+    return s, task, x0, found, dict(problem.memo("stages", None).last_run)
+
+
+def test_staged_start_reports_how_far_it_went(table5_start):
+    s, task, _, found, last_run = table5_start
+    assert last_run["positions_reached"] == s.m
     # roots to the local tolerance, which Newton polishes to a verified solution
     assert found and all(np.abs(r).max() < 1e-8 for _, r in found)
-    assert all(verified(problem, x, r) is not None for x, r in found)
-    assert stages.last_run["roots"] == len(found)
+    assert all(verified(Problem(s, task), x, r) is not None for x, r in found)
+    assert last_run["roots"] == len(found)
+
+
+def test_a_staged_start_does_not_depend_on_the_clock(table5_start, monkeypatch):
+    """(seed, start) alone fixes a start's roots: the same start with a clock that jumps
+    an hour at every reading (a very slow or busy machine) gives the same roots, bit for bit."""
+    import time as _time
+    s, task, x0, first, _ = table5_start
+    real, hours = _time.perf_counter, iter(range(1, 10 ** 9))
+    monkeypatch.setattr(_time, "perf_counter", lambda: real() + 3600.0 * next(hours))
+    again = staged(Problem(s, task), x0)
+    assert len(first) == len(again) >= 1
+    for (x, r), (y, q) in zip(first, again):
+        assert np.array_equal(x, y) and np.array_equal(r, q)
 
 
 def test_the_last_stage_sweep_brackets_solutions_of_table_5():
@@ -119,3 +139,4 @@ def test_the_last_stage_sweep_brackets_solutions_of_table_5():
             assert smallest <= abs(r[omit])
             solved += sum(np.abs(st.newton(w)[1]).max() < 1e-12 for w in brackets)
     assert solved >= 1
+

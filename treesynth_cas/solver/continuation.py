@@ -16,7 +16,7 @@ import numpy as np
 from .. import dualquat as dq
 from .tracking import blend, follow
 
-MAX_STEPS, TIME_LIMIT = 4000, 120.0
+MAX_STEPS = 4000
 
 
 def continuation(problem, xA) -> list:
@@ -49,7 +49,7 @@ def continuation(problem, xA) -> list:
         return None, it
 
     x, t = follow(np.array(xA, dtype=float), correct, step=1e-3, max_step=0.05, min_step=1e-9,
-                  grow=1.5, fast=1, slow_grow=1.1, time_limit=TIME_LIMIT, max_steps=MAX_STEPS)
+                  grow=1.5, fast=1, slow_grow=1.1, max_steps=MAX_STEPS)
     if t < 1.0:
         return [(x, np.full(1, np.inf))]
     return [(x, problem.r(x))]

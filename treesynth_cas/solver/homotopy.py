@@ -190,7 +190,7 @@ class ComplexSystem:
         return F, d[:self.n] + 1j * d[self.n:]
 
 
-def track(cs: ComplexSystem, x0: np.ndarray, task_at, gamma: float, time_limit: float = 60.0,
+def track(cs: ComplexSystem, x0: np.ndarray, task_at, gamma: float,
           max_steps: int = 3000, tol: float = 1e-10):
     """Follow the root from real x0 at t = 0 to t = 1 along t(s) = s + i gamma s (1 - s);
     ``task_at(t)`` gives the (complex) task vector.  Returns the complex root at t = 1
@@ -214,5 +214,5 @@ def track(cs: ComplexSystem, x0: np.ndarray, task_at, gamma: float, time_limit: 
         return None, it
 
     z, s = follow(np.asarray(x0, dtype=complex), correct, step=0.02, max_step=0.1, min_step=1e-8,
-                  grow=1.5, fast=2, time_limit=time_limit, max_steps=max_steps)
+                  grow=1.5, fast=2, max_steps=max_steps)
     return z if s >= 1.0 else None

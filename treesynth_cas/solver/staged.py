@@ -144,10 +144,10 @@ class Stages:
         T[:, k - 1] = blend(start, self.target[:, k - 1], t)
         return T.ravel()
 
-    def track(self, x, k: int, time_limit: float = 60.0, max_steps: int = 2000, omit=None):
+    def track(self, x, k: int, max_steps: int = 2000, omit=None):
         """Move position k's poses from the mechanism's own to the target's (row
         ``omit`` left out); the mechanism at the end, or None where the path is lost
-        (a fold, a singular point, the time limit)."""
+        (a fold, a singular point, ``max_steps`` steps)."""
         rows, cols, solve = self.solver(k, omit)
         Q = np.asarray(self.system.fk(x)).reshape(8, self.n_ee, self.m - 1)
         start = np.array([dq.dqmul(Q[:, i, k - 2], self.target[i, 0]) for i in range(self.n_ee)])
@@ -173,7 +173,7 @@ class Stages:
             return None, it
 
         x, t = follow(x, correct, step=0.05, max_step=0.25, min_step=1e-7, grow=1.6, fast=2,
-                      time_limit=time_limit, max_steps=max_steps)
+                      max_steps=max_steps)
         return x if t >= 1.0 else None
 
     def walk(self, x, k: int, rng, length: float = WALK_LENGTH, step: float = 0.1):
@@ -231,8 +231,7 @@ class Stages:
             x, r = xn, rn
         return x, r
 
-    def sweep(self, x, omit: int, direction: int, max_steps: int = SWEEP_STEPS,
-              time_limit: float = 60.0):
+    def sweep(self, x, omit: int, direction: int, max_steps: int = SWEEP_STEPS):
         """Follow the curve on which every active row but ``omit`` vanishes; returns
         the points where row ``omit`` changes sign (interpolated between the two
         sides) and the point where it is smallest."""
@@ -247,11 +246,9 @@ class Stages:
         seed = np.random.default_rng(omit).normal(size=len(cols))
         tau = np.asarray(bordered(J, zeros, seed / np.linalg.norm(seed), 1.0)).ravel()
         tau *= direction / np.linalg.norm(tau)
-        brackets, best, h, t0 = [], (abs(rho), x), SWEEP_STEP / 4, time.perf_counter()
+        brackets, best, h = [], (abs(rho), x), SWEEP_STEP / 4
         origin = x
         for step in range(max_steps):
-            if time.perf_counter() - t0 > time_limit:
-                break
             interrupt.check()
             ok = False
             while h > 1e-6 and not ok:
@@ -289,14 +286,13 @@ class Stages:
             h = min(h * (1.5 if it <= 2 else 1.0), SWEEP_STEP)
         return brackets, best
 
-    def run(self, x0, time_limit: float = 300.0) -> list:
+    def run(self, x0) -> list:
         """One start, stage by stage: a list of (x, residual of all rows), empty if the
-        start failed."""
+        start failed.  Every bound is a count (tries, steps, attempts), none a time, so
+        that a start gives the same roots on any machine and under any load; the run's
+        deadline ends it through :func:`~treesynth_cas.interrupt.check`."""
         rng = np.random.default_rng(zlib.crc32(np.ascontiguousarray(x0).tobytes()))
         x, t0 = np.array(x0, dtype=float), time.perf_counter()
-
-        def left():
-            return max(1.0, time_limit - (time.perf_counter() - t0))
 
         attempts = []
 
@@ -310,8 +306,8 @@ class Stages:
             z = None
             for _ in range(STAGE_TRIES):
                 y, _ = self.fit(x, k, rng)
-                z = self.track(y, k, time_limit=left())
-                if z is not None or time.perf_counter() - t0 > time_limit:
+                z = self.track(y, k)
+                if z is not None:
                     break
             if z is None:
                 return done(k - 1, [])
@@ -322,7 +318,7 @@ class Stages:
         for omit in (self.rotation_rows() or [None])[:STAGE_TRIES]:
             y, _ = self.fit(x, self.m, rng)
             fallback = y if fallback is None else fallback
-            z = self.track(y, self.m, time_limit=left(), omit=omit)
+            z = self.track(y, self.m, omit=omit)
             if z is None:
                 continue
             if omit is None:
@@ -330,7 +326,7 @@ class Stages:
             reached = self.m
             found, best = [], (np.inf, z)
             for direction in (1, -1):
-                brackets, b = self.sweep(z, omit, direction, time_limit=left() / 2)
+                brackets, b = self.sweep(z, omit, direction)
                 best = min(best, b, key=lambda p: p[0])
                 for w in brackets:
                     xs, r = self.newton(w)
@@ -349,8 +345,6 @@ class Stages:
         # than the stages before it
         best = None
         for attempt in range(FINAL_TRIES):
-            if attempt and time.perf_counter() - t0 > time_limit:
-                break
             xs, r = self.final_attempt(x, rng, fallback if attempt == 0 else None)
             e = float(np.max(np.abs(r))) if np.all(np.isfinite(r)) else np.inf
             attempts.append(e)

@@ -10,8 +10,6 @@ corrector.
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
 from .. import interrupt
@@ -32,7 +30,7 @@ def blend(start: np.ndarray, goal: np.ndarray, t) -> np.ndarray:
 
 def follow(x0, correct, step: float, max_step: float, min_step: float = 1e-8,
            grow: float = 1.5, fast: int = 2, slow_grow: float = 1.0,
-           time_limit: float = 60.0, max_steps: int = 3000):
+           max_steps: int = 3000):
     """Follow a root from ``x0`` at s = 0 to s = 1.
 
     ``correct(x_predicted, s) -> (x, iterations)`` returns the corrected root, or
@@ -40,11 +38,14 @@ def follow(x0, correct, step: float, max_step: float, min_step: float = 1e-8,
     through the last two roots; the step grows by ``grow`` after a corrector of at most
     ``fast`` iterations (``slow_grow`` otherwise) and halves after a failure.
     Returns ``(x, s)``: the root at s = 1, or the last one with the s it reached.
+
+    Bounded by a count of steps, never by the clock, so that a path ends where it ends
+    on any machine (a start's result depends only on (seed, start)); the run's own
+    deadline stops it through :func:`~treesynth_cas.interrupt.check`.
     """
     x, s, ds, x_prev, ds_prev = x0, 0.0, step, None, None
-    t0 = time.perf_counter()
     for _ in range(max_steps):
-        if s >= 1.0 or time.perf_counter() - t0 > time_limit:
+        if s >= 1.0:
             break
         interrupt.check()
         s1 = min(1.0, s + ds)
