@@ -108,7 +108,9 @@ def content_hash(system, command: list) -> str:
 # what the generated files are made from: a cached system whose manifest records the
 # same hash of these sources is loaded without building its CasADi graph again
 _SOURCES = ("equations.py", "normalize.py", "dualquat.py", "joints.py", "algebra.py",
-            "topology.py", "parse.py", "codegen.py", "solver/c/lm.c")
+            "topology.py", "parse.py", "codegen.py", "solver/c/lm.c",
+            "constraints/__init__.py", "constraints/spec.py", "constraints/plan.py",
+            "constraints/rows.py", "constraints/place.py")
 
 
 def source_hash(name: str, topology: str, m: int, command: list) -> str:
@@ -258,6 +260,8 @@ def generate(system, directory, cflags=DEFAULT_CFLAGS, cc: str = None, force: bo
         "r_names": L.r_names,
         "rows_per_position": L.rows_per_position,
         "normalization": L.normalization,
+        "constraints": L.constraints,
+        "projections": L.projections,
     }
     write_json(mpath, manifest)
     return Build(d, manifest, False)
@@ -379,8 +383,15 @@ def _manifest_layout(man: dict):
     from .topology import parse as parse_topology
     t = parse_topology(man["topology"])
     rows = man.get("rows_per_position")
+    plan = None
+    if man.get("constraints"):
+        from .constraints import load_list, resolve
+        plan = resolve(load_list(man["constraints"], "manifest"), t)
+    projections = man.get("projections") or None
+    if plan and projections is None:
+        projections = [None] * len(t.end_effectors)
     return t, _layout(t, man["m"], rows if isinstance(rows, list) else None,
-                      man.get("normalization") or [])
+                      man.get("normalization") or [], plan=plan, projections=projections)
 
 
 def _serialized(path: Path, man: dict):

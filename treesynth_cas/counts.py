@@ -74,19 +74,22 @@ class Counts:
     nRj: int
     joints: int              # sum of joint freedoms, the paper's sum f_k
     locus: tuple = ()        # the locus space of each end-effector's path
+    c: int = 0               # independent design constraints (Eq. 29): ns - the constrained rank
+    cR: int = 0              # the same for the rotation part (nRs - its constrained rank)
 
     @property
     def m(self):
-        return positions(self.ns, self.d, self.nj)
+        """Eq. 42 with Eq. 29's c: ``(m - 1) nj + ns = (m - 1) d + c``."""
+        return positions(self.ns - self.c, self.d, self.nj)
 
     @property
     def mR(self):
         # no rotation in the locus space: one orientation is all there is (Table 2, P and PP)
-        return sp.Integer(1) if self.dR == 0 else positions(self.nRs, self.dR, self.nRj)
+        return sp.Integer(1) if self.dR == 0 else positions(self.nRs - self.cR, self.dR, self.nRj)
 
     @property
     def mT(self):
-        return positions(self.ns, self.dT, self.nj)
+        return positions(self.ns - self.c, self.dT, self.nj)
 
     @property
     def r(self) -> int:
@@ -100,9 +103,9 @@ class Counts:
         return INF if m == INF else (m - 1) * self.nj + self.ns
 
     def nf(self, m=None):
-        """Independent equations ``(m - 1) d + c`` (Eq. 29, 41), c = 0."""
+        """Independent equations ``(m - 1) d + c`` (Eq. 29, 41)."""
         m = self.m if m is None else m
-        return INF if m == INF else (m - 1) * self.d
+        return INF if m == INF else (m - 1) * self.d + self.c
 
     @property
     def L(self) -> str:
@@ -113,7 +116,7 @@ class Counts:
         return {"ns": self.ns, "nj": self.nj, "d": self.d, "dR": self.dR, "dT": self.dT,
                 "nRs": self.nRs, "nRj": self.nRj, "m": fmt(self.m), "mR": fmt(self.mR),
                 "mT": fmt(self.mT), "joints": self.joints, "r": self.r, "L": self.L,
-                "nx": fmt(self.nx()), "nf": fmt(self.nf())}
+                "nx": fmt(self.nx()), "nf": fmt(self.nf()), "c": self.c, "cR": self.cR}
 
 
 # -- derivations ---------------------------------------------------------------------
@@ -138,28 +141,58 @@ def clear_caches() -> None:
     locus_space.cache_clear()
 
 
-def tree_ranks(t: Topology) -> RankCounts:
-    key = _sorted_text(t.shape)
+def tree_ranks(t: Topology, plan=None) -> RankCounts:
+    """Exact ranks of a tree, with the design constraints of ``plan`` in force."""
+    # constraints name joints, so a constrained tree is keyed by its own text
+    key = _sorted_text(t.shape) if not plan else (format_topology(t), plan.key)
     if key not in _RANKS:
-        _RANKS[key] = rank_counts(t)
+        _RANKS[key] = rank_counts(t, plan=plan)
     return _RANKS[key]
 
 
-def _locus(t: Topology) -> tuple:
-    return tuple(locus_space(_path_letters(ee)) for ee in t.end_effectors)
+def path_plan(ee, plan):
+    """The constraints among the joints of one end-effector's path, or None."""
+    if not plan:
+        return None
+    sub = plan.restricted({j.name: j.name for j in ee.joints})
+    return sub if sub else None
 
 
-def counts_from(t: Topology, ranks: RankCounts) -> Counts:
-    loci = _locus(t)
-    return Counts(ns=ranks.ns, nj=ranks.nj, d=sum(s.d for s in loci),
+def path_locus(ee, plan=None):
+    """(locus space of a path, a basis of it or None): by joint types (Eq. 12) where no
+    constraint binds the path's joints, else of the placements that satisfy them."""
+    sub = path_plan(ee, plan)
+    if sub is None:
+        return locus_space(_path_letters(ee)), None
+    key = ("locus", tuple((j.name, j.type) for j in ee.joints), sub.key)
+    if key not in _RANKS:
+        from .algebra import placed_locus
+        _RANKS[key] = placed_locus(ee.joints, sub)
+    return _RANKS[key]
+
+
+def _locus(t: Topology, plan=None) -> tuple:
+    return tuple(path_locus(ee, plan)[0] for ee in t.end_effectors)
+
+
+def counts_from(t: Topology, ranks: RankCounts, plan=None, free: RankCounts = None) -> Counts:
+    """Counts from ranks; with constraints, ``free`` holds the ranks without them, so
+    that ns is the paper's (every structural parameter) and c what the constraints take."""
+    loci = _locus(t, plan)
+    free = free or ranks
+    return Counts(ns=free.ns, nj=ranks.nj, d=sum(s.d for s in loci),
                   dR=sum(s.dR for s in loci), dT=sum(s.dT for s in loci),
-                  nRs=ranks.nRs, nRj=ranks.nRj,
-                  joints=sum(JOINTS[j.type].freedoms for j in t.joints), locus=loci)
+                  nRs=free.nRs, nRj=ranks.nRj,
+                  joints=sum(JOINTS[j.type].freedoms for j in t.joints), locus=loci,
+                  c=free.ns - ranks.ns, cR=free.nRs - ranks.nRs)
 
 
-def tree_counts(t: Topology) -> Counts:
-    """Rank-derived counts of a whole rooted tree (or serial chain)."""
-    return counts_from(t, tree_ranks(t))
+def tree_counts(t: Topology, plan=None) -> Counts:
+    """Rank-derived counts of a whole rooted tree (or serial chain), with the design
+    constraints of ``plan`` (:func:`treesynth_cas.constraints.resolve`) in force."""
+    if not plan:
+        return counts_from(t, tree_ranks(t))
+    return counts_from(t, tree_ranks(t, plan), plan, tree_ranks(t))
 
 
 @lru_cache(maxsize=None)
@@ -182,13 +215,16 @@ def edge_vectors(t: Topology) -> dict:
             "DnT_ee": [s.dT for s in loci], "Dn_c": [0 for _ in loci]}
 
 
-def per_edge_counts(t: Topology) -> Counts:
-    """Eqs. 40-43 with the paper's vectors (:func:`edge_vectors`)."""
+def per_edge_counts(t: Topology, c: Counts = None) -> Counts:
+    """Eqs. 40-43 with the paper's vectors (:func:`edge_vectors`); the design
+    constraints enter as Eq. 41's D^n_c, the c of the ranks (``c``: the tree's counts)."""
     D = edge_vectors(t)
-    return Counts(ns=sum(D["De_s"]), nj=sum(D["De_j"]), d=sum(D["Dn_ee"]),
-                  dR=sum(D["DnR_ee"]), dT=sum(D["DnT_ee"]), nRs=sum(D["DeR_s"]),
+    loci = c.locus if c is not None else _locus(t)
+    return Counts(ns=sum(D["De_s"]), nj=sum(D["De_j"]), d=sum(s.d for s in loci),
+                  dR=sum(s.dR for s in loci), dT=sum(s.dT for s in loci), nRs=sum(D["DeR_s"]),
                   nRj=sum(D["DeR_j"]),
-                  joints=sum(JOINTS[j.type].freedoms for j in t.joints), locus=_locus(t))
+                  joints=sum(JOINTS[j.type].freedoms for j in t.joints), locus=loci,
+                  c=c.c if c is not None else 0, cR=c.cR if c is not None else 0)
 
 
 # -- edges: Eqs. 22, 25, 26 ------------------------------------------------------------
@@ -339,29 +375,39 @@ def _scenario(c: Counts):
 MAX_ANALYZED_END_EFFECTORS = 10
 
 
-def analyze(topology) -> Analysis:
+def analyze(topology, plan=None) -> Analysis:
     """Counts, edge conditions, every subgraph of every rooting, and the verdict
-    of Definition 8.3 for a topology (text or :class:`Topology`)."""
+    of Definition 8.3 for a topology (text or :class:`Topology`), with the design
+    constraints of ``plan`` in force (each subgraph keeps those among its joints)."""
     t = parse_topology(topology) if isinstance(topology, str) else topology
     if t.b > MAX_ANALYZED_END_EFFECTORS:
         raise ValueError(f"{t} has {t.b} end-effectors: the analysis of every subgraph of "
                          f"every rooting ({(t.b + 1) * 2 ** t.b} of them) is done for at most "
                          f"{MAX_ANALYZED_END_EFFECTORS}; `treesynth compile` still derives the "
                          "whole tree's m")
-    counts, per_edge = tree_counts(t), per_edge_counts(t)
+    counts = tree_counts(t, plan)
+    per_edge = per_edge_counts(t, counts)
     edges = [edge_report(e.name, "".join(j.type for j in e.joints)) for e in t.edges]
     messages = [e.message for e in edges if e.message]
+    if plan:
+        messages += constraint_messages(t, plan, counts)
 
     by_terminals: dict = {}
     reports = []
     roots = [t.root_origin] + [ee.name for ee in t.end_effectors]
     for root in roots:
         for sg in t.rooted_subgraphs(root):
+            sub = None
+            if plan:
+                sub = plan.restricted({j.origin[0] if j.origin else j.name: j.name
+                                       for j in sg.topology.joints})
             if sg.terminals not in by_terminals:
-                by_terminals[sg.terminals] = tree_ranks(sg.topology)
+                by_terminals[sg.terminals] = (counts_from(sg.topology, tree_ranks(sg.topology, sub),
+                                                          sub, tree_ranks(sg.topology))
+                                              if sub else tree_counts(sg.topology))
+            sc = by_terminals[sg.terminals]
             reports.append(SubgraphReport(root, sg.end_effectors, format_topology(sg.topology),
-                                          counts_from(sg.topology, by_terminals[sg.terminals]),
-                                          per_edge_counts(sg.topology)))
+                                          sc, per_edge_counts(sg.topology, sc)))
     if t.out_degree(t.root) > 1:
         messages.append("the base has several edges: subgraphs that would hold the base "
                         "inside them, rooted at an end-effector, cannot be written and are left out")
@@ -403,12 +449,41 @@ def analyze(topology) -> Analysis:
             f"nRj {per_edge.nRj}); the ranks decide")
     if in_Qplus(m) and m.is_integer and m >= 2:
         # Section 6.3: the equations counted by Eq. 42 need not be independent
-        got, want = rank_at(t, int(m) - 1), counts.ns + (int(m) - 1) * counts.nj
+        got = rank_at(t, int(m) - 1, plan=plan)
+        want = counts.ns - counts.c + (int(m) - 1) * counts.nj
         if got < want:
             solvable = False
             messages.append(f"degenerate at m = {fmt(m)} (Section 6.3): the design equations at "
-                            f"{fmt(m)} positions have rank {got}, not ns + (m - 1) nj = {want}, "
+                            f"{fmt(m)} positions have rank {got}, not ns - c + (m - 1) nj = {want}, "
                             "so their solutions come in families")
     scenario, rotating_positions = _scenario(counts)
     return Analysis(t, counts, per_edge, edges, reports, solvable, scenario,
                     rotating_positions, messages)
+
+
+def constraint_messages(t: Topology, plan, counts: Counts) -> list:
+    """What the design constraints do to the counts: c, and every path whose locus
+    space they shrink (its rows per position), or whose mechanisms each move in a
+    smaller subgroup that turns with the structure (the counts cannot use it)."""
+    out = [f"design constraints: {'; '.join(c.text for c in plan.items)}: c = {counts.c} "
+           f"independent equations (Eq. 29; cR = {counts.cR} on the rotations)"]
+    from .algebra import LocusSpace, closure, placed_twists
+    import random
+    for ee, L in zip(t.end_effectors, counts.locus):
+        sub = path_plan(ee, plan)
+        if sub is None:
+            continue
+        free = locus_space(_path_letters(ee))
+        if L.d < free.d:
+            out.append(f"path {ee.name}: the constraints make its locus space {L.name} "
+                       f"(d = {L.d}, was {free.name}): {L.d} design equations per position, "
+                       "and its poses must move within it")
+            continue
+        one = closure(placed_twists(ee.joints, sub, random.Random(3)))
+        own = LocusSpace(len(one), 0, 0)
+        if own.d < L.d and own.d >= 3:
+            out.append(f"path {ee.name}: each of its mechanisms moves in a {own.d}-dimensional "
+                       "subgroup that turns with its structure (e.g. axes parallel to one "
+                       "another but to no given direction); the counts take every placement "
+                       f"(d = {L.d}); a direction or a point fixes it")
+    return out

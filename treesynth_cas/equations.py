@@ -17,6 +17,7 @@ MX; the Jacobian is CasADi's exact sparse Jacobian of that graph.
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -50,7 +51,7 @@ class Layout:
     n_structural: int
     n_q: int                 # values per position, all joints
     end_effectors: list
-    rows_per_position: list  # design rows per end-effector and position (6, or 3 for R3)
+    rows_per_position: list  # design rows per end-effector and position (6; fewer: R3, SE(2), ...)
     x_names: list = field(default_factory=list)
     task_names: list = field(default_factory=list)
     r_names: list = field(default_factory=list)
@@ -58,6 +59,23 @@ class Layout:
     r_position: list = field(default_factory=list)   # k of each row of r, 0 if structural
     # rows that remove a gauge (:mod:`treesynth_cas.normalize`), after the joints' own
     normalization: list = field(default_factory=list)
+    # design constraints (:mod:`treesynth_cas.constraints`), as their task-file objects
+    constraints: list = field(default_factory=list)
+    # per end-effector: None (the six components of the residual) or the rows that read
+    # it on a smaller locus space (:func:`treesynth_cas.algebra.row_basis`), 6-vectors
+    projections: list = field(default_factory=list)
+    aux: list = field(default_factory=list)          # (name, start, size): constraints' unknowns
+    sign_groups: list = field(default_factory=list)  # joints whose lines turn over together
+    dropped: list = field(default_factory=list)      # (joint, "unit" | "moment") rows replaced
+
+    def rotational(self, i: int) -> list:
+        """For each design row of one position of end-effector ``i``: does it read the
+        rotation part of the residual (the ``oriented`` method's first stage)?"""
+        P = self.projections[i] if self.projections else None
+        if P is None:
+            return [True] * 3 + [False] * 3 if self.rows_per_position[i] == 6 else \
+                [False] * self.rows_per_position[i]
+        return [any(abs(c) > 0 for c in row[:3]) for row in P]
 
     @property
     def n_x(self) -> int:
@@ -81,12 +99,32 @@ class Layout:
         return by_name[joint]
 
 
-def _layout(t: Topology, m: int, rows: list = None, normalization: list = ()) -> Layout:
+COMPONENTS = ("x", "y", "z", "dx", "dy", "dz")
+
+
+def _row_names(P) -> list:
+    """Names of the design rows of one position: the residual's components where a row
+    reads one of them alone, else ``L0``, ``L1``, ... (a row of the locus basis)."""
+    if P is None:
+        return list(COMPONENTS)
+    out = []
+    for i, row in enumerate(P):
+        nz = [k for k, c in enumerate(row) if c != 0]
+        out.append(COMPONENTS[nz[0]] if len(nz) == 1 and row[nz[0]] == 1 else f"L{i}")
+    return out
+
+
+def _layout(t: Topology, m: int, rows: list = None, normalization: list = (),
+            plan=None, projections: list = None) -> Layout:
     """Where every scalar of x, task and r sits.  ``rows``: design rows per position of
     each end-effector (6, or 3 for a path whose locus space has no rotation: R3
     paths); derived from the locus space when not given (a loaded manifest gives
     them, so that loading a cached system needs no sympy).  ``normalization``: the
-    gauge-removing rows, named after the joints' structural constraints."""
+    gauge-removing rows, named after the joints' structural constraints.  ``plan``:
+    design constraints (:func:`treesynth_cas.constraints.resolve`), whose rows come
+    after the joints' own, whose common points are unknowns after the joints', and
+    whose locus spaces (``projections``, derived when not given) set the design rows
+    of the paths they shrink."""
     blocks, start, q_off = [], 0, 0
     for j in t.joints:
         model = JOINTS[j.type].model
@@ -96,16 +134,37 @@ def _layout(t: Topology, m: int, rows: list = None, normalization: list = ()) ->
             start += size
         blocks.append(Block(j.name, j.type, tuple(structural), model.per_position, q_off))
         q_off += model.per_position
+    aux = []
+    for name, size in (plan.aux() if plan else []):
+        aux.append((name, start, size))
+        start += size
+    if projections is None:
+        projections = [None] * len(t.end_effectors)
+        if plan:
+            from .algebra import row_basis
+            from .counts import path_locus
+            for i, ee in enumerate(t.end_effectors):
+                space, basis = path_locus(ee, plan)
+                if basis is not None and space.d < 6:
+                    projections[i] = row_basis(basis)
     if rows is None:
         from .algebra import locus_space
-        rows = [6 if locus_space(frozenset(j.type for j in ee.joints)).dR else 3
-                for ee in t.end_effectors]
+        rows = [len(P) if P is not None else
+                (6 if locus_space(frozenset(j.type for j in ee.joints)).dR else 3)
+                for ee, P in zip(t.end_effectors, projections)]
     L = Layout(m, blocks, start, q_off, [ee.name for ee in t.end_effectors], rows,
-               normalization=[list(item) for item in normalization])
+               normalization=[list(item) for item in normalization],
+               constraints=plan.to_list() if plan else [],
+               projections=[None if P is None else [list(map(float, r)) for r in P]
+                            for P in projections] if any(P is not None for P in projections)
+               else [], aux=aux, sign_groups=plan.sign_groups() if plan else [])
+    L.__dict__["_plan"] = plan
     for b in blocks:
         for name, _, size in b.structural:
             L.x_names += [f"{b.joint}.{name}"] if size == 1 and name == "pitch" else \
                 [f"{b.joint}.{name}[{i}]" for i in range(size)]
+    for name, _, size in aux:
+        L.x_names += [f"{name}[{i}]" for i in range(size)]
     L.x_position = [0] * len(L.x_names) + [k for k in range(2, m + 1) for _ in range(q_off)]
     for k in range(2, m + 1):
         for b in blocks:
@@ -113,24 +172,79 @@ def _layout(t: Topology, m: int, rows: list = None, normalization: list = ()) ->
                           [f"{b.joint}.q{k}[{i}]" for i in range(b.per_position)])
     for ee in L.end_effectors:
         L.task_names += [f"{ee}.P{k}[{c}]" for k in range(1, m + 1) for c in range(8)]
-    comps = ["x", "y", "z", "dx", "dy", "dz"]
-    for ee, nrow in zip(L.end_effectors, rows):
-        use = comps if nrow == 6 else comps[3:]
+    for i, (ee, nrow) in enumerate(zip(L.end_effectors, rows)):
+        P = L.projections[i] if L.projections else None
+        use = _row_names(P) if P is not None else (list(COMPONENTS) if nrow == 6
+                                                     else list(COMPONENTS[3:]))
         L.r_names += [f"{ee}.k{k}.{c}" for k in range(2, m + 1) for c in use]
         L.r_position += [k for k in range(2, m + 1) for _ in use]
     # the constraints, counted on numbers: each model returns one expression per row
     zeros = [0.0] * L.n_structural
-    models = [(b, JOINTS[b.type].model) for b in blocks]
-    L.r_names += [f"{b.joint}.c{i}" for b, model in models
-                  for i in range(len(model.constraints(_unknowns(b, zeros))))]
-    L.r_names += gauge_names(L.normalization)
+    names, _ = _structural_rows(L, zeros)
+    L.dropped = [list(d) for d in sorted(_dropped(L))]
+    L.r_names += names
     L.r_position += [0] * (len(L.r_names) - len(L.r_position))
+    models = [(b, JOINTS[b.type].model) for b in blocks]
     per_k = [(b, i) for b, model in models
              for i in range(len(model.position_constraints(_unknowns(b, zeros),
                                                            [0.0] * b.per_position)))]
     L.r_names += [f"{b.joint}.k{k}.c{i}" for k in range(2, m + 1) for b, i in per_k]
     L.r_position += [k for k in range(2, m + 1) for _ in per_k]
     return L
+
+
+# the joints' own rows a design constraint can replace: index in model.constraints()
+_OWN_ROW = {"unit": 0, "moment": 1}
+
+
+def _axis_of(L: Layout, u):
+    """joint -> (s, s0 or None) on the structural unknowns ``u``."""
+    def axis_of(joint):
+        b = L.block(joint)
+        un = _unknowns(b, u)
+        key, partner, _ = JOINTS[b.type].model.lines[0]
+        return un[key], (un[partner] if partner else None)
+    return axis_of
+
+
+def _plan(L: Layout):
+    return L.__dict__.get("_plan")
+
+
+def _dropped(L: Layout) -> set:
+    plan = _plan(L)
+    if not plan:
+        return set()
+    from .constraints import rows
+    zeros = [0.0] * L.n_structural
+    aux = {name: zeros[start:start + size] for name, start, size in L.aux}
+    return rows(plan, _axis_of(L, zeros), aux)[1]
+
+
+def _structural_rows(L: Layout, u) -> tuple:
+    """(names, expressions) of the rows on the structural unknowns alone: each joint's
+    constraints but those a design constraint replaces, the design constraints (Eq.
+    29's c), the gauge-removing rows."""
+    names, out = [], []
+    plan = _plan(L)
+    drop = set()
+    design = []
+    if plan:
+        from .constraints import rows
+        aux = {name: [u[start + i] for i in range(size)] for name, start, size in L.aux}
+        design, drop = rows(plan, _axis_of(L, u), aux)
+    for b in L.blocks:
+        own = JOINTS[b.type].model.constraints(_unknowns(b, u))
+        skip = {_OWN_ROW[what] for joint, what in drop if joint == b.joint}
+        for i, e in enumerate(own):
+            if i not in skip:
+                names.append(f"{b.joint}.c{i}")
+                out.append(e)
+    names += [f"con: {name}" for name, _ in design]
+    out += [e for _, e in design]
+    names += gauge_names(L.normalization)
+    out += gauge_rows(L, u, L.normalization)
+    return names, out
 
 
 def _unknowns(block: Block, u) -> dict:
@@ -205,16 +319,34 @@ def _kernels(t: Topology, L: Layout, normalize: bool = False) -> list:
     """One kernel per end-effector; paths with the same joint types share one
     Function, so the generated C holds each distinct path once."""
     out, shared = [], {}
-    for ee, nrow in zip(t.end_effectors, L.rows_per_position):
+    for i, (ee, nrow) in enumerate(zip(t.end_effectors, L.rows_per_position)):
         u_index, q_rows, local = path_blocks(L, ee)
+        P = L.projections[i] if L.projections else None
         signature = "".join(b.type for b in local) + f"_{nrow}"
+        if P is not None:
+            signature += "_L" + hashlib.sha256(repr(P).encode()).hexdigest()[:8]
         if signature not in shared:
-            shared[signature] = _path_functions(local, nrow, signature, normalize)
+            shared[signature] = _path_functions(local, nrow, signature, normalize, P)
         out.append(_Kernel(ee.name, u_index, q_rows, nrow, *shared[signature]))
     return out
 
 
-def _path_functions(local: list, nrow: int, signature: str, normalize: bool) -> tuple:
+def project(r, P):
+    """The design rows of one position: the residual's six components ``r`` read by
+    the rows ``P`` of a locus basis (a component alone where a row is one), or all six."""
+    if P is None:
+        return list(r)
+    out = []
+    for row in P:
+        nz = [k for k, c in enumerate(row) if c != 0]
+        if len(nz) == 1 and row[nz[0]] == 1:
+            out.append(r[nz[0]])
+        else:
+            out.append(sum(row[k] * r[k] for k in nz))
+    return out
+
+
+def _path_functions(local: list, nrow: int, signature: str, normalize: bool, P=None) -> tuple:
     n_u = sum(size for b in local for _, _, size in b.structural)
     n_q = sum(b.per_position for b in local)
     u, q = ca.SX.sym("u", n_u), ca.SX.sym("q", n_q)
@@ -222,7 +354,7 @@ def _path_functions(local: list, nrow: int, signature: str, normalize: bool) -> 
     Q = _chain_motion(local, u, q, ca.cos, ca.sin, ca.sqrt if normalize else None)
     target = dq.dqmul([Pk[i] for i in range(8)], dq.dqconj([P1[i] for i in range(8)]))
     r = dq.vector_residual(Q, target)
-    r = ca.vertcat(*(r if nrow == 6 else r[3:]))
+    r = ca.vertcat(*(project(r, P) if P is not None else r if nrow == 6 else r[3:]))
     return (ca.Function(f"fk_{signature}", [u, q], [ca.vertcat(*Q)], ["u", "q"], ["Q"]),
             ca.Function(f"res_{signature}", [u, q, Pk, P1], [r], ["u", "q", "Pk", "P1"], ["r"]),
             ca.Function(f"jac_{signature}", [u, q, Pk, P1],
@@ -231,15 +363,15 @@ def _path_functions(local: list, nrow: int, signature: str, normalize: bool) -> 
 
 
 def constraint_rows(L: Layout, u, q) -> tuple:
-    """Every joint's constraints on the structural unknowns ``u`` and, at one position,
-    on its values ``q`` (any scalar type): two lists, in the layout's row order."""
-    c, cq = [], []
+    """Every joint's constraints, the design constraints and the gauge rows on the
+    structural unknowns ``u`` and, at one position, the joints' constraints on their
+    values ``q`` (any scalar type): two lists, in the layout's row order."""
+    cq = []
     for b in L.blocks:
         model = JOINTS[b.type].model
-        un = _unknowns(b, u)
-        c += model.constraints(un)
-        cq += model.position_constraints(un, [q[b.q_offset + i] for i in range(b.per_position)])
-    return c + gauge_rows(L, u, L.normalization), cq
+        cq += model.position_constraints(_unknowns(b, u),
+                                         [q[b.q_offset + i] for i in range(b.per_position)])
+    return _structural_rows(L, u)[1], cq
 
 
 def _constraints(L: Layout):
@@ -351,7 +483,33 @@ class DesignSystem:
             for k, v in enumerate(values, start=2):
                 for i in range(b.per_position):
                     x[L.q_index(b.joint, k, i)] = v[i]
+        return self.with_aux(x)
+
+    def with_aux(self, x) -> np.ndarray:
+        """x with the constraints' own unknowns (the common point of concurrent axes)
+        set from its lines: the point nearest to all of them."""
+        plan = _plan(self.layout)
+        if not plan or not self.layout.aux:
+            return x
+        from .constraints import nearest_point
+        x = np.array(x, dtype=float)
+        axis_of = _axis_of(self.layout, x)
+        where = {name: (start, size) for name, start, size in self.layout.aux}
+        for i, (members, p) in enumerate(plan.points):
+            if p is None:
+                lines = []
+                for j in members:
+                    sv, s0 = (np.asarray(v, dtype=float) for v in axis_of(j))
+                    n = np.linalg.norm(sv)
+                    lines.append((sv / n, s0 / n - (sv @ s0) / n ** 3 * sv))
+                start, size = where[f"point{i}"]
+                x[start:start + size] = nearest_point(lines)
         return x
+
+    @property
+    def constraints(self) -> list:
+        """The design constraints of the system, as task-file objects."""
+        return list(self.layout.constraints)
 
     def joints_of(self, x) -> dict:
         """Inverse of :meth:`x_vector`."""
@@ -390,20 +548,39 @@ class DesignSystem:
                             self.jacobian.expand(), self.fk.expand(), self.counts, self.name)
 
 
+def as_plan(constraints, t: Topology):
+    """A :class:`~treesynth_cas.constraints.Plan` from constraints given as a Plan,
+    :class:`~treesynth_cas.constraints.Constraint` objects, texts (``"parallel R4 R5"``)
+    or task-file objects; None when there are none."""
+    if not constraints:
+        return None
+    from . import constraints as cons
+    if isinstance(constraints, cons.Plan):
+        return constraints
+    items = [c if isinstance(c, cons.Constraint) else
+             cons.parse(c, f"constraint {i + 1}") if isinstance(c, str) else
+             cons.from_dict(c, f"constraint {i + 1}") for i, c in enumerate(constraints)]
+    return cons.resolve(items, t)
+
+
 def compile(topology, positions: int = None, name: str = None,
-            normalize: bool = False, normalization: list = None) -> DesignSystem:
+            normalize: bool = False, normalization: list = None,
+            constraints=None) -> DesignSystem:
     """Compile a topology into CasADi design equations at ``positions`` positions.
 
     ``positions`` defaults to the rank-derived m (Eq. 42) when it is an integer.  At
     that m a tree whose unknowns carry a gauge (a run of prismatic joints, ``TS``) gets
     the rows that remove it (:mod:`treesynth_cas.normalize`), chosen at a random
     feasible point, so that its system is square and its roots isolated; or give
-    ``normalization`` (as a manifest records it).
+    ``normalization`` (as a manifest records it).  ``constraints``: design constraints
+    between joint axes (:func:`as_plan`), whose rows join the system (Eq. 29's c) and
+    whose counts set m.
     """
     from .counts import fmt, tree_counts
 
     t = parse_topology(topology) if isinstance(topology, str) else topology
-    counts = tree_counts(t)
+    plan = as_plan(constraints, t)
+    counts = tree_counts(t, plan)
     if positions is None:
         m = counts.m
         if not (m.is_finite and m.is_integer and m >= 2):
@@ -413,10 +590,10 @@ def compile(topology, positions: int = None, name: str = None,
     if int(positions) != positions or positions < 2:
         raise ValueError(f"the number of positions must be an integer of at least 2, not {positions}")
     m = int(positions)
-    name = name or c_name(t, m)
+    name = name or c_name(t, m, plan)
     if normalization is None:
-        normalization = _normalization(t, m, counts, name)
-    L = _layout(t, m, normalization=normalization)
+        normalization = _normalization(t, m, counts, name, plan)
+    L = _layout(t, m, normalization=normalization, plan=plan)
     kernels = _kernels(t, L, normalize)
     cons, pcons = _constraints(L)
 
@@ -479,30 +656,31 @@ def gauge_of(L: Layout, counts) -> tuple:
             L.n_structural - structural_rows - counts.ns)
 
 
-def _normalization(t, m: int, counts, name: str) -> list:
+def _normalization(t, m: int, counts, name: str, plan=None) -> list:
     """The gauge-removing rows of ``t`` at ``m``: none unless m is the topology's own and
     the system without them is wide by a gauge."""
     if not (counts.m.is_finite and counts.m == m):
         return []
-    gauge, structural = gauge_of(_layout(t, m), counts)
+    gauge, structural = gauge_of(_layout(t, m, plan=plan), counts)
     if gauge <= 0 or structural != gauge:
         return []       # none; or one in the joint values, which no row here removes
-    plain = compile(t, m, name=name, normalization=[])
+    plain = compile(t, m, name=name, normalization=[], constraints=plan)
     from .normalize import choose
     from .task import feasible_task
     x, poses = feasible_task(plain, seed=0)
     return choose(plain, x, plain.task_vector(poses))
 
 
-def c_name(topology, m: int) -> str:
+def c_name(topology, m: int, plan=None) -> str:
     """A C identifier for a topology at m positions, one-to-one with the canonical
     text: '-(' -> 'o', ',' -> 'c', ')' -> 'x' (``RR-(RR,R,R)``, 3 -> ``treesynth_RRoRRcRcRx_m3``).
     A long text keeps its first characters and a hash of the whole."""
-    import hashlib
-
     from .topology import format_topology
     text = format_topology(topology) if isinstance(topology, Topology) else topology
     enc = text.replace("-(", "o").replace("(", "o").replace(",", "c").replace(")", "x")
     if len(enc) > C_NAME_CHARS:
         enc = enc[:C_NAME_CHARS - 17] + "_" + hashlib.sha256(text.encode()).hexdigest()[:16]
+    if plan:
+        # constraints change the equations: their own name (and cache entry)
+        return f"treesynth_{enc}_m{m}_c" + hashlib.sha256(plan.key.encode()).hexdigest()[:10]
     return f"treesynth_{enc}_m{m}"

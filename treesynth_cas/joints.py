@@ -402,19 +402,35 @@ class JointType:
     n_coordinates: int
     place: Callable[[Sequence], list] = field(repr=False, compare=False)
     model: Model = field(repr=False, compare=False, default=None)
+    # what a design constraint can say of it (treesynth_cas.constraints): "line" (an axis
+    # with a position: R, H, C), "direction" (P: a direction only), None (several axes)
+    axis: str = None
 
     @property
     def freedoms(self) -> int:
         """Joint variables: one per primitive screw."""
         return len(self.primitives)
 
+    def place_axis(self, s, p, coords) -> list:
+        """The primitive screws of a one-axis joint on the line of direction ``s``
+        through ``p`` (None for a direction alone), the rest of its placement from
+        ``coords`` (the helical pitch): a placement whose axis is set by design
+        constraints (:func:`treesynth_cas.constraints.axes`)."""
+        z = 0 * coords[0]
+        s0 = dq.cross(p, s) if p is not None else (z, z, z)
+        return [Screw(kind, s, (z, z, z) if kind == "P" else s0,
+                      pitch=coords[5] if kind == "H" else None) for kind in self.primitives]
+
 
 JOINTS: dict = {j.letter: j for j in [
-    JointType("R", "revolute", ("R",), "a line", 5, _place_R, RevoluteModel()),
-    JointType("P", "prismatic", ("P",), "a direction", 2, _place_P, PrismaticModel()),
-    JointType("H", "helical", ("H",), "a line and a pitch", 6, _place_H, HelicalModel()),
+    JointType("R", "revolute", ("R",), "a line", 5, _place_R, RevoluteModel(),
+              "line"),
+    JointType("P", "prismatic", ("P",), "a direction", 2, _place_P, PrismaticModel(),
+              "direction"),
+    JointType("H", "helical", ("H",), "a line and a pitch", 6, _place_H, HelicalModel(),
+              "line"),
     JointType("C", "cylindrical", ("R", "P"), "an R and a P on one line", 5, _place_C,
-              CylindricalModel()),
+              CylindricalModel(), "line"),
     JointType("T", "universal (Hooke)", ("R", "R"),
               "two R axes meeting at right angles", 8, _place_T, UniversalModel()),
     JointType("E", "planar", ("P", "P", "R"),

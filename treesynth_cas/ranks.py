@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from fractions import Fraction
 
 import numpy as np
 
@@ -127,11 +128,22 @@ def _scale_free_rows(D, components, K: int, n: int) -> np.ndarray:
     return np.stack(rows, axis=1)
 
 
-def _design_jacobians(topology, K: int, rng: np.random.Generator, structure: np.ndarray):
+def _mod(x) -> int:
+    """A given number (a constraint's vector or point) as an element of GF(p): its exact
+    binary fraction."""
+    f = Fraction(x)
+    return f.numerator % PRIME * pow(f.denominator % PRIME, PRIME - 2, PRIME) % PRIME
+
+
+def _design_jacobians(topology, K: int, rng: np.random.Generator, structure: np.ndarray,
+                      plan=None):
     """Jacobians of all end-effector displacements at K configurations.
 
-    Returns (full rows (K, 7b, n), rotation rows (K, 3b, n)); the columns are the
-    structural coordinates first, then the joint values.
+    Returns (full rows (K, 7b, n), rotation rows (K, 3b, n), the gradients of the
+    constraint rows the placement leaves (rows, n_c) -- angles and distances,
+    :func:`treesynth_cas.constraints.implicit_rows`); the columns are the structural
+    coordinates first, then the joint values.  With ``plan`` the joints are placed by
+    :func:`treesynth_cas.constraints.axes`, so the point satisfies the constraints.
     """
     n_c = sum(JOINTS[j.type].n_coordinates for j in topology.joints)
     n_q = sum(JOINTS[j.type].freedoms for j in topology.joints)
@@ -143,14 +155,43 @@ def _design_jacobians(topology, K: int, rng: np.random.Generator, structure: np.
         a[:, 1 + col] = 1 if slope is None else slope
         return Jet(a)
 
-    c_col, q_col = 0, n_c
+    c_col, coords = 0, {}
+    for j in topology.joints:
+        jt = JOINTS[j.type]
+        coords[j.name] = [seed(c_col + i, structure[c_col + i]) for i in range(jt.n_coordinates)]
+        c_col += jt.n_coordinates
+    placed, implicit = {}, np.zeros((0, n_c), dtype=np.int64)
+    if plan:
+        from .constraints import axes, implicit_rows
+
+        def own(name):
+            c = coords[name]
+            line = JOINTS[topology_type[name]].axis == "line"
+            return dq.stereographic(c[0], c[1]), (c[2:5] if line else None), \
+                (c[2] if line else None)
+        topology_type = {j.name: j.type for j in topology.joints}
+        placed = axes(plan, [j.name for j in topology.joints], own, _mod)
+        lines = {name: (sv, dq.cross(pv, sv) if pv is not None else (0, 0, 0))
+                 for name, (sv, pv) in placed.items()}
+        grads = []
+        for f, g in implicit_rows(plan, lines):
+            f0, df = _parts(f, K, n)
+            g0, dg = _parts(g, K, n)
+            ratio = f0[0] * pow(int(g0[0]), PRIME - 2, PRIME) % PRIME
+            grads.append((df[0, :n_c] - ratio * dg[0, :n_c] % PRIME) % PRIME)
+        if grads:
+            implicit = np.array(grads, dtype=np.int64)
+
+    q_col = n_c
     motions = {}
     for j in topology.joints:
         jt = JOINTS[j.type]
-        coords = [seed(c_col + i, structure[c_col + i]) for i in range(jt.n_coordinates)]
-        c_col += jt.n_coordinates
+        if j.name in placed:
+            screws = jt.place_axis(*placed[j.name], coords[j.name])
+        else:
+            screws = jt.place(coords[j.name])
         factors = []
-        for screw in jt.place(coords):
+        for screw in screws:
             t = rng.integers(1, PRIME, size=K)
             if screw.kind == "R":
                 factors.append(dq.screw_motion(screw.s, screw.s0, 1, seed(q_col, t)))
@@ -176,7 +217,7 @@ def _design_jacobians(topology, K: int, rng: np.random.Generator, structure: np.
                            for ee in topology.end_effectors], axis=1)
     rot = np.concatenate([_scale_free_rows(at[ee.vertex], range(1, 4), K, n)
                           for ee in topology.end_effectors], axis=1)
-    return full, rot
+    return full, rot, implicit
 
 
 def rank_mod(A: np.ndarray) -> int:
@@ -241,19 +282,26 @@ class RankCounts:
     configurations: int
 
 
-def _structure_rank(leftovers, K: int) -> tuple:
-    stack = np.concatenate(leftovers[:K]) if K else np.zeros((0, 0), dtype=np.int64)
-    before = np.concatenate(leftovers[:K - 1]) if K > 1 else stack[:0]
-    return rank_mod(stack) if stack.size else 0, rank_mod(before) if before.size else 0
+def _structure_rank(leftovers, K: int, implicit=None) -> tuple:
+    """(rank of the structural rows of K configurations, of K - 1), each on the tangent
+    space of the constraints the placement leaves: rank([A; G]) - rank(G)."""
+    def rank(rows):
+        if implicit is not None and len(implicit):
+            rows = rows + [implicit]
+            return rank_mod(np.concatenate(rows)) - rank_mod(implicit)
+        stack = np.concatenate(rows) if rows else np.zeros((0, 0), dtype=np.int64)
+        return rank_mod(stack) if stack.size else 0
+    return rank(list(leftovers[:K])), rank(list(leftovers[:K - 1]))
 
 
-def rank_counts(topology, seed: int = 20131122) -> RankCounts:
-    """ns, nj, nRs, nRj of a rooted tree by exact ranks, K grown to saturation."""
+def rank_counts(topology, seed: int = 20131122, plan=None) -> RankCounts:
+    """ns, nj, nRs, nRj of a rooted tree by exact ranks, K grown to saturation; with
+    ``plan``, of the mechanisms that satisfy its design constraints."""
     rng = np.random.default_rng(seed)
     n_c = sum(JOINTS[j.type].n_coordinates for j in topology.joints)
     structure = rng.integers(1, PRIME, size=n_c)
 
-    full, rot = _design_jacobians(topology, 2, rng, structure)
+    full, rot, G = _design_jacobians(topology, 2, rng, structure, plan)
     nj_k, left = _eliminate_joint_columns(full, n_c)
     nRj_k, left_R = _eliminate_joint_columns(rot, n_c)
     per_config = max(rank_mod(left[0]) if left[0].size else 0,
@@ -263,24 +311,23 @@ def rank_counts(topology, seed: int = 20131122) -> RankCounts:
 
     K = math.ceil(n_c / per_config) + 2
     while True:
-        full, rot = _design_jacobians(topology, K, rng, structure)
+        full, rot, G = _design_jacobians(topology, K, rng, structure, plan)
         nj_k, left = _eliminate_joint_columns(full, n_c)
         nRj_k, left_R = _eliminate_joint_columns(rot, n_c)
-        ns, ns_before = _structure_rank(left, K)
-        nRs, nRs_before = _structure_rank(left_R, K)
+        ns, ns_before = _structure_rank(left, K, G)
+        nRs, nRs_before = _structure_rank(left_R, K, G)
         if ns == ns_before and nRs == nRs_before:
             return RankCounts(ns, int(nj_k.max()), nRs, int(nRj_k.max()), K)
         K *= 2
 
 
-def rank_at(topology, K: int, seed: int = 20131122) -> tuple:
+def rank_at(topology, K: int, seed: int = 20131122, plan=None) -> tuple:
     """(rank of the design map at exactly K configurations, number of its unknowns
     ns + K nj): the design equations at m = K + 1 positions are independent
     (Section 6.3) when the rank equals ``RankCounts.ns + K nj``."""
     rng = np.random.default_rng(seed)
     n_c = sum(JOINTS[j.type].n_coordinates for j in topology.joints)
     structure = rng.integers(1, PRIME, size=n_c)
-    full, _ = _design_jacobians(topology, K, rng, structure)
+    full, _, G = _design_jacobians(topology, K, rng, structure, plan)
     nj_k, left = _eliminate_joint_columns(full, n_c)
-    stack = np.concatenate(left)
-    return int(nj_k.sum()) + (rank_mod(stack) if stack.size else 0)
+    return int(nj_k.sum()) + _structure_rank(left, K, G)[0]

@@ -24,7 +24,7 @@ TASK_FORMAT = "treesynth-task/1"
 SOLUTIONS_FORMAT = "treesynth-solutions/1"
 UNIT_TOLERANCE = 1e-2
 _INFO_KEYS = {"source", "convention", "description", "name", "notes", "units"}
-_TASK_KEYS = {"format", "topology", "end_effectors"} | _INFO_KEYS
+_TASK_KEYS = {"format", "topology", "end_effectors", "constraints"} | _INFO_KEYS
 
 
 # Bounds on what is accepted (README, "Interruptions, bad input and bounds"): beyond them
@@ -122,6 +122,7 @@ class Task:
     topology: str
     poses: dict
     source: str = None
+    constraints: list = None     # design constraints (treesynth_cas.constraints), or None
 
     @property
     def m(self) -> int:
@@ -205,7 +206,16 @@ def load_task(path, topology=None) -> Task:
     if m < 2:
         raise TaskError(f"{path}: {m} position; synthesis needs at least 2")
     source = data.get("source")
-    return Task(format_topology(t), poses, source if isinstance(source, str) else None)
+    constraints = None
+    if data.get("constraints"):
+        from .constraints import ConstraintError, load_list, resolve
+        try:
+            constraints = load_list(data["constraints"], str(path))
+            resolve(constraints, t)
+        except ConstraintError as err:
+            raise TaskError(str(err)) from None
+    return Task(format_topology(t), poses, source if isinstance(source, str) else None,
+                constraints)
 
 
 def _printable(text) -> str:
@@ -316,14 +326,39 @@ def random_unit_dq(rng, scale: float) -> np.ndarray:
 
 
 def random_mechanism(system, rng, scale: float = 1.0) -> np.ndarray:
-    """x of a random mechanism: lines through points in a box of size ``scale``."""
+    """x of a random mechanism: lines through points in a box of size ``scale``; with
+    design constraints, moved onto them (:func:`onto_constraints`)."""
     from .joints import JOINTS
     joints = {}
     for b in system.layout.blocks:
         model = JOINTS[b.type].model
         u = model.random(rng, scale)
         joints[b.joint] = (u, [model.random_values(rng, scale, u) for _ in range(system.m - 1)])
-    return system.x_vector(joints)
+    x = system.x_vector(joints)
+    if system.layout.constraints:
+        x = onto_constraints(system, x)[0]
+    return x
+
+
+def onto_constraints(system, x, iterations: int = 40):
+    """(x, its largest structural row): the structural unknowns moved by minimum-norm
+    Gauss-Newton until every row on them alone vanishes -- the joints' own, the design
+    constraints, the gauge rows -- the nearest constrained mechanism, roughly."""
+    L = system.layout
+    rows = np.flatnonzero(np.asarray(L.r_position) == 0)
+    cols = np.arange(L.n_structural)
+    task = np.tile([1.0, 0, 0, 0, 0, 0, 0, 0], L.n_task // 8)
+    x = np.array(x, dtype=float)
+    e = np.inf
+    for _ in range(iterations):
+        r, J = system.jacobian(x, task)
+        r = np.asarray(r).ravel()[rows]
+        e = float(np.max(np.abs(r))) if r.size else 0.0
+        if not e > 1e-13:
+            break
+        A = np.asarray(J[rows.tolist(), cols.tolist()].full())
+        x[cols] -= np.linalg.lstsq(A, r, rcond=None)[0]
+    return x, e
 
 
 def feasible_task(system, seed: int = 0, scale: float = 1.0):
@@ -335,6 +370,8 @@ def feasible_task(system, seed: int = 0, scale: float = 1.0):
     rng = np.random.default_rng(seed)
     for _ in range(NORMALIZATION_DRAWS):
         x = random_mechanism(system, rng, scale)
+        if system.layout.constraints and not onto_constraints(system, x, 1)[1] <= 1e-12:
+            continue        # the constraints were not reached from this draw
         Q = np.asarray(system.fk(x))
         m = system.m
         poses = {}
@@ -348,7 +385,8 @@ def feasible_task(system, seed: int = 0, scale: float = 1.0):
         if y is not None:
             return y, poses
     raise ValueError(f"{system.topology}: {NORMALIZATION_DRAWS} random mechanisms could not "
-                     "be written on its gauge-removing rows")
+                     "be written on its " + ("design constraints and " if system.layout.constraints
+                                             else "") + "gauge-removing rows")
 
 
 # random mechanisms drawn for a task of a normalized system until one is written on its

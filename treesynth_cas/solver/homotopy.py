@@ -21,7 +21,7 @@ import casadi as ca
 import numpy as np
 
 from .. import dualquat as dq
-from ..equations import _chain_motion, constraint_rows, path_blocks
+from ..equations import _chain_motion, constraint_rows, path_blocks, project
 from .sparse import square_solver
 from .tracking import follow
 
@@ -84,7 +84,7 @@ def _cx(re: ca.SX, im: ca.SX) -> list:
     return [Cx(re[i], im[i]) for i in range(re.numel())]
 
 
-def _path_function(local: list, nrow: int, signature: str) -> ca.Function:
+def _path_function(local: list, nrow: int, signature: str, proj=None) -> ca.Function:
     """(u, v, q, w, Pk, Pki, P1, P1i) -> ([Re r; Im r], d[Re r; Im r]/d(u, q) transposed)
     for unknowns u + i v, q + i w and poses Pk + i Pki, P1 + i P1i."""
     n_u = sum(size for b in local for _, _, size in b.structural)
@@ -95,7 +95,7 @@ def _path_function(local: list, nrow: int, signature: str) -> ca.Function:
     Q = _chain_motion(local, _cx(u, v), _cx(q, w), ccos, csin)
     target = dq.dqmul(_cx(P[0], P[1]), dq.dqconj(_cx(P[2], P[3])))
     r = list(dq.vector_residual(Q, target))
-    out = _split(r if nrow == 6 else r[3:])
+    out = _split(project(r, proj) if proj is not None else r if nrow == 6 else r[3:])
     JT = ca.densify(ca.vertcat(ca.jacobian(out, u).T, ca.jacobian(out, q).T))
     return ca.Function(f"cx_{signature}", [u, v, q, w, *P], [out, JT])
 
@@ -138,9 +138,10 @@ class ComplexSystem:
         for i, ee in enumerate(t.end_effectors):
             nrow = L.rows_per_position[i]
             u_index, q_rows, local = path_blocks(L, ee)
-            sig = "".join(b.type for b in local) + f"_{nrow}"
+            proj = L.projections[i] if L.projections else None
+            sig = "".join(b.type for b in local) + f"_{nrow}" + ("" if proj is None else f"_L{i}")
             if sig not in shared:
-                shared[sig] = _path_function(local, nrow, sig)
+                shared[sig] = _path_function(local, nrow, sig, proj)
             P = ca.reshape(tr[8 * m * i:8 * m * (i + 1)], 8, m)
             Pi = ca.reshape(ti[8 * m * i:8 * m * (i + 1)], 8, m)
             out, JT = shared[sig].map(m - 1)(x[u_index.tolist()], y[u_index.tolist()],

@@ -45,13 +45,26 @@ def normal_form(system, x) -> np.ndarray:
     (-pi, pi] (not the helical angle: it drives the slide)."""
     x = np.array(x, dtype=float)
     L = system.layout
+    # lines written s_B = s_A by a parallel constraint turn over with their group's first
+    head = {j: g[0] for g in L.sign_groups for j in g}
+
+    def first_direction(joint):
+        blk = L.block(joint)
+        key = JOINTS[blk.type].model.lines[0][0]
+        start, size = next((st, sz) for name, st, sz in blk.structural if name == key)
+        return x[start:start + size]
+    turn = {g[0]: first_direction(g[0])[int(np.argmax(np.abs(first_direction(g[0]))))] < 0
+            for g in L.sign_groups}
     for b in L.blocks:
         model = JOINTS[b.type].model
         where = {name: (start, size) for name, start, size in b.structural}
         for key, partner, flips in model.lines:
             start, size = where[key]
             s = x[start:start + size]
-            if s[int(np.argmax(np.abs(s)))] >= 0:
+            if b.joint in head:
+                if not turn[head[b.joint]]:
+                    continue
+            elif s[int(np.argmax(np.abs(s)))] >= 0:
                 continue
             x[start:start + size] *= -1
             if partner:

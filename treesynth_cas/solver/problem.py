@@ -74,8 +74,8 @@ class Problem:
         def build():
             s = self.system
             w = []
-            for nrow in s.layout.rows_per_position:
-                w += ([1.0, 1.0, 1.0, 0.0, 0.0, 0.0] if nrow == 6 else [0.0] * nrow) * (s.m - 1)
+            for i in range(len(s.layout.rows_per_position)):
+                w += [1.0 if rot else 0.0 for rot in s.layout.rotational(i)] * (s.m - 1)
             return np.array(w + [1.0] * (s.shape[0] - len(w)))
         return self.memo("rotation_weights", build)
 

@@ -91,10 +91,9 @@ class Stages:
         """The rotational design rows of the last position, the last end-effector's
         first: the candidates to leave out of the last stage."""
         L, out, start = self.system.layout, [], 0
-        for nrow in L.rows_per_position:
-            if nrow == 6:
-                base = start + (self.m - 2) * 6
-                out = [base + 2, base + 1, base] + out
+        for i, nrow in enumerate(L.rows_per_position):
+            base = start + (self.m - 2) * nrow
+            out = [base + k for k, rot in enumerate(L.rotational(i)) if rot][::-1] + out
             start += nrow * (self.m - 1)
         return out
 

@@ -1,0 +1,82 @@
+"""The constraint rows (Eq. 29's c), on any scalar type: CasADi SX and plain numbers."""
+
+from __future__ import annotations
+
+from .. import dualquat as dq
+from .plan import Plan, _plane
+
+def rows(plan: Plan, axis_of, aux: dict) -> tuple:
+    """The constraint rows and what they replace.
+
+    ``axis_of(joint) -> (s, s0)`` gives a joint's direction and moment (s0 None for a
+    direction only), ``aux[name]`` the constraints' own unknowns.  Returns (rows as
+    [(name, expression)], the joints' own rows they replace as {(joint, "unit" |
+    "moment")}): ``s_B = s_A`` implies |s_B| = 1, ``s0 = p x s`` implies s.s0 = 0."""
+    out, drop = [], set()
+    for gi, (members, v) in enumerate(plan.parallel):
+        if v is not None:
+            a, b = _plane(v)
+            for j in members:
+                s = axis_of(j)[0]
+                out += [(f"{j}.s.a", dq.dot(s, a)), (f"{j}.s.b", dq.dot(s, b))]
+        else:
+            head = axis_of(members[0])[0]
+            for j in members[1:]:
+                s = axis_of(j)[0]
+                out += [(f"{j}.s-{members[0]}.s[{i}]", s[i] - head[i]) for i in range(3)]
+                drop.add((j, "unit"))
+    for i, (members, p) in enumerate(plan.points):
+        X = tuple(p) if p is not None else tuple(aux[f"point{i}"])
+        tag = "p" if p is not None else f"point{i}"
+        for j in members:
+            s, s0 = axis_of(j)
+            out += [(f"{j}.s0-{tag}xs[{k}]", e) for k, e in enumerate(dq.sub(s0, dq.cross(X, s)))]
+            drop.add((j, "moment"))
+    for a, b in plan.perpendicular:
+        out.append((f"{a}.s.{b}.s", dq.dot(axis_of(a)[0], axis_of(b)[0])))
+    for a, b in plan.intersect:
+        out.append((f"{a}x{b}", reciprocal(axis_of(a), axis_of(b))))
+    for a, b, cos2 in plan.angle:
+        c = dq.dot(axis_of(a)[0], axis_of(b)[0])
+        out.append((f"angle.{a}.{b}", c * c - cos2))
+    for a, b, d in plan.distance:
+        (sa, s0a), (sb, s0b) = axis_of(a), axis_of(b)
+        g = plan.group_of(a)
+        if g is not None and b in g[0]:
+            # parallel lines: |s0_B - (s_A.s_B) s0_A| is their distance, whatever their signs
+            w = dq.sub(s0b, dq.scale(dq.dot(sa, sb), s0a))
+            out.append((f"distance.{a}.{b}", dq.dot(w, w) - d * d))
+        else:
+            rec = reciprocal((sa, s0a), (sb, s0b))
+            n = dq.cross(sa, sb)
+            out.append((f"distance.{a}.{b}", rec * rec - d * d * dq.dot(n, n)))
+    return out, drop
+
+
+def reciprocal(A, B):
+    """The reciprocal product ``s_A.s0_B + s_B.s0_A``: zero when two lines meet."""
+    return dq.dot(A[0], B[1]) + dq.dot(B[0], A[1])
+
+
+def violations(plan: Plan, lines: dict) -> dict:
+    """Each constraint row's value at numeric lines ``{joint: (s, s0)}`` (unit s), with
+    the common points of concurrent axes taken where the axes pass nearest."""
+    import numpy as np
+    aux = {}
+    for i, (members, p) in enumerate(plan.points):
+        if p is None:
+            aux[f"point{i}"] = nearest_point([lines[j] for j in members])
+    rws, _ = rows(plan, lambda j: lines[j], aux)
+    return {name: float(np.asarray(v, dtype=float)) for name, v in rws}
+
+
+def nearest_point(lines) -> tuple:
+    """The point nearest (least squares) to lines ``(s, s0)`` with unit s: each line is
+    ``s x X = -s0``."""
+    import numpy as np
+    A, b = [], []
+    for s, s0 in lines:
+        s = np.asarray(s, dtype=float)
+        A.append(np.array([[0, -s[2], s[1]], [s[2], 0, -s[0]], [-s[1], s[0], 0]]))
+        b.append(-np.asarray(s0, dtype=float))
+    return tuple(np.linalg.lstsq(np.vstack(A), np.concatenate(b), rcond=None)[0])
