@@ -125,7 +125,7 @@ def source_hash(name: str, topology: str, m: int, command: list) -> str:
     return h.hexdigest()
 
 
-def cached(topology, m: int, prefer: str = "so"):
+def cached(topology, m: int, prefer: str = "so", plan=None):
     """The compiled system of ``topology`` at ``m`` positions from the cache, if an
     entry built from these very sources is there and undamaged; else None.  Loading
     it builds no CasADi graph and derives no counts (0.3 s and 1 s of the Table 5
@@ -134,7 +134,7 @@ def cached(topology, m: int, prefer: str = "so"):
     from .topology import format_topology
     from .topology import parse as parse_topology
     t = parse_topology(topology) if isinstance(topology, str) else topology
-    name = c_name(t, m)
+    name = c_name(t, m, plan)
     d = cache_root() / name
     man = _read_manifest(d / "manifest.json")
     try:

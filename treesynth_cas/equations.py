@@ -102,6 +102,13 @@ class Layout:
 COMPONENTS = ("x", "y", "z", "dx", "dy", "dz")
 
 
+def _locus_name(B) -> str:
+    rot = int(sum(1 for row in B if any(abs(c) > 0 for c in row[:3])))
+    trans = len(B) - rot
+    return {(1, 2): "SE(2), planar", (3, 0): "SO(3), spherical", (0, 3): "R3",
+            (0, 2): "R2"}.get((rot, trans), f"{len(B)}-dimensional")
+
+
 def _row_names(P) -> list:
     """Names of the design rows of one position: the residual's components where a row
     reads one of them alone, else ``L0``, ``L1``, ... (a row of the locus basis)."""
@@ -510,6 +517,28 @@ class DesignSystem:
     def constraints(self) -> list:
         """The design constraints of the system, as task-file objects."""
         return list(self.layout.constraints)
+
+    def check_task(self, poses: dict, tol: float = 1e-8) -> None:
+        """Raise ValueError naming the end-effector and pose where a task leaves the
+        locus space the design constraints give a path (planar about z, spherical about
+        a point): its design rows read only that space, so such a pose could not be told
+        from a reachable one."""
+        L = self.layout
+        for i, ee in enumerate(L.end_effectors):
+            P = L.projections[i] if L.projections else None
+            if P is None:
+                continue
+            B = np.asarray(P, dtype=float)
+            first = np.asarray(poses[ee][0], dtype=float)
+            for k, pose in enumerate(poses[ee][1:], start=2):
+                D = np.asarray(dq.dqmul(np.asarray(pose, dtype=float), dq.dqconj(first)))
+                v = D[[1, 2, 3, 5, 6, 7]]
+                off = float(np.linalg.norm(v - B.T @ (B @ v)))
+                if off > tol * max(1.0, float(np.linalg.norm(v))):
+                    raise ValueError(
+                        f"{ee}, pose {k}: the design constraints make the locus space of its "
+                        f"path {_locus_name(B)}, and the motion from pose 1 to pose {k} leaves "
+                        f"it (by {off:.3g}): no mechanism with these constraints reaches it")
 
     def joints_of(self, x) -> dict:
         """Inverse of :meth:`x_vector`."""

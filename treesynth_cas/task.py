@@ -123,6 +123,7 @@ class Task:
     poses: dict
     source: str = None
     constraints: list = None     # design constraints (treesynth_cas.constraints), or None
+    file: str = None             # the file it was read from
 
     @property
     def m(self) -> int:
@@ -215,7 +216,7 @@ def load_task(path, topology=None) -> Task:
         except ConstraintError as err:
             raise TaskError(str(err)) from None
     return Task(format_topology(t), poses, source if isinstance(source, str) else None,
-                constraints)
+                constraints, str(path))
 
 
 def _printable(text) -> str:

@@ -17,11 +17,26 @@ class UsageError(Exception):
     """A user error the CLI reports in one line."""
 
 
-def _compile(topology: str, m):
+def _compile(topology: str, m, plan=None):
     from ..equations import compile as compile_system
     try:
-        return compile_system(topo.parse(topology), m)
+        return compile_system(topo.parse(topology), m, constraints=plan)
     except ValueError as err:
+        raise UsageError(str(err)) from None
+
+
+def _plan(topology: str, given=None, task=None):
+    """The design constraints of a command: the task file's, then each ``--constraint``
+    (one the task file already states is taken once); None when there are none."""
+    from .. import constraints as cons
+    items = list(task.constraints or []) if task is not None else []
+    try:
+        for i, text in enumerate(given or []):
+            c = cons.parse(text, f"--constraint {i + 1}")
+            if not any(c == d for d in items):
+                items.append(c)
+        return cons.resolve(items, topo.parse(topology)) if items else None
+    except cons.ConstraintError as err:
         raise UsageError(str(err)) from None
 
 
@@ -40,19 +55,23 @@ def _load_task(path, topology=None):
         raise UsageError(str(err)) from None
 
 
-def _system_for(task, topology_text, method="auto"):
+def _system_for(task, topology_text, method="auto", plan=None):
     """The design system for a task's number of positions, with a warning when that
     is not the topology's m (least squares, approximate results).  Loaded from the
     cache when it holds the compiled system (Ipopt needs the CasADi graph itself)."""
     system = None
     if method != "ipopt":
         from ..codegen import cached
-        system = cached(topology_text, task.m)
+        system = cached(topology_text, task.m, plan=plan)
     if system is None:
-        system = _compile(topology_text, task.m)
+        system = _compile(topology_text, task.m, plan)
+    try:
+        system.check_task(task.poses)
+    except ValueError as err:
+        raise UsageError(f"{task.file or 'the task'}: {err}") from None
     if not system.square:
         from ..counts import fmt, tree_counts
-        m = tree_counts(topo.parse(topology_text)).m
+        m = tree_counts(topo.parse(topology_text), plan).m
         if m == task.m:
             print(f"warning: {system.topology} keeps a gauge at m = {task.m} that no "
                   f"normalization removed ({system.shape[0]} rows, {system.shape[1]} unknowns): "

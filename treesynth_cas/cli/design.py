@@ -8,7 +8,7 @@ from pathlib import Path
 from .. import topology as topo
 from ..files import write_json
 from ..parse import TopologyError
-from .common import UsageError, _compile, _writable
+from .common import UsageError, _compile, _plan, _writable
 
 
 def _describe_topology(t: topo.Topology) -> str:
@@ -125,8 +125,9 @@ def _describe_analysis(a) -> str:
 
 def cmd_analyze(args) -> int:
     from ..counts import analyze
+    plan = _plan(args.topology, args.constraint)
     try:
-        a = analyze(topo.parse(args.topology))
+        a = analyze(topo.parse(args.topology), plan)
     except ValueError as err:
         if isinstance(err, TopologyError):
             raise
@@ -141,12 +142,17 @@ def cmd_task(args) -> int:
     out = Path(args.output)
     mech = out.with_name(out.stem + ".mechanism.json")
     _writable(args.output), _writable(mech)      # the text as given: "out/" names a folder
-    system = _compile(args.topology, args.m)
-    x, poses = tasks.feasible_task(system, seed=args.seed, scale=args.scale)
+    plan = _plan(args.topology, args.constraint)
+    system = _compile(args.topology, args.m, plan)
+    try:
+        x, poses = tasks.feasible_task(system, seed=args.seed, scale=args.scale)
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+    info = {"constraints": system.constraints} if system.constraints else {}
     write_json(out, tasks.task_dict(
         str(system.topology), poses,
         source=f"treesynth task --seed {args.seed} --scale {args.scale}: poses of a random "
-               f"mechanism, written beside it as {out.stem}.mechanism.json"))
+               f"mechanism, written beside it as {out.stem}.mechanism.json", **info))
     r, J = system.jacobian(x, system.task_vector(poses))
     J = np.asarray(J.full())
     cond = float(np.linalg.cond(J)) if system.square else None
@@ -156,6 +162,14 @@ def cmd_task(args) -> int:
     print(f"wrote {out} ({system.topology}, {system.m} positions, end-effectors "
           f"{', '.join(system.layout.end_effectors)}) and its mechanism {mech}")
     return 0
+
+
+class _Given:
+    """Constraints already recorded (a manifest's) in the shape of a task's."""
+
+    def __init__(self, items):
+        from ..constraints import load_list
+        self.constraints = load_list(items, "manifest")
 
 
 def cmd_compile(args) -> int:
@@ -168,7 +182,7 @@ def cmd_compile(args) -> int:
     out = Path(args.output)
     if out.exists() and not out.is_dir():
         raise UsageError(f"{args.output}: is a file; -o names the directory to write")
-    system = _compile(args.topology, args.m)
+    system = _compile(args.topology, args.m, _plan(args.topology, args.constraint))
     try:
         b = generate(system, out, cflags=cflags, force=args.force)
     except BuildError as err:
@@ -178,6 +192,9 @@ def cmd_compile(args) -> int:
     state = "up to date (content hash matches), nothing rebuilt" if b.skipped else (
         f"generated in {man['seconds']['generate']:.2f} s, compiled in "
         f"{man['seconds']['compile']:.2f} s")
+    if man.get("constraints"):
+        print("design constraints: " + "; ".join(c.text for c in _plan(
+            args.topology, [], _Given(man["constraints"])).items))
     print(f"{man['name']}: {man['topology']}, m = {man['m']}, x {len(man['x_names'])}, "
           f"r {len(man['r_names'])}, J {J['rows']}x{J['cols']} ({J['nnz']} nonzeros)\n"
           f"  {b.directory}/{man['files']['c']} ({man['c_bytes'] / 1e3:.0f} kB), .h, .so, .casadi, "

@@ -9,6 +9,9 @@ from . import solve as solve_command
 from .common import EXAMPLE_TOPOLOGY, _nonempty, _Parser, _positive, _whole
 
 
+CON_HELP = ('a design constraint between joint axes, repeatable: the kind, the joints, then any numbers: "parallel R4 R5 R6", "perpendicular R1 R2", "intersect R1 R2", "concurrent R1 R2 R3", "direction R1 0 0 1", "through R2 0.5 0 0", "line R1 PX PY PZ VX VY VZ", "distance R3 R4 0.04", "angle R1 R2 30" (degrees)')
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .. import __version__
     from ..parse import MAX_JOINTS
@@ -46,6 +49,8 @@ def build_parser() -> argparse.ArgumentParser:
     sa.add_argument("topology", nargs="?", default=EXAMPLE_TOPOLOGY,
                     help=f"topology text (default: {EXAMPLE_TOPOLOGY})")
     sa.add_argument("--json", action="store_true", help="print a JSON object instead of text")
+    sa.add_argument("--constraint", action="append", metavar="'KIND JOINT... [NUMBER...]'",
+                    help=CON_HELP)
     sa.set_defaults(func=design.cmd_analyze)
 
     positions = _whole(2, MAX_POSITIONS, "positions")
@@ -59,6 +64,8 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--scale", type=_positive(1e4, "a scale"), default=1.0,
                     help="size of the box the joint axes and poses are drawn in (default 1)")
     st.add_argument("-o", "--output", type=output, required=True, help="task file to write")
+    st.add_argument("--constraint", action="append", metavar="'KIND JOINT... [NUMBER...]'",
+                    help=CON_HELP + "; written into the task file")
     st.set_defaults(func=design.cmd_task)
 
     sc = sub.add_parser("compile", help="generate and build C for the design equations")
@@ -67,12 +74,16 @@ def build_parser() -> argparse.ArgumentParser:
     sc.add_argument("-o", "--output", type=output, required=True, help="directory to write")
     sc.add_argument("--cflags", help="compiler flags (default: -O1, the fastest code by measurement)")
     sc.add_argument("--force", action="store_true", help="regenerate even if up to date")
+    sc.add_argument("--constraint", action="append", metavar="'KIND JOINT... [NUMBER...]'",
+                    help=CON_HELP + "; recorded in the manifest")
     sc.set_defaults(func=design.cmd_compile)
 
     so = sub.add_parser("solve", help="find every mechanism that reaches a task exactly "
                                       "(default: the paper's Table 5 task)")
     so.add_argument("topology", nargs="?", help="topology (default: the task file's)")
     so.add_argument("task", nargs="?", help="task file (default: the paper's Table 5 task)")
+    so.add_argument("--constraint", action="append", metavar="'KIND JOINT... [NUMBER...]'",
+                    help=CON_HELP + "; added to the task file's own")
     so.add_argument("--starts", type=_whole(1, 10 ** 9, "starts"), default=256,
                     help="random starts (default 256)")
     so.add_argument("--time-limit", type=_positive(1e7, "a time limit"), metavar="S",

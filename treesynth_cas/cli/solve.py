@@ -11,7 +11,8 @@ from pathlib import Path
 
 from .. import interrupt
 from ..files import FileError, TreesynthWarning, write_json
-from .common import UsageError, _fmt_vec, _load_task, _stdout_to_null, _system_for, _writable
+from .common import (UsageError, _fmt_vec, _load_task, _plan, _stdout_to_null, _system_for,
+                     _writable)
 
 
 def _describe_solutions(out) -> str:
@@ -114,7 +115,8 @@ def cmd_solve(args) -> int:
         task = builtin_task()
     client, cluster = _cluster(args)
     try:
-        system = _system_for(task, task.topology, args.method)
+        system = _system_for(task, task.topology, args.method,
+                             _plan(task.topology, args.constraint, task))
         # from here on a signal stops the run, and the results are written and shown
         # whatever arrives meanwhile: the run takes its signals itself, a later one is noted
         with interrupt.deferred(swallow=True) as late:

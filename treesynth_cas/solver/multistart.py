@@ -104,6 +104,8 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
     chunk = chunk or (8 if until_distinct else 32)
     system, graph = prepare(system, method)
     task = system.task_vector(poses)
+    if getattr(system, "check_task", None) is not None:
+        system.check_task(poses)     # a pose outside a constrained path's locus space
     scale = _starts.BOX_FRACTION * _starts.task_scale(poses)
     jobs = jobs or os.cpu_count() or 1
     approximate = not system.square and not system.exact

@@ -66,6 +66,7 @@ class Solutions:
                          "executor": self.executor, "workers": self.workers,
                          "notes": self.notes}
         if self.poses is not None:      # what was solved: the file is enough to use the results
-            out["task"] = task_dict(str(s.topology), self.poses)
+            info = {"constraints": s.constraints} if getattr(s, "constraints", None) else {}
+            out["task"] = task_dict(str(s.topology), self.poses, **info)
         return out
 
