@@ -188,7 +188,8 @@ def test_solve_with_the_staged_method(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "method staged" in text
     data = json.loads(out.read_text())
-    assert len(data["solutions"]) >= 2
+    assert len(data["solutions"]) >= 2 and data["search"]["method"] == "staged"
+    assert all(sol["residual"] <= 1e-10 for sol in data["solutions"])
     task = Path(treesynth_cas.__file__).parent / "data" / "table5_task.json"
     assert main(["check", "RR-(RR,R,R)", str(task), str(out)]) == 0
 

@@ -131,8 +131,8 @@ def _damage(d: Path, how: str, name: str):
 
 
 @needs_cc
-@pytest.mark.parametrize("how", ["truncated so", "garbage so", "so missing", "manifest edited",
-                                 "manifest garbage", "hashes removed"])
+# "garbage so" and "manifest garbage" are the solver's cache test's (below)
+@pytest.mark.parametrize("how", ["truncated so", "so missing", "manifest edited", "hashes removed"])
 def test_a_damaged_build_is_found_and_rebuilt(how, tmp_path):
     from treesynth_cas.codegen import damaged
     s = compile("RR")

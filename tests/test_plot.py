@@ -41,12 +41,13 @@ def test_plot_and_animate_write_real_images(tmp_path, capsys):
     sols = tmp_path / "s.json"
     assert main(["solve", "--starts", "32", "--jobs", "1", "-o", str(sols)]) == 0
     png, gif = tmp_path / "mech.png", tmp_path / "motion.gif"
-    assert main(["plot", str(sols), "--solution", "2", "-o", str(png), "--animate", str(gif)]) == 0
+    assert main(["plot", str(sols), "--solution", "2", "-o", str(png), "--animate", str(gif),
+                 "--frames-per-step", "2"]) == 0
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     with Image.open(png) as im:
         assert im.size[0] >= 500 and im.size[1] >= 400
     with Image.open(gif) as im:
-        assert im.format == "GIF" and im.n_frames >= 3
+        assert im.format == "GIF" and im.n_frames == 2 * 2 + 1      # m - 1 = 2 steps of 2, and the end
     assert sorted(p.name for p in tmp_path.iterdir()) == ["mech.png", "motion.gif", "s.json"]
 
 

@@ -3,7 +3,7 @@ import re
 import numpy as np
 import pytest
 
-from treesynth_cas import compile, solve
+from treesynth_cas import compile
 from treesynth_cas.solver import prepare
 from treesynth_cas.solver.problem import Problem
 from treesynth_cas.solver.starts import initial_point, task_scale
@@ -74,13 +74,7 @@ def test_a_walk_stays_on_the_solution_set_and_goes_the_distance(two_fingers):
     assert np.linalg.norm(a - b) > 0.5
 
 
-def test_staged_finds_table_5_solutions():
-    t = builtin_task()
-    s = compile(t.topology)
-    out = solve(s, t, starts=4, jobs=1, seed=0, method="staged")    # 5 s a start
-    assert out.method == "staged"
-    assert len(out) >= 3 and out.converged >= 3
-    assert all(sol.residual <= 1e-10 for sol in out.solutions)
+# the staged multistart on Table 5 end to end: tests/test_cli.py::test_solve_with_the_staged_method
 
 
 @pytest.fixture(scope="module")

@@ -142,6 +142,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="picture to write: .png, .svg or .pdf")
     sl.add_argument("--animate", metavar="GIF", type=_nonempty("the motion's name"),
                     help="also the motion from position 1 through m, as a GIF")
+    sl.add_argument("--frames-per-step", type=_whole(1, 240, "frames between two positions"),
+                    default=12, help="frames of the motion between two positions (default 12)")
     sl.set_defaults(func=results.cmd_plot)
 
     sr = sub.add_parser("rank", help="order a solutions file by a criterion and print them all")

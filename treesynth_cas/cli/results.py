@@ -81,6 +81,7 @@ def cmd_plot(args) -> int:
     try:
         plot_mechanism(system.topology, joints, task.poses, args.output, title)
         frames = animate_mechanism(system.topology, joints, task.poses, args.animate,
+                                   frames_per_step=args.frames_per_step,
                                    title=title) if args.animate else 0
     except PlotError as err:
         raise UsageError(str(err)) from None
