@@ -404,3 +404,14 @@ def test_a_bad_constraint_in_a_task_file_names_the_file_and_the_entry(capsys, tm
     task.write_text(json.dumps(data))
     code, out = _run(["solve", str(task), "--starts", "5"], capsys)
     assert code == 2 and f"{task} constraints[0]: 'vector' must be a list of 3 numbers" in out.err
+
+
+def test_four_parallel_revolutes_are_redundant_and_the_counts_say_so():
+    """Four parallel axes span a planar motion of 3 (dim $ = 4 with the abduction axis,
+    against 5 freedoms: Eq. 25 fails); three are not."""
+    a = analyze("5R", plan("5R", "perpendicular R1 R2", "parallel R2 R3 R4 R5"))
+    assert not a.solvable and not a.edges[0].finite and a.edges[0].screw_surface_dim == 4
+    assert any("Eq. 25 fails with its constraints" in m for m in a.messages)
+    b = analyze("5R", plan("5R", "perpendicular R2 R3", "parallel R3 R4 R5"))
+    assert b.edges[0].finite and b.solvable and str(b.counts.m) == "10"
+    assert str(analyze("4R", plan("4R", "perpendicular R1 R2", "parallel R2 R3 R4")).counts.m) == "7/2"

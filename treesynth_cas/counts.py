@@ -26,7 +26,7 @@ from functools import lru_cache
 
 import sympy as sp
 
-from .algebra import locus_space, screw_surface
+from .algebra import _R3, ScrewSurface, _intersection_dim, locus_space, screw_surface
 from .joints import JOINTS
 from .parse import Branch
 from .ranks import RankCounts, rank_at, rank_counts
@@ -259,10 +259,39 @@ def _finite_conditions(chain: str):
     return L, S, f, (f == S.dim and S.dim < L.d), S.dim_R3 < 3
 
 
-def edge_report(name: str, letters: str) -> EdgeReport:
-    """Eqs. 22, 25, 26 for one edge, given its joint letters in order."""
+def _constrained_conditions(joints, sub):
+    """Eqs. 25-26 for an edge whose joints carry design constraints: the screw surface
+    of one generic placement that satisfies them, the locus space of every such one."""
+    import random
+
+    from .algebra import _basis, placed_locus, placed_twists
+    L, _ = placed_locus(joints, sub)
+    basis = _basis(placed_twists(joints, sub, random.Random(5)))
+    S = ScrewSurface(len(basis), _intersection_dim(basis, _R3))
+    f = sum(JOINTS[j.type].freedoms for j in joints)
+    return L, S, f, (f == S.dim and S.dim < L.d), S.dim_R3 < 3
+
+
+def edge_report(name: str, letters: str, joints=None, plan=None) -> EdgeReport:
+    """Eqs. 22, 25, 26 for one edge, given its joint letters in order; with ``plan``,
+    of the placements of its ``joints`` that satisfy the design constraints among them
+    (four parallel revolutes span a planar motion of 3: one is redundant)."""
     chain = format_chain(letters)
     counts = chain_counts(chain)
+    sub = plan.restricted({j.name: j.name for j in joints}) if plan and joints else None
+    if sub:
+        L, S, f, ok25, ok26 = _constrained_conditions(joints, sub)
+        message = None
+        if not (ok25 and ok26):
+            why = []
+            if not ok25:
+                why.append(f"Eq. 25 fails with its constraints ({'; '.join(c.text for c in sub.items)}): "
+                           f"{f} joint freedoms, dim $ = {S.dim}, dim L = {L.d}")
+            if not ok26:
+                why.append("Eq. 26 fails: its screw surface $ holds all of R3")
+            message = (f"{name} ({chain}): " + "; ".join(why) + "; drop a joint or change a "
+                       "constraint (a redundant freedom leaves the joint values free)")
+        return EdgeReport(name, chain, counts, f - L.d, S.dim, ok25, ok26, None, message)
     L, S, f, ok25, ok26 = _finite_conditions(letters)
     substitute = message = None
     if not (ok25 and ok26):
@@ -387,7 +416,8 @@ def analyze(topology, plan=None) -> Analysis:
                          "whole tree's m")
     counts = tree_counts(t, plan)
     per_edge = per_edge_counts(t, counts)
-    edges = [edge_report(e.name, "".join(j.type for j in e.joints)) for e in t.edges]
+    edges = [edge_report(e.name, "".join(j.type for j in e.joints), e.joints, plan)
+             for e in t.edges]
     messages = [e.message for e in edges if e.message]
     if plan:
         messages += constraint_messages(t, plan, counts)
