@@ -78,6 +78,14 @@ def test_a_constraint_needs_joints_with_the_axis_it_speaks_of(topology, text, sa
     assert says in str(err.value)
 
 
+def test_constraints_the_placements_cannot_hold_together_are_refused():
+    """Intersections that close a cycle (a triangle, or axes through one point) have no
+    placement here: refused, naming the one that closes it, not counted wrong."""
+    with pytest.raises(C.ConstraintError, match=r"'intersect R3 R1' \(--constraint 3\): the counts"):
+        plan("RRR", "intersect R1 R2", "intersect R2 R3", "intersect R3 R1")
+    assert plan("RRR", "perpendicular R1 R2", "perpendicular R2 R3", "perpendicular R1 R3")
+
+
 def test_special_numbers_are_other_kinds():
     p = plan("RRR", "angle R1 R2 90", "angle R2 R3 180", "concurrent R1 R3")
     assert [c.kind for c in p.items] == ["perpendicular", "parallel", "intersect"]

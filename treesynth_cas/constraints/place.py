@@ -18,7 +18,9 @@ def axes(plan: Plan, joints: list, own, const) -> dict:
     in_plan = {j for j in plan.axis}
     group_dir = {}
     groups = sorted(range(len(plan.parallel)), key=lambda i: plan.parallel[i][1] is None)
-    single = [[[j], None] for j in joints if j in in_plan and plan.group_of(j) is None]
+    # in the order the constraints name them, whatever order ``joints`` has, so that
+    # :func:`unplaced` checks the placement the counts use
+    single = [[[j], None] for j in plan.axis if plan.group_of(j) is None]
     all_groups = [plan.parallel[i] for i in groups] + single
 
     def gid(j):
@@ -83,3 +85,34 @@ def implicit_rows(plan: Plan, screws: dict) -> list:
             rec, n = reciprocal(screws[a], screws[b]), dq.cross(sa, sb)
             out.append((rec * rec, dq.dot(n, n)))
     return out
+
+
+def unplaced(plan: Plan, seed: int = 7) -> str:
+    """The name of a constraint row that :func:`axes` does not satisfy at a random
+    placement (angles and distances aside, which the counts take by their rows), or
+    None: constraints that the parameterization cannot place together (an axis
+    perpendicular to three others, intersections that close a cycle) would give wrong
+    counts, so :func:`~treesynth_cas.constraints.resolve` refuses them."""
+    import numpy as np
+
+    from .rows import nearest_point, rows
+    rng = np.random.default_rng(seed)
+    own_numbers = {}
+    for j in plan.axis:
+        s = rng.normal(size=3)
+        own_numbers[j] = (tuple(s / np.linalg.norm(s)), tuple(rng.normal(size=3)),
+                          float(rng.normal()))
+    placed = axes(plan, list(plan.axis), lambda j: own_numbers[j], float)
+    lines = {}
+    for j, (s, p) in placed.items():
+        s = np.asarray(s, dtype=float)
+        s = s / np.linalg.norm(s)
+        lines[j] = (s, np.cross(np.asarray(p, dtype=float), s) if p is not None else np.zeros(3))
+    aux = {f"point{i}": nearest_point([lines[j] for j in members])
+           for i, (members, p) in enumerate(plan.points) if p is None}
+    for name, value in rows(plan, lambda j: lines[j], aux)[0]:
+        if name.startswith(("angle.", "distance.")):
+            continue
+        if abs(float(value)) > 1e-8:
+            return name
+    return None

@@ -112,7 +112,20 @@ def resolve(constraints, topology) -> Plan:
         if key in seen:
             raise c.error(f"repeats constraint '{seen[key].text}'{_at(seen[key].where)}")
         seen[key] = c
-    return _reduce(constraints, axis)
+    plan = _reduce(constraints, axis)
+    from .place import unplaced
+    if unplaced(plan):
+        # name the first constraint that the ones before it cannot be placed with
+        for i, c in enumerate(constraints):
+            part = _reduce(constraints[:i + 1], axis)
+            if unplaced(part):
+                raise c.error("the counts place constrained axes by a parameterization (parallel "
+                              "axes share a direction, an axis perpendicular to another turns "
+                              "about it, ...) that cannot hold this one together with the "
+                              "constraints before it (an axis perpendicular to three others, "
+                              "intersections that close a cycle); state it another way, e.g. "
+                              "concurrent axes for axes that meet in one point")
+    return plan
 
 
 def _canonical(c: Constraint):
