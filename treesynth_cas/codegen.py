@@ -262,6 +262,7 @@ def generate(system, directory, cflags=DEFAULT_CFLAGS, cc: str = None, force: bo
         "normalization": L.normalization,
         "constraints": L.constraints,
         "projections": L.projections,
+        "undetermined": L.undetermined,
     }
     write_json(mpath, manifest)
     return Build(d, manifest, False)
@@ -390,8 +391,10 @@ def _manifest_layout(man: dict):
     projections = man.get("projections") or None
     if plan and projections is None:
         projections = [None] * len(t.end_effectors)
-    return t, _layout(t, man["m"], rows if isinstance(rows, list) else None,
-                      man.get("normalization") or [], plan=plan, projections=projections)
+    layout = _layout(t, man["m"], rows if isinstance(rows, list) else None,
+                     man.get("normalization") or [], plan=plan, projections=projections)
+    layout.undetermined = man.get("undetermined") or []
+    return t, layout
 
 
 def _serialized(path: Path, man: dict):

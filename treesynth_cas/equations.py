@@ -67,6 +67,8 @@ class Layout:
     aux: list = field(default_factory=list)          # (name, start, size): constraints' unknowns
     sign_groups: list = field(default_factory=list)  # joints whose lines turn over together
     dropped: list = field(default_factory=list)      # (joint, "unit" | "moment") rows replaced
+    # at the topology's own m, a system wider than its rows: what moves nothing (undetermined())
+    undetermined: list = field(default_factory=list)
 
     def rotational(self, i: int) -> list:
         """For each design row of one position of end-effector ``i``: does it read the
@@ -665,7 +667,58 @@ def compile(topology, positions: int = None, name: str = None,
                            ["x", "task"], ["r"])
     jacobian = ca.Function(f"{name}_jacobian", [x, task], [r, Jm], ["x", "task"], ["r", "J"])
     fk = ca.Function(f"{name}_fk", [x], [ca.horzcat(*poses)], ["x"], ["poses"])
-    return DesignSystem(t, m, L, residual, jacobian, fk, counts, name)
+    system = DesignSystem(t, m, L, residual, jacobian, fk, counts, name)
+    if system.exact and not system.square and L.n_x > len(L.r_names):
+        L.undetermined = _undetermined_at_a_task(system)
+    return system
+
+
+def undetermined(system, x, task) -> list:
+    """What moves no end-effector at ``x``: [name, dimension] for each joint's structural
+    unknowns (``R5``) and each constraint point that the null space of the Jacobian reaches
+    (SVD, relative 1e-9), and the joint values of a joint over all positions (``R5.q``)
+    that move alone, not with a structural freedom."""
+    L = system.layout
+    J = np.asarray(system.jacobian(x, task)[1].full())
+    _, sv, vt = np.linalg.svd(J)
+    rank = int(np.sum(sv > 1e-9 * sv[0])) if sv.size else 0
+    N = vt[rank:]
+    if not len(N):
+        return []
+
+    def dim(cols):
+        sub = N[:, cols]
+        s = np.linalg.svd(sub, compute_uv=False) if sub.size else np.zeros(0)
+        return int(np.sum(s > 1e-6))
+    out = []
+    for b in L.blocks:
+        cols = [start + i for _, start, size in b.structural for i in range(size)]
+        if cols and dim(cols):
+            out.append([b.joint, dim(cols)])
+    for name, start, size in L.aux:
+        if dim(list(range(start, start + size))):
+            out.append([name, dim(list(range(start, start + size)))])
+    # joint values that move alone (SS: a turn about the line through both centres), not
+    # with a structural freedom: the null vectors whose structural part vanishes
+    Ns = N[:, :L.n_structural]
+    _, ss, ct = np.linalg.svd(Ns.T) if Ns.size else (None, np.zeros(0), np.eye(len(N)))
+    pure = ct[int(np.sum(ss > 1e-6)):] @ N
+    for b in L.blocks:
+        cols = [L.q_index(b.joint, k, i) for k in range(2, L.m + 1) for i in range(b.per_position)]
+        sub = pure[:, cols]
+        d = int(np.sum(np.linalg.svd(sub, compute_uv=False) > 1e-6)) if sub.size else 0
+        if d:
+            out.append([f"{b.joint}.q", d])
+    return out
+
+
+def _undetermined_at_a_task(system) -> list:
+    from .task import feasible_task
+    try:
+        x, poses = feasible_task(system, seed=0)
+    except ValueError:
+        return []
+    return undetermined(system, x, system.task_vector(poses))
 
 
 C_NAME_CHARS = 96      # file names (NAME.c, NAME.so, .NAME.so.xxxx) stay under 255 bytes

@@ -73,10 +73,14 @@ def _system_for(task, topology_text, method="auto", plan=None):
         from ..counts import fmt, tree_counts
         m = tree_counts(topo.parse(topology_text), plan).m
         if m == task.m:
+            free = system.layout.undetermined
+            what = ("; moving nothing: " + ", ".join(f"{name} ({d})" for name, d in free)
+                    + (" -- fix structural ones with constraints (direction, through, line)"
+                       if any(not name.endswith(".q") for name, _ in free) else "")) if free else ""
             print(f"warning: {system.topology} keeps a gauge at m = {task.m} that no "
-                  f"normalization removed ({system.shape[0]} rows, {system.shape[1]} unknowns): "
-                  "solutions reach the task exactly but are not isolated, and one mechanism "
-                  "may be listed more than once", file=sys.stderr)
+                  f"normalization removed ({system.shape[0]} rows, {system.shape[1]} unknowns"
+                  f"{what}): solutions reach the task exactly but are not isolated, and one "
+                  "mechanism may be listed more than once", file=sys.stderr)
         else:
             print(f"warning: the task has {task.m} positions and the topology takes m = "
                   f"{fmt(m)} positions (Eq. 42): solving in the least-squares sense; the results "
