@@ -17,7 +17,8 @@ from treesynth_cas.topology import parse
 GAUGED = [("PP", "only the plane of the two slides is structural"),
           ("P-(PP,PP)", "a prismatic run across a branching"),
           ("TS", "the Hooke joint's frame: the spherical joint after it absorbs it"),
-          ("ST", "the same, the other way round")]
+          ("ST", "the same, the other way round"),
+          ("CE", "the cylindrical axis slides across the planar joint's plane")]
 
 
 def _gauge_by_rank(topology: str):
@@ -50,7 +51,7 @@ def test_a_gauge_is_removed(topology, why):
     s = compile(topology)
     assert s.m == m and s.square and s.gauge == 0
     assert len(s.layout.normalization) == gauge
-    assert all(name.startswith("gauge") for name in s.layout.r_names[-gauge:])
+    assert sum(name.startswith("gauge") for name in s.layout.r_names) == gauge
     # a random mechanism, written on the normalization, reaches its own task and is an
     # isolated root: the rows are met by every gauge orbit tried, and they are independent
     x, poses = feasible_task(s, seed=7)
@@ -59,7 +60,7 @@ def test_a_gauge_is_removed(topology, why):
     assert np.linalg.cond(np.asarray(J.full())) < 1e10
 
 
-@pytest.mark.parametrize("topology", ["PP", "P-(PP,PP)", "TS"])
+@pytest.mark.parametrize("topology", ["PP", "P-(PP,PP)", "TS", "CE"])
 def test_gauged_trees_solve_from_random_tasks(topology):
     """Square, every solution verified and isolated, and each reaches the task by the
     forward kinematics (an independent evaluation of the poses)."""

@@ -18,6 +18,9 @@ system stays wide -- its solutions must still reach the task exactly:
 
 * ``("dot", A.s, B.s)``: two directions perpendicular, ``s_A . s_B = 0`` (Gram-Schmidt
   inside a prismatic run);
+* ``("ortho", A.s0, e)``: a line's moment perpendicular to a fixed ``e`` (two of them stop a
+  line that slides across a plane without moving anything: ``CE``, whose planar joint takes
+  up any offset of the cylindrical axis normal to it);
 * ``("ortho", A.s, e)``: a direction perpendicular to a fixed unit vector ``e``, drawn
   once from a seeded stream and recorded (turns what is left inside a span).
 
@@ -65,8 +68,17 @@ def candidates(layout, topology=None) -> list:
         for _ in range(ORTHO_PER_DIRECTION):
             e = rng.normal(size=3)
             ortho.append(("ortho", d, [float(v) for v in e / np.linalg.norm(e)]))
+    # last, so that no tree normalized without them changes: a line's moment against fixed
+    # vectors (a line that slides across a plane without moving anything: C before E)
+    moments = []
+    for b in layout.blocks:
+        for key, partner, _ in JOINTS[b.type].model.lines:
+            if partner:
+                for _ in range(ORTHO_PER_DIRECTION):
+                    e = rng.normal(size=3)
+                    moments.append(("ortho", (b.joint, partner), [float(v) for v in e / np.linalg.norm(e)]))
     return ([("dot", a, b) for a, b in same] + ortho
-            + [("dot", a, b) for a, b in pairs if (a, b) not in same])
+            + [("dot", a, b) for a, b in pairs if (a, b) not in same] + moments)
 
 
 def _vector(layout, u, ref):
