@@ -25,16 +25,24 @@ from .parse import TopologyError  # noqa: E402
 from .topology import Topology, parse  # noqa: E402
 
 
-def analyze(topology):
-    """Counts and solvability of a topology (Sections 4-8): see :mod:`treesynth_cas.counts`."""
+def analyze(topology, constraints=None):
+    """Counts and solvability of a topology (Sections 4-8), with design constraints
+    between joint axes (texts such as ``"parallel R4 R5"`` or task-file objects): see
+    :mod:`treesynth_cas.counts` and :mod:`treesynth_cas.constraints`."""
     from .counts import analyze as _analyze
-    return _analyze(topology)
+    plan = None
+    if constraints:
+        from .equations import as_plan
+        t = parse(topology) if isinstance(topology, str) else topology
+        plan, topology = as_plan(constraints, t), t
+    return _analyze(topology, plan)
 
 
-def compile(topology, positions=None):
-    """CasADi design equations of a topology: see :mod:`treesynth_cas.equations`."""
+def compile(topology, positions=None, constraints=None):
+    """CasADi design equations of a topology, with design constraints if given: see
+    :mod:`treesynth_cas.equations`."""
     from .equations import compile as _compile
-    return _compile(topology, positions)
+    return _compile(topology, positions, constraints=constraints)
 
 
 def load(directory, prefer="so"):
