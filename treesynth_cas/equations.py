@@ -66,6 +66,7 @@ class Layout:
     projections: list = field(default_factory=list)
     aux: list = field(default_factory=list)          # (name, start, size): constraints' unknowns
     sign_groups: list = field(default_factory=list)  # joints whose lines turn over together
+    pinned: list = field(default_factory=list)       # joints whose direction's sign is fixed
     dropped: list = field(default_factory=list)      # (joint, "unit" | "moment") rows replaced
     # at the topology's own m, a system wider than its rows: what moves nothing (undetermined())
     undetermined: list = field(default_factory=list)
@@ -166,7 +167,8 @@ def _layout(t: Topology, m: int, rows: list = None, normalization: list = (),
                constraints=plan.to_list() if plan else [],
                projections=[None if P is None else [list(map(float, r)) for r in P]
                             for P in projections] if any(P is not None for P in projections)
-               else [], aux=aux, sign_groups=plan.sign_groups() if plan else [])
+               else [], aux=aux, sign_groups=plan.sign_groups() if plan else [],
+               pinned=plan.pinned() if plan else [])
     L.__dict__["_plan"] = plan
     for b in blocks:
         for name, _, size in b.structural:

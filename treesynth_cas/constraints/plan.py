@@ -15,15 +15,6 @@ def _unit(v) -> tuple:
     return tuple(c / n for c in v)
 
 
-def _plane(v) -> tuple:
-    """An orthonormal basis (a, b) of the plane normal to unit v."""
-    i = min(range(3), key=lambda k: abs(v[k]))
-    e = [0.0, 0.0, 0.0]
-    e[i] = 1.0
-    a = _unit(dq.cross(v, e))
-    return a, dq.cross(v, a)
-
-
 @dataclass
 class Plan:
     """Constraints checked against a topology and reduced to what the rows and the
@@ -62,6 +53,10 @@ class Plan:
         """Joints whose lines turn over together in a normal form: a parallel group with
         no given direction is written ``s_B = s_A``."""
         return [list(g[0]) for g in self.parallel if g[1] is None and len(g[0]) > 1]
+
+    def pinned(self) -> list:
+        """Joints whose direction is written ``s = v``: a normal form never turns them over."""
+        return [j for g in self.parallel if g[1] is not None for j in g[0]]
 
     def aux(self) -> list:
         """Unknowns of the constraints themselves: the common point of each group of

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from .. import dualquat as dq
-from .plan import Plan, _plane
+from .plan import Plan
 
 def rows(plan: Plan, axis_of, aux: dict) -> tuple:
     """The constraint rows and what they replace.
@@ -15,10 +15,14 @@ def rows(plan: Plan, axis_of, aux: dict) -> tuple:
     out, drop = [], set()
     for gi, (members, v) in enumerate(plan.parallel):
         if v is not None:
-            a, b = _plane(v)
+            # s = v with its sign fixed (the line is pinned in the normal form), not
+            # s.a = s.b = 0: equally square; on 10 planar Burmester tasks x 200 starts it
+            # converged from 1769 starts against 1711, found 26 pairs against 25, and took
+            # 2.8 ms a start against 6.4 (benchmarks/bench_constraints.py, 2026-12-16)
             for j in members:
                 s = axis_of(j)[0]
-                out += [(f"{j}.s.a", dq.dot(s, a)), (f"{j}.s.b", dq.dot(s, b))]
+                out += [(f"{j}.s-v[{i}]", s[i] - v[i]) for i in range(3)]
+                drop.add((j, "unit"))
         else:
             head = axis_of(members[0])[0]
             for j in members[1:]:

@@ -47,6 +47,7 @@ def normal_form(system, x) -> np.ndarray:
     L = system.layout
     # lines written s_B = s_A by a parallel constraint turn over with their group's first
     head = {j: g[0] for g in L.sign_groups for j in g}
+    pinned = set(L.pinned)
 
     def first_direction(joint):
         blk = L.block(joint)
@@ -61,6 +62,8 @@ def normal_form(system, x) -> np.ndarray:
         for key, partner, flips in model.lines:
             start, size = where[key]
             s = x[start:start + size]
+            if b.joint in pinned:
+                continue        # s = v: turning it over would break its constraint row
             if b.joint in head:
                 if not turn[head[b.joint]]:
                     continue
