@@ -247,7 +247,8 @@ def test_planar_rr_dyads_are_the_burmester_pairs(burmester, seed):
     """Planar RR (both axes along z), five planar poses: m = 5, at most 4 real
     solutions (Burmester), and each is a pair of Burmester points (fixed pivot, moving
     pivot at the first pose) of the independent centre-point computation, all of them
-    found within ten times the task's size (seeds 1-6: 2, 2, 3 of 4, 4, 4, 2)."""
+    found within ten times the task's size (seeds 1-6: 2, 2, 4, 4, 4, 2; seed 3's fourth
+    pair, its moving pivot 57 task sizes away, is found too, but not asserted)."""
     assert burmester.m == 5 and burmester.square
     poses = planar_task(seed)
     out = solve(burmester, poses, starts=200, seed=0, jobs=1)
@@ -261,7 +262,7 @@ def test_planar_rr_dyads_are_the_burmester_pairs(burmester, seed):
     for z in ours:
         assert min(np.linalg.norm(z - w) for w in theirs) < 1e-7
     # the starts are drawn near the task (a box a quarter of its size): every pair within
-    # ten times its size is found; a pivot 57 units away (seed 3) is not
+    # ten times its size must be found; one far away (seed 3: 57) may be missed
     for w in theirs:
         if np.max(np.abs(w)) < 10:
             assert min(np.linalg.norm(z - w) for z in ours) < 1e-7, (w, ours)
