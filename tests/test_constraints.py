@@ -147,6 +147,8 @@ def test_counts_with_constraints_match_floating_point_ranks(topology, constraint
 def test_constraints_shrink_the_locus_space_and_set_m(topology, constraints, m, L):
     a = analyze(topology, plan(topology, *constraints))
     assert str(a.counts.m) == str(m) if m != "inf" else not a.counts.m.is_finite
+    d = json.loads(json.dumps(a.to_dict()))
+    assert d["counts"]["c"] == a.counts.c and len(d["constraints"]) == len(constraints)
     assert a.counts.L == L
     assert any(f"locus space {L}" in msg for msg in a.messages)
 

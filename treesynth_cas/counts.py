@@ -366,6 +366,7 @@ class Analysis:
     scenario: int
     positions_with_rotation: object
     messages: list = field(default_factory=list)
+    constraints: list = field(default_factory=list)    # design constraints, task-file objects
 
     @property
     def separately_solvable(self) -> list:
@@ -385,6 +386,7 @@ class Analysis:
                 "positions_with_rotation": fmt(self.positions_with_rotation),
                 "edges": [e.to_dict() for e in self.edges],
                 "subgraphs": [s.to_dict() for s in self.subgraphs],
+                "constraints": list(self.constraints),
                 "messages": list(self.messages)}
 
 
@@ -488,7 +490,7 @@ def analyze(topology, plan=None) -> Analysis:
                             "so their solutions come in families")
     scenario, rotating_positions = _scenario(counts)
     return Analysis(t, counts, per_edge, edges, reports, solvable, scenario,
-                    rotating_positions, messages)
+                    rotating_positions, messages, plan.to_list() if plan else [])
 
 
 def constraint_messages(t: Topology, plan, counts: Counts) -> list:
