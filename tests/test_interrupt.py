@@ -61,3 +61,32 @@ def test_a_held_signal_leaves_no_record_behind():
             time.sleep(0.05)
     assert interrupt.requested() is None
     interrupt.check()
+
+
+def test_a_signal_raised_where_nothing_can_catch_it_prints_no_traceback(monkeypatch):
+    """Our handler's Interrupted can strike inside a gc callback or a __del__ (Dask's
+    GCDiagnosis did): Python would print "Exception ignored in ..." with a traceback.
+    While a run watches for signals and one is recorded, that is dropped; any other
+    unraisable error still reaches the hook that was there before."""
+    import gc
+    import sys
+    seen = []
+    monkeypatch.setattr(sys, "unraisablehook", seen.append)
+
+    class Struck:
+        def __del__(self):
+            raise interrupt.Interrupted(2)
+
+    class Broken:
+        def __del__(self):
+            raise ValueError("a real error")
+
+    with interrupt.watching():
+        interrupt.record(2)
+        Struck()
+        gc.collect()
+        assert seen == []
+        Broken()
+        gc.collect()
+        assert [type(u.exc_value) for u in seen] == [ValueError]
+    assert sys.unraisablehook == seen.append

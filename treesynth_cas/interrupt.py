@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import os
 import signal
+import sys
 import threading
 import time
 from contextlib import contextmanager
@@ -135,15 +136,30 @@ def watching(deadline: float | None = None):
     reset(deadline)
     _state.update(defer=0, signal=saved_state["held"])
     install()
+    previous_hook = sys.unraisablehook
+    sys.unraisablehook = _quiet_about_signals(previous_hook)
     try:
         yield
     finally:
         _state["defer"] += 1        # while the handlers are put back, a signal is only held
+        sys.unraisablehook = previous_hook
         for s, h in saved.items():
             signal.signal(s, h)
         late = _state["held"]
         _state.update(deadline=saved_state["deadline"], signal=saved_state["signal"],
                       defer=saved_state["defer"], held=saved_state["held"] or late)
+
+
+def _quiet_about_signals(previous):
+    """An unraisable-exception hook that drops the :class:`Interrupted` our handler
+    raised where nothing can catch it (inside a library's gc callback: Dask's
+    ``GCDiagnosis``), which Python would print as "Exception ignored in ..." with a
+    traceback: the signal is already recorded, and the run's waits look for it."""
+    def hook(unraisable):
+        if isinstance(unraisable.exc_value, KeyboardInterrupt) and _state["signal"] is not None:
+            return
+        previous(unraisable)
+    return hook
 
 
 class _Held:
