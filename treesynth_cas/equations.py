@@ -191,8 +191,8 @@ def _layout(t: Topology, m: int, rows: list = None, normalization: list = (),
         L.r_position += [k for k in range(2, m + 1) for _ in use]
     # the constraints, counted on numbers: each model returns one expression per row
     zeros = [0.0] * L.n_structural
-    names, _ = _structural_rows(L, zeros)
-    L.dropped = [list(d) for d in sorted(_dropped(L))]
+    names, _, drop = _structural_rows(L, zeros)
+    L.dropped = [list(d) for d in sorted(drop)]
     L.r_names += names
     L.r_position += [0] * (len(L.r_names) - len(L.r_position))
     models = [(b, JOINTS[b.type].model) for b in blocks]
@@ -222,20 +222,10 @@ def _plan(L: Layout):
     return L.__dict__.get("_plan")
 
 
-def _dropped(L: Layout) -> set:
-    plan = _plan(L)
-    if not plan:
-        return set()
-    from .constraints import rows
-    zeros = [0.0] * L.n_structural
-    aux = {name: zeros[start:start + size] for name, start, size in L.aux}
-    return rows(plan, _axis_of(L, zeros), aux)[1]
-
-
 def _structural_rows(L: Layout, u) -> tuple:
-    """(names, expressions) of the rows on the structural unknowns alone: each joint's
-    constraints but those a design constraint replaces, the design constraints (Eq.
-    29's c), the gauge-removing rows."""
+    """(names, expressions, the joints' own rows replaced) of the rows on the structural
+    unknowns alone: each joint's constraints but those a design constraint replaces, the
+    design constraints (Eq. 29's c), the gauge-removing rows."""
     names, out = [], []
     plan = _plan(L)
     drop = set()
@@ -255,7 +245,7 @@ def _structural_rows(L: Layout, u) -> tuple:
     out += [e for _, e in design]
     names += gauge_names(L.normalization)
     out += gauge_rows(L, u, L.normalization)
-    return names, out
+    return names, out, drop
 
 
 def _unknowns(block: Block, u) -> dict:
