@@ -49,9 +49,10 @@ def test_second_generate_is_skipped(built):
     before = so.stat().st_mtime_ns
     again = generate(s, b.directory)
     assert again.skipped and so.stat().st_mtime_ns == before
-    other = generate(s, b.directory, cflags=["-O2"])
-    assert not other.skipped and other.manifest["hash"] != b.manifest["hash"]
-    generate(s, b.directory)  # back to -O1 for the other tests
+    small = compile("RR")                 # other flags build again (a small system: faster)
+    first = generate(small, b.directory / "small")
+    other = generate(small, b.directory / "small", cflags=["-O2"])
+    assert not other.skipped and other.manifest["hash"] != first.manifest["hash"]
 
 
 @needs_cc
@@ -163,7 +164,8 @@ def test_solve_rebuilds_a_truncated_library(tmp_path):
     env = dict(os.environ, TREESYNTH_CACHE=str(tmp_path / "cache"))
     run = [sys.executable, "-m", "treesynth_cas.cli", "solve", "--starts", "16", "--jobs", "1"]
     assert subprocess.run(run, env=env, capture_output=True, timeout=300).returncode == 0
-    (entry,) = [p for p in (tmp_path / "cache").iterdir() if p.is_dir()]   # and the parser tables
+    (entry,) = [p for p in (tmp_path / "cache").iterdir()      # beside the parser tables
+                if p.is_dir() and p.name != "engine"]           # and the C loop's object
     _damage(entry, "truncated so", entry.name)
     res = subprocess.run(run, env=env, capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr

@@ -102,6 +102,8 @@ def test_solve_sort_and_rank_order_by_the_criteria(tmp_path, capsys):
     data = json.loads(sols.read_text())
     sig = [s["criteria"]["smallest_singular_value"] for s in data["solutions"]]
     assert sig == sorted(sig, reverse=True) and data["search"]["sort"] == "singularity"
+    data["solutions"] = data["solutions"][:4]           # (each `rank` takes the criteria again)
+    sols.write_text(json.dumps(data))
     for by, (key, larger) in ORDERS.items():
         out = tmp_path / f"{by}.json"
         assert main(["rank", str(sols), "--by", by, "-o", str(out)]) == 0

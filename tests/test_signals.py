@@ -159,19 +159,21 @@ def test_the_time_limit_holds_inside_a_start(jobs, method, tmp_path):
     assert search["seconds"] <= 2 + 2.0, search
 
 
-def test_the_time_limit_holds_on_the_hand(tmp_path):
-    """A start of the hand takes minutes; the limit stops it inside its stages."""
-    task = tmp_path / "hand.json"
-    run = subprocess.run([sys.executable, "-m", "treesynth_cas.cli", "task", HAND, "--seed", "4",
-                          "-o", str(task)], capture_output=True, text=True, timeout=300)
+def test_the_time_limit_holds_inside_a_staged_start(tmp_path):
+    """A staged start of 3R-(3R,3R,3R) takes several times the limit (the hand's, which
+    `auto` runs staged, minutes): the limit stops it inside its stages."""
+    task = tmp_path / "mid.json"
+    run = subprocess.run([sys.executable, "-m", "treesynth_cas.cli", "task", "3R-(3R,3R,3R)",
+                          "--seed", "4", "-o", str(task)], capture_output=True, text=True,
+                         timeout=300)
     assert run.returncode == 0, run.stderr
-    proc, out = _start(tmp_path, str(task), "--jobs", "1", "--time-limit", "4",
-                       wait_for_file=False)
+    proc, out = _start(tmp_path, str(task), "--jobs", "1", "--time-limit", "3",
+                       "--method", "staged", wait_for_file=False)
     stdout, stderr, _ = _finish(proc, timeout=300)
     assert proc.returncode == 0, stderr
     search = json.loads(out.read_text())["search"]
     assert search["stopped"] == "time limit" and search["method"] == "staged"
-    assert search["seconds"] <= 4 + 2.0, search
+    assert search["seconds"] <= 3 + 2.0 and search["starts"] == 0, search
 
 
 def test_a_storm_of_ctrl_c_leaves_a_whole_file(tmp_path):

@@ -30,9 +30,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import shlex
 import shutil
-import subprocess
 import tempfile
 import time
 import zlib
@@ -42,6 +40,7 @@ from pathlib import Path
 import casadi as ca
 
 from . import __version__
+from .cbuild import LM_SOURCE, BuildError, build, compiler_command  # noqa: F401 (API)
 from .files import cache_root, write_json
 
 MANIFEST_FORMAT = "treesynth-manifest/1"
@@ -49,29 +48,6 @@ MANIFEST_FORMAT = "treesynth-manifest/1"
 # Table 5 Jacobian 4x slower (51 us a call against 12 us, and compiles no faster);
 # c/lm.c asks for -O3 itself (a pragma: 1.12x faster than at -O1, docs/speed.md)
 DEFAULT_CFLAGS = ("-O1",)
-
-
-class BuildError(RuntimeError):
-    """The C compiler failed or is missing; the message has its command and output."""
-
-
-# the solver's C loop, built into every generated library beside the residual and
-# Jacobian it calls (read here as data: nothing of the solver is imported)
-LM_SOURCE = Path(__file__).resolve().parent / "solver" / "c" / "lm.c"
-
-
-def compiler_command(name: str, cflags=DEFAULT_CFLAGS, cc: str = None) -> list:
-    """The build line, run inside the output directory: the generated code and the
-    Levenberg-Marquardt loop of ``c/lm.c`` (symbol ``NAME_lm``) in one library."""
-    cc = cc or os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc") or "cc"
-    try:
-        cc_words = shlex.split(cc)       # CC="gcc -O0", as make reads it
-    except ValueError as err:
-        raise BuildError(f"CC={cc!r} cannot be split into words: {err}") from None
-    if not cc_words:
-        raise BuildError("CC is empty")
-    return [*cc_words, *cflags, "-fPIC", "-shared", f"-DTS_NAME={name}", f"{name}.c", "lm.c",
-            "-o", f"{name}.so", "-lm"]
 
 
 def cache_dir(system) -> Path:
@@ -221,12 +197,7 @@ def generate(system, directory, cflags=DEFAULT_CFLAGS, cc: str = None, force: bo
         fs.pack([system.residual, system.jacobian, system.fk])
         del fs
         t0 = time.perf_counter()
-        try:
-            run = subprocess.run(command, cwd=work, capture_output=True, text=True)
-        except FileNotFoundError:
-            raise BuildError(f"no C compiler: {command[0]!r} was not found (set CC)") from None
-        if run.returncode != 0:
-            raise BuildError(f"the C compiler failed ({' '.join(command)}):\n{run.stderr[-2000:]}")
+        build(work, name, tuple(cflags), cc)
         t_cc = time.perf_counter() - t0
         files = {"c": f"{name}.c", "h": f"{name}.h", "so": f"{name}.so", "casadi": f"{name}.casadi",
                  "lm": "lm.c"}
@@ -355,9 +326,7 @@ def from_portable(payload: dict, root=None):
             (work / files[k]).write_bytes(zlib.decompress(payload["files"][k]))
         try:
             command = compiler_command(name, tuple(man["compiler"]["cflags"]))
-            run = subprocess.run(command, cwd=work, capture_output=True, text=True)
-            if run.returncode != 0:
-                raise BuildError(f"the C compiler failed: {run.stderr.strip()[-300:]}")
+            build(work, name, tuple(man["compiler"]["cflags"]))
         except (BuildError, FileNotFoundError, OSError) as err:
             return _serialized(work / files["casadi"], man), (
                 f"no working C compiler on {_host()} ({str(err).splitlines()[0][:200]}): "

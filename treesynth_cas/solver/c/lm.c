@@ -1,8 +1,8 @@
 /* Levenberg-Marquardt with geodesic acceleration over the generated residual and
  * Jacobian of one system.
  *
- * Compiled into the same shared library as the generated code, with
- * -DTS_NAME=<system name>; exports TS_NAME_lm.  Marquardt's diagonal scaling
+ * Linked into the same shared library as the generated code; with
+ * -DTS_NAME=<system name> it exports TS_NAME_lm (see TS_ENGINE below).  Marquardt's diagonal scaling
  * (the running maximum of diag(J^T J), as MINPACK keeps it), Nielsen's update of
  * the damping from the gain ratio, and Transtrum and Sethna's geodesic
  * acceleration ("Improvements to the Levenberg-Marquardt algorithm for nonlinear
@@ -29,9 +29,6 @@
  *   the cost no longer falls: STALL_STEPS);
  *   3: evaluation failed; 4: out of memory.
  */
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC optimize("O3")
-#endif
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -39,15 +36,36 @@
 #ifndef casadi_int
 #define casadi_int long long int
 #endif
-#define CAT_(a, b) a##b
-#define CAT(a, b) CAT_(a, b)
-#define F(suffix) CAT(TS_NAME, suffix)
 
-int F(_jacobian)(const double **arg, double **res, casadi_int *iw, double *w, int mem);
-int F(_jacobian_work)(casadi_int *sz_arg, casadi_int *sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-const casadi_int *F(_jacobian_sparsity_out)(casadi_int i);
-int F(_residual)(const double **arg, double **res, casadi_int *iw, double *w, int mem);
-int F(_residual_work)(casadi_int *sz_arg, casadi_int *sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+/* the generated functions the loop calls, as pointers: the loop is compiled once (the
+ * cache keeps it as an object, built with -DTS_ENGINE) and linked into every system's
+ * library, since compiling it takes 1.7 s against 0.2-1.4 s for a system's own code */
+typedef struct {
+  int (*jacobian)(const double **arg, double **res, casadi_int *iw, double *w, int mem);
+  int (*jacobian_work)(casadi_int *sz_arg, casadi_int *sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+  const casadi_int *(*jacobian_sparsity_out)(casadi_int i);
+  int (*residual)(const double **arg, double **res, casadi_int *iw, double *w, int mem);
+  int (*residual_work)(casadi_int *sz_arg, casadi_int *sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+} ts_system_t;
+
+/* -DTS_ENGINE: the loop alone, not exported from the library it is linked into (two
+ * systems' libraries in one process keep their own); -DTS_BIND_ONLY: the binding
+ * alone, against that object; neither (a system's C given away, the embedding
+ * example): both in one file, the loop static, so two systems link into one program */
+#if !defined(TS_ENGINE) && !defined(TS_BIND_ONLY)
+#define TS_LOOP static
+#elif defined(__GNUC__)
+#define TS_LOOP __attribute__((visibility("hidden")))
+#else
+#define TS_LOOP
+#endif
+TS_LOOP int ts_lm_loop(const ts_system_t *sys, const double *task, double *x, casadi_int max_iter,
+                       double tol, const double *wt, double *info, double *state);
+
+#ifndef TS_BIND_ONLY
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC optimize("O3")
+#endif
 
 /* stalled: the cost fell by less than STALL_DROP (relative) over the last STALL_STEPS
  * accepted steps -- no progress at all towards a minimum with a nonzero residual.  On
@@ -354,12 +372,12 @@ static double scaled_norm(const double *v, const double *D, int n) {
   return sqrt(s);
 }
 
-int F(_lm)(const double *task, double *x, casadi_int max_iter, double tol, const double *wt,
-           double *info, double *state) {
-  const casadi_int *sp = F(_jacobian_sparsity_out)(1);
+TS_LOOP int ts_lm_loop(const ts_system_t *sys, const double *task, double *x, casadi_int max_iter,
+                       double tol, const double *wt, double *info, double *state) {
+  const casadi_int *sp = sys->jacobian_sparsity_out(1);
   casadi_int a, r, i, w, a2, r2, i2, w2;
-  F(_jacobian_work)(&a, &r, &i, &w);
-  F(_residual_work)(&a2, &r2, &i2, &w2);
+  sys->jacobian_work(&a, &r, &i, &w);
+  sys->residual_work(&a2, &r2, &i2, &w2);
   work_t wk = {0};
   rows_t R = {0};
   int m = (int)sp[0], n = (int)sp[1], nnz = (int)sp[2 + n];
@@ -390,7 +408,7 @@ int F(_lm)(const double *task, double *x, casadi_int max_iter, double tol, const
 #define EVAL_JAC(xv)                                                         \
   do {                                                                       \
     wk.arg[0] = (xv); wk.arg[1] = task; wk.res[0] = res; wk.res[1] = Jnz;     \
-    if (F(_jacobian)(wk.arg, wk.res, wk.iw, wk.w, 0)) { status = 3; goto done; } \
+    if (sys->jacobian(wk.arg, wk.res, wk.iw, wk.w, 0)) { status = 3; goto done; } \
     weigh(res, m, wt);                                                       \
     for (int k = 0; k < m; k++) {                                            \
       double wk_ = wt ? wt[k] : 1.0;                                         \
@@ -401,7 +419,7 @@ int F(_lm)(const double *task, double *x, casadi_int max_iter, double tol, const
 #define EVAL_RES(xv, out)                                                    \
   do {                                                                       \
     wk.arg[0] = (xv); wk.arg[1] = task; wk.res[0] = (out);                   \
-    if (F(_residual)(wk.arg, wk.res, wk.iw, wk.w, 0)) { status = 3; goto done; } \
+    if (sys->residual(wk.arg, wk.res, wk.iw, wk.w, 0)) { status = 3; goto done; } \
     weigh((out), m, wt);                                                     \
     nres++;                                                                  \
   } while (0)
@@ -487,3 +505,22 @@ done:
 #undef EVAL_RES
   return status;
 }
+#endif /* TS_BIND_ONLY */
+
+#ifdef TS_NAME
+#define CAT_(a, b) a##b
+#define CAT(a, b) CAT_(a, b)
+#define F(suffix) CAT(TS_NAME, suffix)
+int F(_jacobian)(const double **arg, double **res, casadi_int *iw, double *w, int mem);
+int F(_jacobian_work)(casadi_int *sz_arg, casadi_int *sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+const casadi_int *F(_jacobian_sparsity_out)(casadi_int i);
+int F(_residual)(const double **arg, double **res, casadi_int *iw, double *w, int mem);
+int F(_residual_work)(casadi_int *sz_arg, casadi_int *sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+
+int F(_lm)(const double *task, double *x, casadi_int max_iter, double tol, const double *wt,
+           double *info, double *state) {
+  static const ts_system_t sys = {F(_jacobian), F(_jacobian_work), F(_jacobian_sparsity_out),
+                                  F(_residual), F(_residual_work)};
+  return ts_lm_loop(&sys, task, x, max_iter, tol, wt, info, state);
+}
+#endif
