@@ -347,6 +347,59 @@ def test_spherical_rr_dyads_are_the_cone_axes(spherical, seed):
         assert min(np.linalg.norm(z - w) for w in theirs) < 1e-7
 
 
+# -- an anthropomorphic finger -----------------------------------------------------------------
+
+FINGER = ["perpendicular R2 R3", "parallel R3 R4 R5", "through R3 1.0 0 0",
+          "through R4 1.4 0 0.1", "through R5 1.7 0 0.25"]
+
+
+def _revolute(s, s0, angle):
+    """The 4x4 motion of a turn about the line (s, s0), by Rodrigues' formula."""
+    s = np.asarray(s, dtype=float) / np.linalg.norm(s)
+    K = np.array([[0, -s[2], s[1]], [s[2], 0, -s[0]], [-s[1], s[0], 0]])
+    R = np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
+    M = np.eye(4)
+    M[:3, :3], M[:3, 3] = R, (np.eye(3) - R) @ np.cross(s, s0)
+    return M
+
+
+def test_a_finger_with_parallel_flexion_axes_is_solved():
+    """A 5R finger: a free axis, an abduction axis perpendicular to three parallel flexion
+    axes, each flexion axis through a given point (what would move nothing otherwise:
+    a planar 3R reaches every planar motion wherever its axes are).  m = 10 by rank
+    (ns 20 - c 11 = 9 = (m - 1)(6 - 5)); the solutions reach every pose by plain 4x4
+    matrices and hold every constraint.  (Seeds 1-8, 256 starts each, 2026-12-17: 6, 10,
+    72, 21, 78, 30, 44, 44 solutions, the generating mechanism among them every time.)"""
+    finger = compile("5R", constraints=FINGER)
+    assert finger.m == 10 and finger.square
+    _, poses = feasible_task(finger, seed=3)
+    out = solve(finger, poses, starts=48, seed=0, jobs=1)
+    assert out.solutions
+    P = [dq_matrix(q) for q in np.asarray(poses["E1"])]
+    for sol in out.solutions:
+        J = {j["name"]: j["screws"][0] for j in finger.mechanism(sol.x)}
+        for k in range(1, 10):
+            M = np.eye(4)
+            for name in ("R1", "R2", "R3", "R4", "R5"):
+                M = M @ _revolute(J[name]["s"], J[name]["s0"], J[name]["values"][k - 1])
+            np.testing.assert_allclose(M, P[k] @ np.linalg.inv(P[0]), atol=1e-9)
+        s = {n: np.asarray(J[n]["s"]) for n in J}
+        assert abs(s["R2"] @ s["R3"]) < 1e-12
+        assert max(np.linalg.norm(np.cross(s["R3"], s[n])) for n in ("R4", "R5")) < 1e-12
+        for n, point in (("R3", (1.0, 0, 0)), ("R4", (1.4, 0, 0.1)), ("R5", (1.7, 0, 0.25))):
+            np.testing.assert_allclose(np.cross(point, s[n]), J[n]["s0"], atol=1e-12)
+
+
+def dq_matrix(q):
+    """The 4x4 matrix of a unit dual quaternion r + eps d: R from r, t = 2 d r*."""
+    w, v, d = q[0], np.asarray(q[1:4]), np.asarray(q[4:])
+    K = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+    M = np.eye(4)
+    M[:3, :3] = np.eye(3) + 2 * w * K + 2 * K @ K
+    M[:3, 3] = 2 * (-d[0] * v + w * d[1:] - np.cross(d[1:], v))
+    return M
+
+
 # -- the command line and task files -------------------------------------------------------
 
 def _run(argv, capsys):
