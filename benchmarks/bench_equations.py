@@ -11,6 +11,8 @@ Writes benchmarks/results/equations.json.   python benchmarks/bench_equations.py
 
 from __future__ import annotations
 
+import os
+import shutil
 import subprocess
 import tempfile
 import time
@@ -21,6 +23,7 @@ from _common import header, write_results
 import numpy as np  # noqa: E402
 
 from treesynth_cas import load  # noqa: E402
+from treesynth_cas.cbuild import compiler_command, engine_object  # noqa: E402
 from treesynth_cas.codegen import DEFAULT_CFLAGS, generate  # noqa: E402
 from treesynth_cas.counts import clear_caches  # noqa: E402
 from treesynth_cas.equations import compile  # noqa: E402
@@ -76,6 +79,14 @@ def case(text, m, work: Path):
     t_expand = time.perf_counter() - t0
     build = generate(s, work / s.name, force=True)
     man = build.manifest
+    # the old path in the same run: the loop compiled with the system, in one step
+    one = work / f"{s.name}-one-step"
+    one.mkdir()
+    for f in (f"{s.name}.c", f"{s.name}.h", "lm.c"):
+        shutil.copyfile(work / s.name / f, one / f)
+    t0 = time.perf_counter()
+    subprocess.run(compiler_command(s.name), cwd=one, check=True, capture_output=True)
+    t_one_step = time.perf_counter() - t0
     x, poses = feasible_task(s, seed=1)
     task = s.task_vector(poses)
     x = x + 1e-3
@@ -100,7 +111,8 @@ def case(text, m, work: Path):
         "topology": text, "m": s.m, "x": s.layout.n_x, "J": list(J.shape), "J_nnz": J.nnz(),
         "J_density": round(J.nnz() / (J.shape[0] * J.shape[1]), 4),
         "build_seconds": round(t_build, 3), "expand_seconds": round(t_expand, 3),
-        "c_bytes": man["c_bytes"], "compile_seconds": man["seconds"]["compile"], "cflags": list(DEFAULT_CFLAGS),
+        "c_bytes": man["c_bytes"], "compile_seconds": man["seconds"]["compile"],
+        "compile_seconds_one_step": round(t_one_step, 3), "cflags": list(DEFAULT_CFLAGS),
         "residual_jacobian_seconds": {k: float(f"{v:.3g}") for k, v in times.items()},
         "ratio_to_raw_c": {k: round(v / times["c"], 1) for k, v in times.items()},
     }
@@ -108,9 +120,17 @@ def case(text, m, work: Path):
 
 def main():
     with tempfile.TemporaryDirectory() as d:
+        os.environ["TREESYNTH_CACHE"] = str(Path(d) / "cache")
+        t0 = time.perf_counter()
+        engine_object()                 # the C loop's object, once (every build links it)
+        t_loop = time.perf_counter() - t0
         results = [case(text, m, Path(d)) for text, m in CASES]
     out = {**header("design equations: build, C size, compile, residual+Jacobian per call, "
-                    "one thread"), "cases": results,
+                    "one thread"), "cases": results, "loop_object_seconds": round(t_loop, 3),
+           "compile_note": "compile_seconds: the system's C linked with the loop's object "
+                           "(cached, made once: loop_object_seconds); compile_seconds_one_step: "
+                           "the manifest's one-step command (the loop compiled with it), the "
+                           "build before 2026-12-17, timed in the same run",
            "goals_for_the_hand": {"build_seconds": 1.0, "c_bytes": 1_000_000,
                                   "compile_seconds": 10.0, "residual_jacobian_seconds_c": 1e-3}}
     write_results("equations", out)

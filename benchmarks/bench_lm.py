@@ -49,13 +49,15 @@ class Build:
         subprocess.run(command, cwd=where, check=True, capture_output=True)
         self.fn = getattr(ctypes.CDLL(str(where / "lib.so")), f"{system.name}_lm")
         self.state = "double *state" in lm_source
-        self.fn.argtypes = [_DBL, _DBL, ctypes.c_longlong, ctypes.c_double, _DBL, _DBL] + \
-            ([_DBL] if self.state else [])
+        self.gtol = "double gtol" in lm_source          # (came 2026-12-17; 0 = off)
+        self.fn.argtypes = [_DBL, _DBL, ctypes.c_longlong, ctypes.c_double] + \
+            ([ctypes.c_double] if self.gtol else []) + [_DBL, _DBL] + ([_DBL] if self.state else [])
         self.fn.restype = ctypes.c_int
 
     def __call__(self, task, x0, max_iter, tol, weights=None):
         x, info = np.array(x0, dtype=float), np.zeros(4)
-        args = [task.ctypes.data_as(_DBL), x.ctypes.data_as(_DBL), max_iter, tol,
+        args = [task.ctypes.data_as(_DBL), x.ctypes.data_as(_DBL), max_iter, tol] + \
+            ([0.0] if self.gtol else []) + [
                 None if weights is None else weights.ctypes.data_as(_DBL),
                 info.ctypes.data_as(_DBL)] + ([None] if self.state else [])
         return self.fn(*args), x, info

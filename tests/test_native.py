@@ -69,6 +69,29 @@ def test_the_c_loop_stops_when_the_cost_no_longer_falls():
 
 
 @needs_cc
+def test_the_gradient_cosine_stops_both_loops_at_a_stationary_point():
+    """MINPACK's gtol: at a least-squares minimum with r != 0 the cosine between r and
+    every column of J vanishes; with gtol the C loop and its numpy twin stop there
+    earlier than the stall rule, both, and where they stop the cosine is below gtol."""
+    from treesynth_cas.solver.lm import gradient_cosine
+    s, _ = prepare(compile("RR", 8), "lm")
+    rng = np.random.default_rng(2)
+    poses = {ee: [random_unit_dq(rng, 1.0) for _ in range(8)] for ee in s.layout.end_effectors}
+    task = s.task_vector(poses)
+    c_loop, numpy_loop = Problem(s, task), Problem(s, task, c_loop=False)
+    start = initial_point(s, 0, 0, 1.0)
+    _, _, plain = c_loop.clm(task, start, 5000, 1e-9)
+    status, x, info = c_loop.clm(task, start, 5000, 1e-9, None, 1e-6)
+    assert status == 2 and info[0] < plain[0]
+    r, J = c_loop.native.rj(x)
+    assert gradient_cosine(J, r) <= 1e-6 and np.abs(r).max() > 1e-3
+    xn, rn = levenberg_marquardt(numpy_loop, start.copy(), gtol=1e-6)
+    _, Jn = numpy_loop.rj(xn)
+    assert gradient_cosine(Jn, rn) <= 1e-6
+    np.testing.assert_allclose(float(rn @ rn), float(r @ r), rtol=1e-6)
+
+
+@needs_cc
 def test_a_solve_cut_into_calls_takes_the_same_steps(monkeypatch):
     """The C loop hands its state from call to call (so that Ctrl-C and deadlines are
     seen between calls): one iteration a call ends where one call ends, bit for bit."""

@@ -224,7 +224,7 @@ def generate(system, directory, cflags=DEFAULT_CFLAGS, cc: str = None, force: bo
         "functions": {**_functions_info(system), "lm": {
             "symbol": f"{name}_lm",
             "signature": "int NAME_lm(const double *task, double *x, long long max_iter, "
-                         "double tol, const double *weights_or_NULL, double info[4], "
+                         "double tol, double gtol, const double *weights_or_NULL, double info[4], "
                          "double *state_or_NULL)"}},
         "x_names": L.x_names,
         "task_names": L.task_names,

@@ -15,6 +15,15 @@ from .. import interrupt
 from .native import STALL_DROP, STALL_STEPS
 
 MAX_ITER = 500          # accepted steps of one solve
+# MINPACK's gradient test for the multistart solves: a start whose cosine between r and
+# every column of J has fallen to GTOL sits at a stationary point with r != 0 (their
+# final cosines: 1e-11 to 1e-6).  Along 640 converging starts of 6 tasks on 4 topologies
+# the smallest cosine seen was 3.2e-5 (a Table 5 task; the others 1.3e-4 and up), so
+# 1e-6 keeps a margin of 30: it cut 0-16 % of the iterations there and stopped no
+# converging start (2026-12-17, docs/speed.md; benchmarks/bench_gtol.py on other tasks).
+# Not used in the staged method's last stage, whose roots have conditions to 1e7,
+# nor in least squares (more positions than m), whose answer is that stationary point.
+GTOL = 1e-6
 GEO_H, GEO_ALPHA = 0.1, 0.75     # as c/lm.c: finite-difference step, largest 2|a|/|v|
 
 
@@ -66,12 +75,28 @@ def _nielsen(lam: float, cost: float, new_cost: float, predicted: float, geodesi
     return None
 
 
-def levenberg_marquardt(problem, x, tol: float = 1e-9, weights=None, max_iter: int = MAX_ITER):
+def gradient_cosine(J, r) -> float:
+    """MINPACK's stationarity measure: the largest cosine between r and a column of J,
+    max_j |J_j . r| / (|J_j| |r|) (c/lm.c computes the same inside its loop)."""
+    if hasattr(J, "nnz"):                              # a CasADi sparse matrix
+        import casadi as ca
+        g = np.abs(np.asarray(ca.mtimes(J.T, ca.DM(r))).ravel())
+        norms = np.sqrt(np.asarray(ca.sum1(J * J)).ravel())
+    else:
+        g, norms = np.abs(J.T @ r), np.linalg.norm(J, axis=0)
+    scale = norms * np.sqrt(float(r @ r))
+    ok = norms > 0
+    return float(np.max(g[ok] / scale[ok])) if np.any(ok) else 0.0
+
+
+def levenberg_marquardt(problem, x, tol: float = 1e-9, weights=None, max_iter: int = MAX_ITER,
+                        gtol: float = 0.0):
     """(x, r) after at most ``max_iter`` accepted steps from ``x``, stopping at
-    max |r| <= ``tol``.  ``weights`` scale the rows (0 leaves one out); the returned
-    residual is weighted too.  A failed evaluation gives r = [inf]."""
+    max |r| <= ``tol``, or where the gradient cosine is at most ``gtol`` (a stationary
+    point with r != 0; 0: never).  ``weights`` scale the rows (0 leaves one out); the
+    returned residual is weighted too.  A failed evaluation gives r = [inf]."""
     if problem.clm is not None:
-        status, x, info = problem.clm(problem.task, x, max_iter, tol, weights)
+        status, x, info = problem.clm(problem.task, x, max_iter, tol, weights, gtol)
         if status == 3:
             return x, np.full(1, np.inf)
         r = problem.r(x)
@@ -101,6 +126,8 @@ def levenberg_marquardt(problem, x, tol: float = 1e-9, weights=None, max_iter: i
         if len(past) == STALL_STEPS and cost > (1 - STALL_DROP) * past[0]:
             break
         past = past[-(STALL_STEPS - 1):] + [cost]
+        if gtol > 0 and cost > 0 and gradient_cosine(J, r) <= gtol:
+            break
         interrupt.check()
         D, step = steps(J, r, D, x)
         while True:
@@ -133,9 +160,15 @@ def _diag(w):
     return ca.diag(w)
 
 
+def _gtol(problem) -> float:
+    """GTOL for exact synthesis; none where the least-squares minimum is the answer (more
+    positions than m), so that it is reached in full."""
+    return GTOL if problem.system.square else 0.0
+
+
 def lm(problem, x0) -> list:
     """Levenberg-Marquardt on every row from the start."""
-    return [levenberg_marquardt(problem, x0)]
+    return [levenberg_marquardt(problem, x0, gtol=_gtol(problem))]
 
 
 def oriented(problem, x0) -> list:
@@ -145,4 +178,4 @@ def oriented(problem, x0) -> list:
     x, r = levenberg_marquardt(problem, x0, weights=problem.rotation_weights)
     if not np.all(np.isfinite(r)) or np.max(np.abs(r)) > 1e-8:
         return [(x, np.full(1, np.inf))]
-    return [levenberg_marquardt(problem, x)]
+    return [levenberg_marquardt(problem, x, gtol=_gtol(problem))]

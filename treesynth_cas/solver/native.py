@@ -102,11 +102,12 @@ class CompiledLM:
     def __init__(self, library: str, name: str):
         self._lib = ctypes.CDLL(library)
         self.fn = getattr(self._lib, f"{name}_lm")
-        self.fn.argtypes = [_DBL, _DBL, ctypes.c_longlong, ctypes.c_double, _DBL, _DBL, _DBL]
+        self.fn.argtypes = [_DBL, _DBL, ctypes.c_longlong, ctypes.c_double, ctypes.c_double,
+                            _DBL, _DBL, _DBL]
         self.fn.restype = ctypes.c_int
 
     def __call__(self, task: np.ndarray, x0: np.ndarray, max_iter: int, tol: float,
-                 weights: np.ndarray = None):
+                 weights: np.ndarray = None, gtol: float = 0.0):
         from .. import interrupt
         x = np.ascontiguousarray(x0, dtype=float).copy()
         info = np.zeros(4)
@@ -116,7 +117,7 @@ class CompiledLM:
         evaluations = np.zeros(2)          # residuals and Jacobians over all calls
         while True:
             todo = min(per_call, max_iter - int(state[1]))
-            status = self.fn(task.ctypes.data_as(_DBL), x.ctypes.data_as(_DBL), todo, tol,
+            status = self.fn(task.ctypes.data_as(_DBL), x.ctypes.data_as(_DBL), todo, tol, gtol,
                              None if w is None else w.ctypes.data_as(_DBL),
                              info.ctypes.data_as(_DBL), state.ctypes.data_as(_DBL))
             evaluations += info[2:]

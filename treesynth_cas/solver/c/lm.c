@@ -17,16 +17,18 @@
  * Jacobian and this factorisation, 1.34x the previous loop), while the generated
  * straight-line code is fastest at -O1 (docs/speed.md).
  *
- *   status = TS_NAME_lm(task, x, max_iter, tol, weights, info, state)
- *   x: in the start, out the last iterate; weights: NULL, or one per residual row
+ *   status = TS_NAME_lm(task, x, max_iter, tol, gtol, weights, info, state)
+ *   x: in the start, out the last iterate; gtol: stop (status 2) where the largest cosine
+ *   between r and a column of J, |J_j . r| / (|J_j| |r|), is at most gtol -- MINPACK's
+ *   test for a stationary point with r != 0; 0 switches it off; weights: NULL, or one per residual row
  *   (0 leaves a row out: the orientation-first stage solves the rotation rows
  *   alone); info[0..3]: iterations, max |weighted r|, residual evaluations,
  *   Jacobian evaluations; state: NULL, or 2 + n + STALL_STEPS numbers that carry the
  *   loop from one call to the next (state[0] = 0 on the first call): a caller runs a
  *   long solve as calls of a few iterations each, the same iterates as one call, and
  *   can stop between them (Ctrl-C, a deadline).
- *   status 0: max |r| <= tol; 1: iterations exhausted; 2: stalled (damping diverged, or
- *   the cost no longer falls: STALL_STEPS);
+ *   status 0: max |r| <= tol; 1: iterations exhausted; 2: stalled (damping diverged, the
+ *   cost no longer falls: STALL_STEPS, or gtol);
  *   3: evaluation failed; 4: out of memory.
  */
 #include <math.h>
@@ -60,7 +62,7 @@ typedef struct {
 #define TS_LOOP
 #endif
 TS_LOOP int ts_lm_loop(const ts_system_t *sys, const double *task, double *x, casadi_int max_iter,
-                       double tol, const double *wt, double *info, double *state);
+                       double tol, double gtol, const double *wt, double *info, double *state);
 
 #ifndef TS_BIND_ONLY
 #if defined(__GNUC__) && !defined(__clang__)
@@ -373,7 +375,7 @@ static double scaled_norm(const double *v, const double *D, int n) {
 }
 
 TS_LOOP int ts_lm_loop(const ts_system_t *sys, const double *task, double *x, casadi_int max_iter,
-                       double tol, const double *wt, double *info, double *state) {
+                       double tol, double gtol, const double *wt, double *info, double *state) {
   const casadi_int *sp = sys->jacobian_sparsity_out(1);
   casadi_int a, r, i, w, a2, r2, i2, w2;
   sys->jacobian_work(&a, &r, &i, &w);
@@ -435,6 +437,14 @@ TS_LOOP int ts_lm_loop(const ts_system_t *sys, const double *task, double *x, ca
     past[it % STALL_STEPS] = cost;
     normal_matrix(&R, Jr, A);
     jtmul(&R, Jr, res, g);
+    if (gtol > 0 && cost > 0) {        /* |J_j . r| / (|J_j| |r|): A_jj = |J_j|^2 */
+      double worst = 0;
+      for (int p = 0; p < n; p++) {
+        double a_pp = A[(size_t)p * (n + 1)];
+        if (a_pp > 0 && fabs(g[p]) > worst * sqrt(a_pp * cost)) worst = fabs(g[p]) / sqrt(a_pp * cost);
+      }
+      if (worst <= gtol) { status = 2; break; }
+    }
     for (int p = 0; p < n; p++) {
       double a_pp = A[(size_t)p * (n + 1)];
       if (a_pp > D[p]) D[p] = a_pp;
@@ -517,10 +527,10 @@ const casadi_int *F(_jacobian_sparsity_out)(casadi_int i);
 int F(_residual)(const double **arg, double **res, casadi_int *iw, double *w, int mem);
 int F(_residual_work)(casadi_int *sz_arg, casadi_int *sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 
-int F(_lm)(const double *task, double *x, casadi_int max_iter, double tol, const double *wt,
-           double *info, double *state) {
+int F(_lm)(const double *task, double *x, casadi_int max_iter, double tol, double gtol,
+           const double *wt, double *info, double *state) {
   static const ts_system_t sys = {F(_jacobian), F(_jacobian_work), F(_jacobian_sparsity_out),
                                   F(_residual), F(_residual_work)};
-  return ts_lm_loop(&sys, task, x, max_iter, tol, wt, info, state);
+  return ts_lm_loop(&sys, task, x, max_iter, tol, gtol, wt, info, state);
 }
 #endif
