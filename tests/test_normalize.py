@@ -82,6 +82,17 @@ def test_gauged_trees_solve_from_random_tasks(topology):
                                np.abs(reached + target).max()) < 1e-8
 
 
+@pytest.mark.parametrize("topology", ["TS", "ST", "P-(PP,PP)", "CE"])
+def test_a_task_is_made_for_every_seed(topology):
+    """`treesynth task TS` failed on 4 seeds of 30 (the walk along the Hooke joint's frame
+    to its gauge rows was lost on every draw): the mechanism is now put on the gauge rows
+    before its poses are taken, and every seed gives a task its mechanism reaches."""
+    s = compile(topology)
+    for seed in range(1, 31):
+        x, poses = feasible_task(s, seed=seed)
+        assert np.max(np.abs(np.asarray(s.residual(x, s.task_vector(poses))))) < 1e-10
+
+
 def test_no_point_off_an_exact_task_is_a_solution():
     """A wide system at its own m (a gauge left: SS keeps one in its joint values) is
     solved exactly or not at all: never a least-squares point called a solution."""

@@ -369,10 +369,15 @@ def feasible_task(system, seed: int = 0, scale: float = 1.0):
     ``Q_k`` the mechanism's relative displacement (Eq. 27, ``P_1k = P_k P_1^-1``).
     """
     rng = np.random.default_rng(seed)
+    L = system.layout
     for _ in range(NORMALIZATION_DRAWS):
         x = random_mechanism(system, rng, scale)
-        if system.layout.constraints and not onto_constraints(system, x, 1)[1] <= 1e-12:
-            continue        # the constraints were not reached from this draw
+        if L.normalization and not L.constraints:
+            # the gauge rows are rows on the structural unknowns too: a mechanism put on
+            # them first makes a task that needs no walk along its gauge afterwards
+            x = onto_constraints(system, x)[0]
+        if (L.constraints or L.normalization) and not onto_constraints(system, x, 1)[1] <= 1e-12:
+            continue        # the constraints or gauge rows were not reached from this draw
         Q = np.asarray(system.fk(x))
         m = system.m
         poses = {}
@@ -380,9 +385,12 @@ def feasible_task(system, seed: int = 0, scale: float = 1.0):
             P1 = random_unit_dq(rng, scale)
             poses[ee] = [P1] + [np.array(dq.dqmul(Q[:, i * (m - 1) + k], P1))
                                 for k in range(m - 1)]
-        if not system.layout.normalization:
+        if not L.normalization:
             return x, poses
-        y = _onto_normalization(system, x, system.task_vector(poses))
+        task = system.task_vector(poses)
+        if np.max(np.abs(np.asarray(system.residual(x, task)))) <= 1e-10:
+            return x, poses
+        y = _onto_normalization(system, x, task)    # (a joint's rows at each position moved)
         if y is not None:
             return y, poses
     raise ValueError(f"{system.topology}: {NORMALIZATION_DRAWS} random mechanisms could not "
