@@ -18,7 +18,9 @@ GAUGED = [("PP", "only the plane of the two slides is structural"),
           ("P-(PP,PP)", "a prismatic run across a branching"),
           ("TS", "the Hooke joint's frame: the spherical joint after it absorbs it"),
           ("ST", "the same, the other way round"),
-          ("CE", "the cylindrical axis slides across the planar joint's plane")]
+          ("CE", "the cylindrical axis slides across the planar joint's plane"),
+          ("EE", "a slide along the line both planes share, in the joint values at every "
+                 "position: one row a position")]
 
 
 def _gauge_by_rank(topology: str):
@@ -42,6 +44,10 @@ def test_the_rank_scan_finds_the_gauged_two_joint_chains():
             gauged.add(a + b)
     assert {"PP", "TS", "ST", "SS"} <= gauged
     assert not gauged & {a + b for a in "RHC" for b in "RHC"}       # lines alone: none
+    # compiled, every one of them is square but the three whose gauge is a circle in the
+    # joint values (docs/equations.md): no row removes those alone
+    wide = {t for t in gauged if not compile(t).square}
+    assert wide == {"SS", "ES", "SE"}, sorted(gauged)
 
 
 @pytest.mark.parametrize("topology,why", GAUGED)
@@ -50,8 +56,7 @@ def test_a_gauge_is_removed(topology, why):
     assert gauge > 0, why
     s = compile(topology)
     assert s.m == m and s.square and s.gauge == 0
-    assert len(s.layout.normalization) == gauge
-    assert sum(name.startswith("gauge") for name in s.layout.r_names) == gauge
+    assert sum(name.startswith("gauge") for name in s.layout.r_names) == gauge   # one row each
     # a random mechanism, written on the normalization, reaches its own task and is an
     # isolated root: the rows are met by every gauge orbit tried, and they are independent
     x, poses = feasible_task(s, seed=7)
@@ -60,7 +65,7 @@ def test_a_gauge_is_removed(topology, why):
     assert np.linalg.cond(np.asarray(J.full())) < 1e10
 
 
-@pytest.mark.parametrize("topology", ["PP", "P-(PP,PP)", "TS", "CE"])
+@pytest.mark.parametrize("topology", ["PP", "P-(PP,PP)", "TS", "CE", "EE"])
 def test_gauged_trees_solve_from_random_tasks(topology):
     """Square, every solution verified and isolated, and each reaches the task by the
     forward kinematics (an independent evaluation of the poses)."""

@@ -26,6 +26,9 @@ import numpy as np
 from . import dualquat as dq
 from .joints import JOINTS
 from .normalize import names as gauge_names
+from .normalize import planar_pairs
+from .normalize import position_names as position_gauge_names
+from .normalize import position_rows as position_gauge_rows
 from .normalize import rows as gauge_rows
 from .topology import Topology
 from .topology import parse as parse_topology
@@ -199,8 +202,11 @@ def _layout(t: Topology, m: int, rows: list = None, normalization: list = (),
     per_k = [(b, i) for b, model in models
              for i in range(len(model.position_constraints(_unknowns(b, zeros),
                                                            [0.0] * b.per_position)))]
-    L.r_names += [f"{b.joint}.k{k}.c{i}" for k in range(2, m + 1) for b, i in per_k]
-    L.r_position += [k for k in range(2, m + 1) for _ in per_k]
+    slide = position_gauge_names(L.normalization)
+    L.r_names += [f"{b.joint}.k{k}.c{i}" for k in range(2, m + 1) for b, i in per_k] + \
+        [name.replace("gauge:", f"gauge k{k}:") for k in range(2, m + 1) for name in slide]
+    L.r_position += [k for k in range(2, m + 1) for _ in per_k] + \
+        [k for k in range(2, m + 1) for _ in slide]
     return L
 
 
@@ -372,7 +378,7 @@ def constraint_rows(L: Layout, u, q) -> tuple:
         model = JOINTS[b.type].model
         cq += model.position_constraints(_unknowns(b, u),
                                          [q[b.q_offset + i] for i in range(b.per_position)])
-    return _structural_rows(L, u)[1], cq
+    return _structural_rows(L, u)[1], cq + position_gauge_rows(L, u, q, L.normalization)
 
 
 def _constraints(L: Layout):
@@ -736,6 +742,10 @@ def _normalization(t, m: int, counts, name: str, plan=None) -> list:
     if not (counts.m.is_finite and counts.m == m):
         return []
     gauge, structural = gauge_of(_layout(t, m, plan=plan), counts)
+    if gauge > 0 and structural == 0:
+        pairs = planar_pairs(t)          # a slide shared by two planar joints, a row a position
+        if pairs and len(pairs) * (m - 1) == gauge:
+            return [["slide", b, a] for a, b in pairs]
     if gauge <= 0 or structural != gauge:
         return []       # none; or one in the joint values, which no row here removes
     plain = compile(t, m, name=name, normalization=[], constraints=plan)

@@ -90,10 +90,48 @@ def _vector(layout, u, ref):
     raise KeyError(f"{joint} has no unknown {key}")
 
 
+def structural(items) -> list:
+    """The items whose rows are on the structural unknowns alone."""
+    return [item for item in items if item[0] != "slide"]
+
+
+def slides(items) -> list:
+    """The ``("slide", B, A)`` items: a row at every position (see :func:`position_rows`)."""
+    return [item for item in items if item[0] == "slide"]
+
+
+def planar_pairs(topology) -> list:
+    """(A, B): planar joints one after the other on one edge.  Trans(t_A) R_A Trans(t_B) R_B
+    (``PlanarModel``: a slide, then a turn about n through the origin) is unchanged by
+    t_A + a R_A (n_A x n_B), t_B - a (n_A x n_B): a gauge in the joint values at every
+    position, a line, so one row a position removes it with one root per orbit."""
+    out = []
+    for e in topology.edges:
+        js = list(e.joints)
+        out += [(a.name, b.name) for a, b in zip(js, js[1:]) if a.type == "E" and b.type == "E"]
+    return out
+
+
+def position_rows(layout, u, q, items) -> list:
+    """At one position (values ``q``), the rows of the ``slide`` items: t_B . (n_A x n_B)."""
+    out = []
+    for _, b_name, a_name in slides(items):
+        na, nb = _vector(layout, u, (a_name, "n")), _vector(layout, u, (b_name, "n"))
+        b = layout.block(b_name)
+        tb = [q[b.q_offset + 1 + i] for i in range(3)]
+        w = [na[1] * nb[2] - na[2] * nb[1], na[2] * nb[0] - na[0] * nb[2], na[0] * nb[1] - na[1] * nb[0]]
+        out.append(sum(x * y for x, y in zip(tb, w)))
+    return out
+
+
+def position_names(items) -> list:
+    return [f"gauge: {b}.t.({a}.n x {b}.n)" for _, b, a in slides(items)]
+
+
 def rows(layout, u, items) -> list:
     """The rows of a normalization on the structural unknowns ``u`` (any scalar type)."""
     out = []
-    for item in items:
+    for item in structural(items):
         kind = item[0]
         a = _vector(layout, u, tuple(item[1]))
         if kind == "dot":
@@ -108,7 +146,7 @@ def rows(layout, u, items) -> list:
 
 def names(items) -> list:
     out = []
-    for i, item in enumerate(items):
+    for i, item in enumerate(structural(items)):
         (ja, ka) = item[1]
         other = (f"{item[2][0]}.{item[2][1]}" if item[0] == "dot"
                  else "e(" + ",".join(f"{v:.3f}" for v in item[2]) + ")")
