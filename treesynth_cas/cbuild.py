@@ -44,11 +44,15 @@ def _cc_words(cc: str = None) -> list:
     return words
 
 
+def _library_line(name: str, cflags, cc, extra=()) -> list:
+    return [*_cc_words(cc), *cflags, "-fPIC", "-shared", f"-DTS_NAME={name}", *extra[:1],
+            f"{name}.c", "lm.c", *extra[1:], "-o", f"{name}.so", "-lm"]
+
+
 def compiler_command(name: str, cflags=("-O1",), cc: str = None) -> list:
     """The build line, run inside the output directory: the generated code and the
     Levenberg-Marquardt loop of ``c/lm.c`` (symbol ``NAME_lm``) in one library."""
-    return [*_cc_words(cc), *cflags, "-fPIC", "-shared", f"-DTS_NAME={name}", f"{name}.c", "lm.c",
-            "-o", f"{name}.so", "-lm"]
+    return _library_line(name, cflags, cc)
 
 
 def _run(command: list, cwd) -> subprocess.CompletedProcess:
@@ -92,8 +96,7 @@ def build(work: Path, name: str, cflags=("-O1",), cc: str = None) -> None:
         engine = engine_object(cflags, cc, fresh=fresh)
         if engine is None:
             break
-        linked = [*command[:-5], "-DTS_BIND_ONLY", f"{name}.c", "lm.c", str(engine),
-                  *command[-3:]]
+        linked = _library_line(name, cflags, cc, ("-DTS_BIND_ONLY", str(engine)))
         if _run(linked, work).returncode == 0:
             return
     run = _run(command, work)

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import dualquat as dq
 from .joints import JOINTS
 
 SEED = 20261216          # the fixed vectors e: one stream, the same for every run
@@ -119,8 +120,7 @@ def position_rows(layout, u, q, items) -> list:
         na, nb = _vector(layout, u, (a_name, "n")), _vector(layout, u, (b_name, "n"))
         b = layout.block(b_name)
         tb = [q[b.q_offset + 1 + i] for i in range(3)]
-        w = [na[1] * nb[2] - na[2] * nb[1], na[2] * nb[0] - na[0] * nb[2], na[0] * nb[1] - na[1] * nb[0]]
-        out.append(sum(x * y for x, y in zip(tb, w)))
+        out.append(dq.dot(tb, dq.cross(na, nb)))
     return out
 
 

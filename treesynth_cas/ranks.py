@@ -42,10 +42,16 @@ from .joints import JOINTS
 PRIME = 2 ** 31 - 1
 
 
+def _inverse(v: int) -> int:
+    """v^-1 mod p by Euclid (``pow(v, -1, p)``: 3.2 us against 22 us for Fermat's
+    v^(p-2) on this machine), and 0 for 0 as Fermat gives."""
+    v %= PRIME
+    return pow(v, -1, PRIME) if v else 0
+
+
 def _inv(values: np.ndarray) -> np.ndarray:
-    """Elementwise modular inverse; values are few, so plain ``pow`` (with exponent -1,
-    Euclid's algorithm: 3.2 us against 22 us for Fermat's a^(p-2) on this machine)."""
-    return np.array([pow(int(v), -1, PRIME) for v in np.ravel(values)],
+    """Elementwise modular inverse; values are few, so plain Python ints."""
+    return np.array([_inverse(int(v)) for v in np.ravel(values)],
                     dtype=np.int64).reshape(np.shape(values))
 
 
@@ -106,7 +112,7 @@ class Jet:
     def __truediv__(self, o):
         if isinstance(o, Jet):
             return self * o.inverse()
-        return self * pow(int(o), -1, PRIME)
+        return self * _inverse(int(o))
 
     def __rtruediv__(self, o):
         return self.inverse() * o

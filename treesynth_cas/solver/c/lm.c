@@ -441,7 +441,10 @@ TS_LOOP int ts_lm_loop(const ts_system_t *sys, const double *task, double *x, ca
       double worst = 0;
       for (int p = 0; p < n; p++) {
         double a_pp = A[(size_t)p * (n + 1)];
-        if (a_pp > 0 && fabs(g[p]) > worst * sqrt(a_pp * cost)) worst = fabs(g[p]) / sqrt(a_pp * cost);
+        if (a_pp > 0) {
+          double c = fabs(g[p]) / sqrt(a_pp * cost);
+          if (c > worst) worst = c;
+        }
       }
       if (worst <= gtol) { status = 2; break; }
     }
