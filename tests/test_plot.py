@@ -11,7 +11,7 @@ from treesynth_cas.task import feasible_task
 
 pytest.importorskip("matplotlib")
 
-from treesynth_cas.plot import values_at, posed_segments  # noqa: E402
+from treesynth_cas.motion import posed_segments, values_at  # noqa: E402
 
 
 @pytest.mark.parametrize("topology", ["RR-(RR,R,R)", "PR-(R,P)", "CT", "SR", "ER", "HR"])

@@ -27,9 +27,8 @@ import math
 import numpy as np
 
 from . import dualquat as dq
-from .export.dh import matrix_of
-from .geometry import cross, path_geometry
-from .plot import values_at, posed_segments, primitive_motion
+from .geometry import path_geometry
+from .motion import PosedPaths, values_at
 
 
 def _scale(poses: dict) -> float:
@@ -37,65 +36,78 @@ def _scale(poses: dict) -> float:
     return max(1.0, float(max(t)))
 
 
+def segment_distances(p, q, r, s) -> np.ndarray:
+    """The distances between the segments p_i q_i and r_i s_i, rows of (N, 3) arrays
+    (capsules of radius 0): the closest points by Ericson's clamped parameters."""
+    p, q, r, s = (np.atleast_2d(np.asarray(v, dtype=float)) for v in (p, q, r, s))
+    d1, d2, w = q - p, s - r, p - r
+    a, e = np.einsum("ij,ij->i", d1, d1), np.einsum("ij,ij->i", d2, d2)
+    b, c, f = (np.einsum("ij,ij->i", *uv) for uv in ((d1, d2), (d1, w), (d2, w)))
+    tiny = 1e-300
+    a_, e_ = np.where(a > tiny, a, 1.0), np.where(e > tiny, e, 1.0)
+    den = a * e - b * b
+    t = np.where(den > tiny, np.clip((b * f - c * e) / np.where(den > tiny, den, 1.0), 0, 1), 0.0)
+    u = (b * t + f) / e_
+    below, above = u < 0.0, u > 1.0
+    t = np.where(below, np.clip(-c / a_, 0, 1), np.where(above, np.clip((b - c) / a_, 0, 1), t))
+    u = np.clip(u, 0.0, 1.0)
+    # one segment a point: the closest point of the other one
+    only_q = (a <= tiny) & (e > tiny)
+    only_s = (e <= tiny) & (a > tiny)
+    t = np.where(a <= tiny, 0.0, np.where(only_s, np.clip(-c / a_, 0, 1), t))
+    u = np.where(e <= tiny, 0.0, np.where(only_q, np.clip(f / e_, 0, 1), u))
+    gap = (p + t[:, None] * d1) - (r + u[:, None] * d2)
+    return np.sqrt(np.einsum("ij,ij->i", gap, gap))
+
+
 def segment_distance(p, q, r, s) -> float:
     """The distance between the segments pq and rs (capsules of radius 0)."""
-    d1, d2, w = q - p, s - r, p - r
-    a, e, f = float(d1 @ d1), float(d2 @ d2), float(d2 @ w)
-    if a <= 1e-300 and e <= 1e-300:
-        return float(np.linalg.norm(w))
-    if a <= 1e-300:
-        t, u = 0.0, min(1.0, max(0.0, f / e))
-    else:
-        c = float(d1 @ w)
-        if e <= 1e-300:
-            t, u = min(1.0, max(0.0, -c / a)), 0.0
-        else:
-            b = float(d1 @ d2)
-            den = a * e - b * b
-            t = min(1.0, max(0.0, (b * f - c * e) / den)) if den > 1e-300 else 0.0
-            u = (b * t + f) / e
-            if u < 0.0:
-                t, u = min(1.0, max(0.0, -c / a)), 0.0
-            elif u > 1.0:
-                t, u = min(1.0, max(0.0, (b - c) / a)), 1.0
-    return float(np.linalg.norm((p + t * d1) - (r + u * d2)))
+    return float(segment_distances(p, q, r, s)[0])
 
 
-def jacobian_singular_values(topology, joints: list, values: dict, length: float) -> dict:
-    """Per end-effector: the singular values of its screw Jacobian at joint ``values``."""
+def screw_table(posed: PosedPaths, joints: list) -> dict:
+    """Per end-effector, its primitive screws as arrays: the frame before each one's axis
+    (its row of :meth:`PosedPaths.transforms`), the direction s, a point p = s x s0 on
+    the line, whether it is prismatic, its pitch."""
     by_name = {j["name"]: j for j in joints}
     out = {}
-    for ee in topology.end_effectors:
-        D, cols = (1.0, 0, 0, 0, 0, 0, 0, 0), []
-        for j in ee.joints:
-            for n, sc in enumerate(by_name[j.name]["screws"]):
-                T = matrix_of(D)
-                w = T[:3, :3] @ np.asarray(sc["s"], dtype=float)
-                w /= np.linalg.norm(w)
-                if sc["kind"] == "P":
-                    cols.append(np.r_[np.zeros(3), w])
-                else:
-                    p = cross(np.asarray(sc["s"], dtype=float), np.asarray(sc["s0"], dtype=float))
-                    v = cross(T[:3, :3] @ p + T[:3, 3], w) / length
-                    if sc["kind"] == "H":
-                        v = v + sc["pitch"] * w / length
-                    cols.append(np.r_[w, v])
-                D = dq.dqmul(D, primitive_motion(sc, values.get((j.name, n), 0.0)))
-        out[ee.name] = np.linalg.svd(np.array(cols).T, compute_uv=False)
+    for ee, screws in posed.screws.items():
+        scs = [by_name[joint]["screws"][n] for _, joint, n in screws]
+        s = np.array([sc["s"] for sc in scs], dtype=float).reshape(-1, 3)
+        s0 = np.array([sc["s0"] if sc["kind"] != "P" else (0, 0, 0) for sc in scs],
+                      dtype=float).reshape(-1, 3)
+        out[ee] = (np.array([posed.index[frame] for frame, _, _ in screws], dtype=np.intp),
+                   s, np.cross(s, s0), np.array([sc["kind"] == "P" for sc in scs], dtype=bool),
+                   np.array([sc.get("pitch", 0.0) if sc["kind"] == "H" else 0.0 for sc in scs]))
     return out
 
 
-def _links(topology, joints, tips, values, geos):
-    """Distinct non-degenerate link segments, each with its rigid body (the axes before
-    it: paths share the bodies of their common part)."""
-    segs, seen = [], set()
-    for _, _, links, tip, bodies in posed_segments(topology, joints, tips, values, geos):
-        for (p, q), body in zip(links + ([tip] if tip else []), bodies):
-            key = (body, tuple(np.round(np.r_[p, q], 9)))
-            if np.linalg.norm(q - p) > 1e-9 and key not in seen:
-                seen.add(key)
-                segs.append((p, q, body))
-    return segs
+def jacobian_singular_values(table: dict, transforms: np.ndarray, length: float) -> dict:
+    """Per end-effector: the singular values of its screw Jacobian, whose columns are the
+    primitives' twists (:func:`screw_table`) moved by the motion before each one's axis
+    (``transforms``, :meth:`PosedPaths.transforms`, or a stack of them: one row of
+    singular values per configuration), moments divided by ``length``.  The primitives
+    on one axis (C's R and P) move along it, which keeps it in place."""
+    out = {}
+    for ee, (frame, s, p, prismatic, pitch) in table.items():
+        T = transforms[..., frame, :, :]
+        R, t = T[..., :3], T[..., 3]
+        w = np.einsum("...nij,nj->...ni", R, s)
+        w /= np.linalg.norm(w, axis=-1, keepdims=True)
+        v = (np.cross(np.einsum("...nij,nj->...ni", R, p) + t, w)
+             + pitch[:, None] * w) / length
+        cols = np.where(prismatic[:, None], np.concatenate((np.zeros_like(w), w), axis=-1),
+                        np.concatenate((w, v), axis=-1))
+        out[ee] = np.linalg.svd(np.swapaxes(cols, -1, -2), compute_uv=False)
+    return out
+
+
+def _apart(links: list) -> np.ndarray:
+    """The pairs of links that are not adjacent, as rows (p, q, r, s) of indices of
+    their ends (a link pq, a link rs) among the moved points."""
+    return np.array([(*links[i][:2], *links[j][:2]) for i in range(len(links))
+                     for j in range(i + 1, len(links))
+                     if not _adjacent(links[i][2], links[j][2])], dtype=np.intp).reshape(-1, 4)
 
 
 def _adjacent(a: tuple, b: tuple) -> bool:
@@ -111,6 +123,8 @@ def criteria(topology, joints: list, poses: dict, samples: int = 16) -> dict:
     L = _scale(poses)
     normals = {}
     geos = path_geometry(topology, joints, tips=tips)      # the reference, once
+    posed = PosedPaths(topology, joints, tips, geos)
+    pairs, table = _apart(posed.links()), screw_table(posed, joints)
     for geo in geos:
         for n in geo.normals:
             normals[(n.a.label, n.b.label)] = n.length
@@ -121,20 +135,19 @@ def criteria(topology, joints: list, poses: dict, samples: int = 16) -> dict:
             step = sum(abs(b - a) for a, b in zip(vals, vals[1:]))
             travel += step / L if sc["kind"] == "P" else step
     ks = [1 + i / samples for i in range((m - 1) * samples + 1)]
-    sigma, clear, where_sigma, where_clear = math.inf, math.inf, None, None
-    for k in ks:
-        values = values_at(joints, k)
-        for ee, sv in jacobian_singular_values(topology, joints, values, L).items():
-            if sv[-1] < sigma:
-                sigma, where_sigma = float(sv[-1]), (ee, k)
-        segs = _links(topology, joints, tips, values, geos)
-        for i in range(len(segs)):
-            for j in range(i + 1, len(segs)):
-                if _adjacent(segs[i][2], segs[j][2]):
-                    continue
-                d = segment_distance(*segs[i][:2], *segs[j][:2])
-                if d < clear:
-                    clear, where_clear = d, (i, j, k)
+    Ts = np.array([posed.transforms(values_at(joints, k)) for k in ks])
+    # the first smallest in the order (sample, end-effector) and (sample, pair)
+    smallest = {ee: sv[:, -1] for ee, sv in jacobian_singular_values(table, Ts, L).items()}
+    names = list(smallest)
+    by_sample = np.array([smallest[ee] for ee in names]).T
+    where = np.unravel_index(int(np.argmin(by_sample)), by_sample.shape)
+    sigma, where_sigma = float(by_sample[where]), (names[where[1]], ks[where[0]])
+    clear, where_clear = math.inf, None
+    if len(pairs):
+        moved = np.array([posed.points(None, T) for T in Ts])
+        d = segment_distances(*(moved[:, pairs[:, c]].reshape(-1, 3) for c in range(4)))
+        n = int(np.argmin(d))
+        clear, where_clear = float(d[n]), ks[n // len(pairs)]
     offsets = [float(np.linalg.norm(sc["s0"])) for j in joints for sc in j["screws"]
                if sc["kind"] != "P"]
     return {"largest_offset": max(offsets, default=0.0),
@@ -145,7 +158,7 @@ def criteria(topology, joints: list, poses: dict, samples: int = 16) -> dict:
             "smallest_singular_value_at": None if where_sigma is None else
             {"end_effector": where_sigma[0], "position": round(where_sigma[1], 6)},
             "clearance": clear if math.isfinite(clear) else None,
-            "clearance_at": None if where_clear is None else {"position": round(where_clear[2], 6)}}
+            "clearance_at": None if where_clear is None else {"position": round(where_clear, 6)}}
 
 
 # how each --sort / --by key orders the solutions: the criterion, and whether larger is better

@@ -48,12 +48,11 @@ def _trans(x=0.0, z=0.0):
 def matrix_of(P) -> np.ndarray:
     """A unit dual quaternion as a homogeneous 4x4 transform."""
     w, x, y, z = (float(c) for c in P[:4])
-    R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                  [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                  [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
-    T = np.eye(4)
-    T[:3, :3], T[:3, 3] = R, dq.translation(P)
-    return T
+    t = dq.translation(P)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y), t[0]],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x), t[1]],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y), t[2]],
+                     [0.0, 0.0, 0.0, 1.0]])
 
 
 @dataclass
