@@ -1,8 +1,9 @@
 """Time to compute the criteria (issue 12; made fast under issue 13), as a user runs it:
 `treesynth rank FILE --by clearance` on the 8 Table 5 solutions and on the generating
 mechanisms of hand tasks, the whole process, this code against BASELINE (the code before
-the criteria were computed for all samples at once), interleaved, each version with its
-own warm cache and compiled bytecode; and the criteria of one solution in this process.
+the criteria were computed for all samples at once and the commands on a solutions file
+loaded the system from the cache), interleaved, each version with its own cache warmed
+by a solve and its own compiled bytecode; and the criteria of one solution in this process.
 The two versions must give the same criteria (to 1e-9 relative).
 
 Writes benchmarks/results/criteria.json.   python benchmarks/bench_criteria.py [HAND_TASKS]
@@ -89,6 +90,10 @@ def main(hand_tasks: int = 4):
         task = work / f"hand{seed}.json"
         _run(["task", HAND, "--seed", str(seed), "-o", str(task)], now_env, work)
         files.append((f"hand seed {seed}, 1 solution", work / f"hand{seed}.mechanism.json", task))
+    # as after a solve: the compiled hand in each version's cache (one start, one second)
+    for env in (now_env, old_env):
+        _run(["solve", str(files[1][2]), "--starts", "1", "--time-limit", "1", "--jobs", "1",
+              "-o", str(work / "warm.json")], env, work)
 
     rows = []
     for label, path, task in files:

@@ -25,6 +25,17 @@ def _compile(topology: str, m, plan=None):
         raise UsageError(str(err)) from None
 
 
+def _loaded(topology: str, m, plan=None):
+    """The design system: from the cache when it holds one built from these sources (no
+    CasADi graph, no counts: the hand's in 0.1 s against 3 s), else compiled."""
+    from ..codegen import cached
+    try:
+        system = cached(topology, m, plan=plan)
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+    return system or _compile(topology, m, plan)
+
+
 def _plan(topology: str, given=None, task=None):
     """The design constraints of a command: the task file's, then each ``--constraint``
     (one the task file already states is taken once); None when there are none."""
@@ -59,12 +70,8 @@ def _system_for(task, topology_text, method="auto", plan=None):
     """The design system for a task's number of positions, with a warning when that
     is not the topology's m (least squares, approximate results).  Loaded from the
     cache when it holds the compiled system (Ipopt needs the CasADi graph itself)."""
-    system = None
-    if method != "ipopt":
-        from ..codegen import cached
-        system = cached(topology_text, task.m, plan=plan)
-    if system is None:
-        system = _compile(topology_text, task.m, plan)
+    system = _loaded(topology_text, task.m, plan) if method != "ipopt" else \
+        _compile(topology_text, task.m, plan)
     try:
         system.check_task(task.poses)
     except ValueError as err:

@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 from ..files import write_json
-from .common import UsageError, _compile, _load_task, _plan, _writable
+from .common import UsageError, _load_task, _loaded, _plan, _writable
 
 
 def cmd_check(args) -> int:
     from ..solver.verify import verify
     from ..task import TaskError, load_solutions
     task = _load_task(args.task, args.topology)
-    system = _compile(args.topology, task.m, _plan(task.topology, [], task))
+    system = _loaded(args.topology, task.m, _plan(task.topology, [], task))
     try:
         xs = load_solutions(args.solutions, system)
     except TaskError as err:
@@ -47,7 +47,7 @@ def _solutions_file(path, task_path=None):
         task = load_task(task_path or path, data["topology"])
     except TaskError as err:
         raise UsageError(f"{err}; give the task with --task") from None
-    system = _compile(task.topology, task.m, _plan(task.topology, [], task))
+    system = _loaded(task.topology, task.m, _plan(task.topology, [], task))
     try:
         xs = load_solutions(path, system)
     except TaskError as err:
