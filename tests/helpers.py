@@ -1,5 +1,7 @@
 """Shared test helpers (imported by path from the tests)."""
 
+import math
+
 import numpy as np
 
 
@@ -27,3 +29,34 @@ def newton(system, x, task, iterations=10, tol=1e-12):
             break
         x = x - np.linalg.solve(np.asarray(J.full()), r)
     return x, history
+
+
+def revolute(s, s0, angle):
+    """The 4x4 motion of a turn about the line (s, s0), by Rodrigues' formula."""
+    s = np.asarray(s, dtype=float) / np.linalg.norm(s)
+    K = np.array([[0, -s[2], s[1]], [s[2], 0, -s[0]], [-s[1], s[0], 0]])
+    R = np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
+    M = np.eye(4)
+    M[:3, :3], M[:3, 3] = R, (np.eye(3) - R) @ np.cross(s, s0)
+    return M
+
+
+def dq_matrix(q):
+    """The 4x4 matrix of a unit dual quaternion r + eps d: R from r, t = 2 d r*."""
+    w, v, d = q[0], np.asarray(q[1:4]), np.asarray(q[4:])
+    K = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+    M = np.eye(4)
+    M[:3, :3] = np.eye(3) + 2 * w * K + 2 * K @ K
+    M[:3, 3] = 2 * (-d[0] * v + w * d[1:] - np.cross(d[1:], v))
+    return M
+
+
+def primitive_matrix(sc: dict, value: float) -> np.ndarray:
+    """The 4x4 motion of one primitive screw of a solutions file (R: a turn about its
+    line, P: a slide along its direction), by plain matrices."""
+    if sc["kind"] == "P":
+        M = np.eye(4)
+        M[:3, 3] = value * np.asarray(sc["s"], dtype=float) / np.linalg.norm(sc["s"])
+        return M
+    assert sc["kind"] == "R", sc["kind"]
+    return revolute(sc["s"], sc["s0"], value)

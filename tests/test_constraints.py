@@ -3,8 +3,10 @@ against a floating-point second derivation, and two classical problems solved wi
 them -- the planar and the spherical Burmester problems -- against independent
 computations of their centre points."""
 
+import importlib.util
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,6 +19,10 @@ from treesynth_cas.ranks import rank_counts
 from treesynth_cas.solver import solve
 from treesynth_cas.task import feasible_task
 from treesynth_cas.topology import parse
+
+_spec = importlib.util.spec_from_file_location("helpers", Path(__file__).with_name("helpers.py"))
+helpers = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(helpers)
 
 
 def plan(topology, *texts):
@@ -353,16 +359,6 @@ FINGER = ["perpendicular R2 R3", "parallel R3 R4 R5", "through R3 1.0 0 0",
           "through R4 1.4 0 0.1", "through R5 1.7 0 0.25"]
 
 
-def _revolute(s, s0, angle):
-    """The 4x4 motion of a turn about the line (s, s0), by Rodrigues' formula."""
-    s = np.asarray(s, dtype=float) / np.linalg.norm(s)
-    K = np.array([[0, -s[2], s[1]], [s[2], 0, -s[0]], [-s[1], s[0], 0]])
-    R = np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
-    M = np.eye(4)
-    M[:3, :3], M[:3, 3] = R, (np.eye(3) - R) @ np.cross(s, s0)
-    return M
-
-
 def test_a_finger_with_parallel_flexion_axes_is_solved():
     """A 5R finger: a free axis, an abduction axis perpendicular to three parallel flexion
     axes, each flexion axis through a given point (what would move nothing otherwise:
@@ -375,29 +371,19 @@ def test_a_finger_with_parallel_flexion_axes_is_solved():
     _, poses = feasible_task(finger, seed=3)
     out = solve(finger, poses, starts=48, seed=0, jobs=1)
     assert out.solutions
-    P = [dq_matrix(q) for q in np.asarray(poses["E1"])]
+    P = [helpers.dq_matrix(q) for q in np.asarray(poses["E1"])]
     for sol in out.solutions:
         J = {j["name"]: j["screws"][0] for j in finger.mechanism(sol.x)}
         for k in range(1, 10):
             M = np.eye(4)
             for name in ("R1", "R2", "R3", "R4", "R5"):
-                M = M @ _revolute(J[name]["s"], J[name]["s0"], J[name]["values"][k - 1])
+                M = M @ helpers.revolute(J[name]["s"], J[name]["s0"], J[name]["values"][k - 1])
             np.testing.assert_allclose(M, P[k] @ np.linalg.inv(P[0]), atol=1e-9)
         s = {n: np.asarray(J[n]["s"]) for n in J}
         assert abs(s["R2"] @ s["R3"]) < 1e-12
         assert max(np.linalg.norm(np.cross(s["R3"], s[n])) for n in ("R4", "R5")) < 1e-12
         for n, point in (("R3", (1.0, 0, 0)), ("R4", (1.4, 0, 0.1)), ("R5", (1.7, 0, 0.25))):
             np.testing.assert_allclose(np.cross(point, s[n]), J[n]["s0"], atol=1e-12)
-
-
-def dq_matrix(q):
-    """The 4x4 matrix of a unit dual quaternion r + eps d: R from r, t = 2 d r*."""
-    w, v, d = q[0], np.asarray(q[1:4]), np.asarray(q[4:])
-    K = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
-    M = np.eye(4)
-    M[:3, :3] = np.eye(3) + 2 * w * K + 2 * K @ K
-    M[:3, 3] = 2 * (-d[0] * v + w * d[1:] - np.cross(d[1:], v))
-    return M
 
 
 # -- the command line and task files -------------------------------------------------------
@@ -489,7 +475,7 @@ def test_what_moves_nothing_is_named(capsys, tmp_path):
     s = compile("5R", constraints=finger)
     assert s.shape[1] - s.shape[0] == 6
     assert s.layout.undetermined == [["R3", 2], ["R4", 2], ["R5", 2]]
-    assert compile("SS").layout.undetermined == [["S1.q", 6], ["S2.q", 6]]
+    assert compile("SS", normalization=[]).layout.undetermined == [["S1.q", 6], ["S2.q", 6]]
     task = tmp_path / "finger.json"
     argv = ["task", "5R", "-o", str(task)] + [a for c in finger for a in ("--constraint", c)]
     assert _run(argv, capsys)[0] == 0

@@ -26,7 +26,7 @@ import numpy as np
 from . import dualquat as dq
 from .joints import JOINTS
 from .normalize import names as gauge_names
-from .normalize import planar_pairs
+from .normalize import position_pairs
 from .normalize import position_names as position_gauge_names
 from .normalize import position_rows as position_gauge_rows
 from .normalize import rows as gauge_rows
@@ -743,9 +743,9 @@ def _normalization(t, m: int, counts, name: str, plan=None) -> list:
         return []
     gauge, structural = gauge_of(_layout(t, m, plan=plan), counts)
     if gauge > 0 and structural == 0:
-        pairs = planar_pairs(t)          # a slide shared by two planar joints, a row a position
-        if pairs and len(pairs) * (m - 1) == gauge:
-            return [["slide", b, a] for a, b in pairs]
+        items = position_pairs(t)        # a slide or a turn two joints share, a row a position
+        if items and len(items) * (m - 1) == gauge:
+            return items
     if gauge <= 0 or structural != gauge:
         return []       # none; or one in the joint values, which no row here removes
     plain = compile(t, m, name=name, normalization=[], constraints=plan)

@@ -93,39 +93,97 @@ def _vector(layout, u, ref):
 
 def structural(items) -> list:
     """The items whose rows are on the structural unknowns alone."""
-    return [item for item in items if item[0] != "slide"]
+    return [item for item in items if item[0] not in ("slide", "twist")]
 
 
 def slides(items) -> list:
-    """The ``("slide", B, A)`` items: a row at every position (see :func:`position_rows`)."""
-    return [item for item in items if item[0] == "slide"]
+    """The items whose rows are at every position (see :func:`position_rows`): ``("slide",
+    B, A)`` and ``("twist", S, A, B)``."""
+    return [item for item in items if item[0] in ("slide", "twist")]
 
 
-def planar_pairs(topology) -> list:
-    """(A, B): planar joints one after the other on one edge.  Trans(t_A) R_A Trans(t_B) R_B
-    (``PlanarModel``: a slide, then a turn about n through the origin) is unchanged by
-    t_A + a R_A (n_A x n_B), t_B - a (n_A x n_B): a gauge in the joint values at every
-    position, a line, so one row a position removes it with one root per orbit."""
+def position_pairs(topology) -> list:
+    """The gauges in the joint values, one at every position, of two joints one after the
+    other on one edge, each with the item of its row (one root per orbit):
+
+    * planar then planar (A, B): Trans(t_A) R_A Trans(t_B) R_B (``PlanarModel``: a slide,
+      then a turn about n through the origin) is unchanged by t_A + a R_A (n_A x n_B),
+      t_B - a (n_A x n_B), a line: ``("slide", B, A)``, the row t_B . (n_A x n_B);
+    * spherical then spherical, planar then spherical, spherical then planar: the body
+      between them turns freely about the line through both centres (SS) or about the
+      planar joint's normal through the centre (ES, SE), a circle: S_A R(phi), R(phi)^-1
+      S_B.  ``("twist", S, A, B)``: the vector part of the rotation quaternion of the
+      spherical joint S (the first one of SS) along that line, v_S . u = 0 -- S turns
+      about no axis along u.  On the orbit it is w sin(phi/2) |u|^2 + (v . u) cos(phi/2):
+      one zero in a turn (phi and phi + 2 pi are one rotation, the quaternion's sign
+      flips), where a function of the rotation alone would vanish an even number of
+      times.  u = c_B - c_A for SS, the normal n for ES, SE."""
     out = []
     for e in topology.edges:
         js = list(e.joints)
-        out += [(a.name, b.name) for a, b in zip(js, js[1:]) if a.type == "E" and b.type == "E"]
+        for a, b in zip(js, js[1:]):
+            pair = a.type + b.type
+            if pair == "EE":
+                out.append(["slide", b.name, a.name])
+            elif pair in ("SS", "ES", "SE"):
+                out.append(["twist", a.name if a.type == "S" else b.name, a.name, b.name])
     return out
 
 
+def _cos_sin(v):
+    import math
+    try:
+        import casadi as ca
+        if isinstance(v, (ca.SX, ca.MX)):
+            return ca.cos, ca.sin
+    except ImportError:      # pragma: no cover - casadi is a core dependency
+        pass
+    return (np.cos, np.sin) if isinstance(v, np.ndarray) else (math.cos, math.sin)
+
+
+def _twist_axis(layout, u, a_name, b_name):
+    """u of a ``twist`` item: c_B - c_A for two spherical joints, else the planar normal."""
+    a, b = layout.block(a_name), layout.block(b_name)
+    if a.type == "S" and b.type == "S":
+        return dq.sub(_vector(layout, u, (b_name, "p")), _vector(layout, u, (a_name, "p")))
+    return _vector(layout, u, (a_name if a.type == "E" else b_name, "n"))
+
+
 def position_rows(layout, u, q, items) -> list:
-    """At one position (values ``q``), the rows of the ``slide`` items: t_B . (n_A x n_B)."""
+    """At one position (values ``q``), the rows of the ``slide`` and ``twist`` items."""
     out = []
-    for _, b_name, a_name in slides(items):
-        na, nb = _vector(layout, u, (a_name, "n")), _vector(layout, u, (b_name, "n"))
-        b = layout.block(b_name)
-        tb = [q[b.q_offset + 1 + i] for i in range(3)]
-        out.append(dq.dot(tb, dq.cross(na, nb)))
+    for item in slides(items):
+        if item[0] == "slide":
+            _, b_name, a_name = item
+            na, nb = _vector(layout, u, (a_name, "n")), _vector(layout, u, (b_name, "n"))
+            b = layout.block(b_name)
+            tb = [q[b.q_offset + 1 + i] for i in range(3)]
+            out.append(dq.dot(tb, dq.cross(na, nb)))
+            continue
+        _, s_name, a_name, b_name = item
+        s = layout.block(s_name)
+        angles = [q[s.q_offset + i] for i in range(3)]
+        cos, sin = _cos_sin(angles[0])
+        rot = None       # SphericalModel: turns about x, y, z through its centre, in order
+        for axis, angle in zip(((1, 0, 0), (0, 1, 0), (0, 0, 1)), angles):
+            c, sn = cos(angle / 2), sin(angle / 2)
+            f = (c, sn * axis[0], sn * axis[1], sn * axis[2])
+            rot = f if rot is None else dq.qmul(rot, f)
+        out.append(dq.dot(rot[1:], _twist_axis(layout, u, a_name, b_name)))
     return out
 
 
 def position_names(items) -> list:
-    return [f"gauge: {b}.t.({a}.n x {b}.n)" for _, b, a in slides(items)]
+    out = []
+    for item in slides(items):
+        if item[0] == "slide":
+            _, b, a = item
+            out.append(f"gauge: {b}.t.({a}.n x {b}.n)")
+        else:
+            _, s, a, b = item
+            u = f"({b}.p - {a}.p)" if a == s and b.startswith("S") else                 f"{a if a != s else b}.n"
+            out.append(f"gauge: {s}.rot.{u}")
+    return out
 
 
 def rows(layout, u, items) -> list:
