@@ -67,10 +67,16 @@ class Jet:
     def __init__(self, a: np.ndarray):
         self.a = a
 
-    # arithmetic with ints short-circuits the common 0 and 1
+    # arithmetic with ints short-circuits the common 0 and 1; a Jet of one column is a
+    # value alone (no gradient), as the product rule of _displacement_rows uses them
     def __add__(self, o):
         if isinstance(o, Jet):
-            return Jet((self.a + o.a) % PRIME)
+            if o.a.shape[1] == self.a.shape[1]:
+                return Jet((self.a + o.a) % PRIME)
+            wide, narrow = (self, o) if self.a.shape[1] > o.a.shape[1] else (o, self)
+            a = wide.a.copy()
+            a[:, 0] = (a[:, 0] + narrow.a[:, 0]) % PRIME
+            return Jet(a)
         if o == 0:
             return self
         a = self.a.copy()
@@ -91,6 +97,9 @@ class Jet:
     def __mul__(self, o):
         if isinstance(o, Jet):
             x, y = self.a, o.a
+            if x.shape[1] != y.shape[1]:        # one of them a value alone: it scales the other
+                value, jet = (x, y) if x.shape[1] == 1 else (y, x)
+                return Jet(jet * value % PRIME)
             out = (x[:, :1] * y + y[:, :1] * x) % PRIME
             out[:, 0] = (x[:, 0] * y[:, 0]) % PRIME
             return Jet(out)
@@ -156,17 +165,26 @@ def _design_jacobians(topology, K: int, rng: np.random.Generator, structure: np.
     n_q = sum(JOINTS[j.type].freedoms for j in topology.joints)
     n = n_c + n_q
 
-    def seed(col: int, values, slope=None) -> Jet:
-        a = np.zeros((K, 1 + n), dtype=np.int64)
-        a[:, 0] = values
-        a[:, 1 + col] = 1 if slope is None else slope
-        return Jet(a)
-
-    c_col, coords = 0, {}
+    # each joint's columns: its coordinates, then its values.  Placed alone, a joint's
+    # Jets carry only its own columns (a few against n); design constraints place joints
+    # together (a parallel axis takes its group's direction), so there every Jet is wide
+    local = not plan
+    own_columns, c_col, q_col = {}, 0, n_c
     for j in topology.joints:
         jt = JOINTS[j.type]
-        coords[j.name] = [seed(c_col + i, structure[c_col + i]) for i in range(jt.n_coordinates)]
-        c_col += jt.n_coordinates
+        own_columns[j.name] = np.r_[c_col:c_col + jt.n_coordinates, q_col:q_col + jt.freedoms]
+        c_col, q_col = c_col + jt.n_coordinates, q_col + jt.freedoms
+
+    def seed(joint: str, col: int, values, slope=None) -> Jet:
+        cols = own_columns[joint]
+        a = np.zeros((K, 1 + (len(cols) if local else n)), dtype=np.int64)
+        a[:, 0] = values
+        a[:, 1 + (int(np.flatnonzero(cols == col)[0]) if local else col)] = \
+            1 if slope is None else slope
+        return Jet(a)
+
+    coords = {j.name: [seed(j.name, c, structure[c]) for c in own_columns[j.name][
+        :JOINTS[j.type].n_coordinates]] for j in topology.joints}
     placed, implicit = {}, np.zeros((0, n_c), dtype=np.int64)
     if plan:
         from .constraints import axes, implicit_rows
@@ -189,7 +207,6 @@ def _design_jacobians(topology, K: int, rng: np.random.Generator, structure: np.
         if grads:
             implicit = np.array(grads, dtype=np.int64)
 
-    q_col = n_c
     motions = {}
     for j in topology.joints:
         jt = JOINTS[j.type]
@@ -198,33 +215,82 @@ def _design_jacobians(topology, K: int, rng: np.random.Generator, structure: np.
         else:
             screws = jt.place(coords[j.name])
         factors = []
-        for screw in screws:
+        for screw, q in zip(screws, own_columns[j.name][jt.n_coordinates:]):
             t = rng.integers(1, PRIME, size=K)
             if screw.kind == "R":
-                factors.append(dq.screw_motion(screw.s, screw.s0, 1, seed(q_col, t)))
+                f = dq.screw_motion(screw.s, screw.s0, 1, seed(j.name, q, t))
             elif screw.kind == "P":
-                factors.append(dq.screw_motion(screw.s, screw.s0, 1, 0, seed(q_col, t)))
+                f = dq.screw_motion(screw.s, screw.s0, 1, 0, seed(j.name, q, t))
             else:  # H: rotation through t = tan(theta/2), slide h theta, one freedom theta
-                theta = seed(q_col, rng.integers(1, PRIME, size=K))
+                theta = seed(j.name, q, rng.integers(1, PRIME, size=K))
                 slope = (1 + t * t % PRIME) % PRIME * pow(2, -1, PRIME) % PRIME
-                factors.append(dq.screw_motion(screw.s, screw.s0, 1, seed(q_col, t, slope),
-                                               screw.pitch * theta))
-            q_col += 1
+                f = dq.screw_motion(screw.s, screw.s0, 1, seed(j.name, q, t, slope),
+                                    screw.pitch * theta)
+            factors.append((f, own_columns[j.name] if local else None))
         motions[j.name] = factors
 
-    # displacement of every vertex from the root, sharing the common prefixes (Eq. 4)
-    at = {topology.root: (1, 0, 0, 0, 0, 0, 0, 0)}
+    # displacement of every end-effector from the root (Eq. 4), by the product rule
+    path = {topology.root: []}
     for e in topology.edges:
-        D = at[e.tail]
-        for j in e.joints:
-            for f in motions[j.name]:
-                D = dq.dqmul(D, f)
-        at[e.head] = D
+        path[e.head] = path[e.tail] + [f for j in e.joints for f in motions[j.name]]
+    at = {ee.vertex: _product(path[ee.vertex], K, n) for ee in topology.end_effectors}
     full = np.concatenate([_scale_free_rows(at[ee.vertex], range(1, 8), K, n)
                            for ee in topology.end_effectors], axis=1)
     rot = np.concatenate([_scale_free_rows(at[ee.vertex], range(1, 4), K, n)
                           for ee in topology.end_effectors], axis=1)
     return full, rot, implicit
+
+
+def _narrow(c, cols):
+    """A component of a factor on its own gradient columns ``cols`` (an int stays)."""
+    return Jet(c.a[:, np.concatenate(([0], 1 + cols))]) if isinstance(c, Jet) else c
+
+
+def _value(c):
+    """A component's value alone: a Jet of one column (an int stays)."""
+    return Jet(c.a[:, :1].copy()) if isinstance(c, Jet) else c
+
+
+def _product(factors: list, K: int, n: int) -> tuple:
+    """F_1 ... F_L with its gradient, as Jets over all n columns, from factors (F_i, the
+    columns of its Jets, or None: all n).  d(F_1 ... F_L) is the sum over i of
+    (F_1 ... F_(i-1)) dF_i (F_(i+1) ... F_L), each term formed on F_i's own columns (a
+    joint's coordinates and value: few against n) with the prefix and suffix as values
+    alone, so that no product carries the whole gradient: exactly the forward-mode
+    product (the same numbers mod p), with a fraction of its arithmetic on a hand."""
+    one = (1, 0, 0, 0, 0, 0, 0, 0)
+    values = [tuple(_value(c) for c in f) for f, _ in factors]
+    prefix, suffix = [one], [one]
+    for v in values:
+        prefix.append(dq.dqmul(prefix[-1], v))
+    for v in reversed(values):
+        suffix.append(dq.dqmul(v, suffix[-1]))
+    suffix.reverse()                    # suffix[i]: F_(i+1) ... F_L (0-based: after F_i)
+    grad = np.zeros((8, K, n), dtype=np.int64)
+    for i, (f, cols) in enumerate(factors):
+        if cols is None:        # a wide factor: on the columns it depends on
+            used = [c.a[:, 1:] for c in f if isinstance(c, Jet)]
+            if not used:
+                continue
+            cols = np.flatnonzero(np.any(np.stack(used) != 0, axis=(0, 1)))
+            if cols.size == 0:
+                continue
+            f = tuple(_narrow(c, cols) for c in f)
+        term = dq.dqmul(dq.dqmul(prefix[i], f), suffix[i + 1])
+        for k, c in enumerate(term):
+            if isinstance(c, Jet) and c.a.shape[1] > 1:
+                grad[k][:, cols] += c.a[:, 1:]
+    grad %= PRIME
+    out = []
+    for k, v in enumerate(prefix[-1]):
+        if not isinstance(v, Jet) and not grad[k].any():
+            out.append(v)
+            continue
+        a = np.empty((K, 1 + n), dtype=np.int64)
+        a[:, 0] = v.a[:, 0] if isinstance(v, Jet) else v % PRIME
+        a[:, 1:] = grad[k]
+        out.append(Jet(a))
+    return tuple(out)
 
 
 def rank_mod(A: np.ndarray) -> int:
@@ -244,9 +310,10 @@ def rank_mod(A: np.ndarray) -> int:
         p = r + nz[0]
         if p != r:
             A[[r, p]] = A[[p, r]]
-        A[r] = A[r] * pow(int(A[r, col]), -1, PRIME) % PRIME      # a pivot: never 0
-        below = A[r + 1:]
-        below -= below[:, col:col + 1] * A[r] % PRIME
+        # a pivot (never 0); the columns before it are 0 in every row from r on
+        A[r, col:] = A[r, col:] * pow(int(A[r, col]), -1, PRIME) % PRIME
+        below = A[r + 1:, col:]
+        below -= below[:, :1] * A[r, col:] % PRIME
         below %= PRIME
         r += 1
     return r
