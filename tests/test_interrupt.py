@@ -9,6 +9,16 @@ import pytest
 from treesynth_cas import interrupt
 
 
+@pytest.fixture(autouse=True)
+def _ctrl_c_as_in_a_terminal():
+    """Python's own SIGINT handler, as a terminal's process has it: a process started in
+    the background by a non-interactive shell (or by some test runners) inherits SIGINT
+    ignored, and Python then keeps it ignored."""
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, before)
+
+
 def test_a_signal_is_raised_and_recorded_until_the_run_stops():
     with interrupt.watching():
         with pytest.raises(interrupt.Interrupted) as info:
