@@ -369,16 +369,18 @@ def _path_functions(local: list, nrow: int, signature: str, normalize: bool, P=N
                         ["u", "q", "Pk", "P1"], ["r", "JT"]))
 
 
-def constraint_rows(L: Layout, u, q) -> tuple:
+def constraint_rows(L: Layout, u, q, cos=ca.cos, sin=ca.sin) -> tuple:
     """Every joint's constraints, the design constraints and the gauge rows on the
     structural unknowns ``u`` and, at one position, the joints' constraints on their
-    values ``q`` (any scalar type): two lists, in the layout's row order."""
+    values ``q`` (any scalar type, with its ``cos`` and ``sin``): two lists, in the
+    layout's row order."""
     cq = []
     for b in L.blocks:
         model = JOINTS[b.type].model
         cq += model.position_constraints(_unknowns(b, u),
                                          [q[b.q_offset + i] for i in range(b.per_position)])
-    return _structural_rows(L, u)[1], cq + position_gauge_rows(L, u, q, L.normalization)
+    return _structural_rows(L, u)[1], cq + position_gauge_rows(L, u, q, L.normalization,
+                                                                cos, sin)
 
 
 def _constraints(L: Layout):

@@ -130,17 +130,6 @@ def position_pairs(topology) -> list:
     return out
 
 
-def _cos_sin(v):
-    import math
-    try:
-        import casadi as ca
-        if isinstance(v, (ca.SX, ca.MX)):
-            return ca.cos, ca.sin
-    except ImportError:      # pragma: no cover - casadi is a core dependency
-        pass
-    return (np.cos, np.sin) if isinstance(v, np.ndarray) else (math.cos, math.sin)
-
-
 def _twist_axis(layout, u, a_name, b_name):
     """u of a ``twist`` item: c_B - c_A for two spherical joints, else the planar normal."""
     a, b = layout.block(a_name), layout.block(b_name)
@@ -149,8 +138,9 @@ def _twist_axis(layout, u, a_name, b_name):
     return _vector(layout, u, (a_name if a.type == "E" else b_name, "n"))
 
 
-def position_rows(layout, u, q, items) -> list:
-    """At one position (values ``q``), the rows of the ``slide`` and ``twist`` items."""
+def position_rows(layout, u, q, items, cos, sin) -> list:
+    """At one position (values ``q``), the rows of the ``slide`` and ``twist`` items;
+    ``cos``, ``sin`` of the scalar type (CasADi's, the complex homotopy's)."""
     out = []
     for item in slides(items):
         if item[0] == "slide":
@@ -162,14 +152,9 @@ def position_rows(layout, u, q, items) -> list:
             continue
         _, s_name, a_name, b_name = item
         s = layout.block(s_name)
-        angles = [q[s.q_offset + i] for i in range(3)]
-        cos, sin = _cos_sin(angles[0])
-        rot = None       # SphericalModel: turns about x, y, z through its centre, in order
-        for axis, angle in zip(((1, 0, 0), (0, 1, 0), (0, 0, 1)), angles):
-            c, sn = cos(angle / 2), sin(angle / 2)
-            f = (c, sn * axis[0], sn * axis[1], sn * axis[2])
-            rot = f if rot is None else dq.qmul(rot, f)
-        out.append(dq.dot(rot[1:], _twist_axis(layout, u, a_name, b_name)))
+        motion = JOINTS["S"].model.motion({"p": _vector(layout, u, (s_name, "p"))},
+                                          [q[s.q_offset + i] for i in range(3)], cos, sin)
+        out.append(dq.dot(motion[1:4], _twist_axis(layout, u, a_name, b_name)))
     return out
 
 
@@ -179,10 +164,10 @@ def position_names(items) -> list:
         if item[0] == "slide":
             _, b, a = item
             out.append(f"gauge: {b}.t.({a}.n x {b}.n)")
-        else:
-            _, s, a, b = item
-            u = f"({b}.p - {a}.p)" if a == s and b.startswith("S") else                 f"{a if a != s else b}.n"
-            out.append(f"gauge: {s}.rot.{u}")
+            continue
+        _, s, a, b = item       # joint names start with their letter (S2, E1)
+        u = f"({b}.p - {a}.p)" if a[0] == b[0] == "S" else f"{a if a != s else b}.n"
+        out.append(f"gauge: {s}.rot.{u}")
     return out
 
 

@@ -103,7 +103,7 @@ def _path_function(local: list, nrow: int, signature: str, proj=None) -> ca.Func
 def _constraint_functions(L):
     u, v = ca.SX.sym("u", L.n_structural), ca.SX.sym("v", L.n_structural)
     q, w = ca.SX.sym("q", L.n_q), ca.SX.sym("w", L.n_q)
-    c, cq = constraint_rows(L, _cx(u, v), _cx(q, w))
+    c, cq = constraint_rows(L, _cx(u, v), _cx(q, w), ccos, csin)
     c, cq = _split(c), _split(cq)
     return (ca.Function("cx_constraints", [u, v], [c, ca.densify(ca.jacobian(c, u).T)]),
             ca.Function("cx_position_constraints", [u, v, q, w],
