@@ -76,6 +76,43 @@ def test_links_made_to_cross_have_no_clearance():
     assert criteria(parse("4R"), joints, _tip_poses(pts[-1] + [0, 0, 1], 2))["clearance"] > 0.1
 
 
+def _clearance_one_sample_at_a_time(topology, joints, poses, samples=16):
+    """The smallest distance between non-adjacent links with a length, by the scalar
+    segment_distance, sample by sample and pair by pair (the criteria's first form)."""
+    from treesynth_cas.motion import posed_segments, values_at
+    m = len(next(iter(poses.values())))
+    tips = {ee: p[0] for ee, p in poses.items()}
+    best = math.inf
+    for k in [1 + i / samples for i in range((m - 1) * samples + 1)]:
+        segs = []
+        for _, _, links, tip, bodies in posed_segments(topology, joints, tips, values_at(joints, k)):
+            segs += [(p, q, b) for (p, q), b in zip(links + ([tip] if tip else []), bodies)
+                     if np.linalg.norm(q - p) > 1e-9]
+        for i, (p, q, a) in enumerate(segs):
+            for r, t, b in segs[i + 1:]:
+                short, long_ = sorted((a, b), key=len)
+                if not (long_[:len(short)] == short and len(long_) - len(short) <= 1):
+                    best = min(best, segment_distance(p, q, r, t))
+    return best if math.isfinite(best) else None
+
+
+@pytest.mark.parametrize("topology,m", [("RPH", 4), ("CH-(E,P)", 4), ("EE", 5), ("PRC-(HR,T)", 4),
+                                        ("RR-(RR,R,R)", 3)])
+def test_clearance_is_that_of_every_pair_at_every_sample(topology, m):
+    """Against the plain double loop over samples and pairs; links along a slide change
+    length with it (EE's reach a length only once its slides extend)."""
+    from treesynth_cas import compile
+    from treesynth_cas.task import feasible_task
+    s = compile(topology, m)
+    x, poses = feasible_task(s, seed=2)
+    joints = s.mechanism(x)
+    want = _clearance_one_sample_at_a_time(s.topology, joints, poses)
+    got = criteria(s.topology, joints, poses)["clearance"]
+    assert (got is None) == (want is None)
+    if want is not None:
+        assert got == pytest.approx(want, abs=1e-12)
+
+
 def test_table_5_solutions_have_criteria():
     from treesynth_cas import compile
     from treesynth_cas.solver import solve

@@ -102,6 +102,15 @@ def jacobian_singular_values(table: dict, transforms: np.ndarray, length: float)
     return out
 
 
+def _first_smallest(v: np.ndarray) -> int:
+    """The first index where ``v`` reaches its minimum to rounding (a distance or a
+    singular value that stays the same along a stretch of the motion is reported where
+    the stretch begins, whatever its last bits)."""
+    low = float(np.min(v))
+    return int(np.flatnonzero(v <= low + 1e-12 * max(1.0, abs(low)))[0]) if np.isfinite(low) \
+        else 0
+
+
 def _apart(links: list) -> np.ndarray:
     """The pairs of links that are not adjacent, as rows (p, q, r, s) of indices of
     their ends (a link pq, a link rs) among the moved points."""
@@ -140,14 +149,19 @@ def criteria(topology, joints: list, poses: dict, samples: int = 16) -> dict:
     smallest = {ee: sv[:, -1] for ee, sv in jacobian_singular_values(table, Ts, L).items()}
     names = list(smallest)
     by_sample = np.array([smallest[ee] for ee in names]).T
-    where = np.unravel_index(int(np.argmin(by_sample)), by_sample.shape)
+    where = np.unravel_index(_first_smallest(by_sample.ravel()), by_sample.shape)
     sigma, where_sigma = float(by_sample[where]), (names[where[1]], ks[where[0]])
     clear, where_clear = math.inf, None
     if len(pairs):
         moved = np.array([posed.points(None, T) for T in Ts])
-        d = segment_distances(*(moved[:, pairs[:, c]].reshape(-1, 3) for c in range(4)))
-        n = int(np.argmin(d))
-        clear, where_clear = float(d[n]), ks[n // len(pairs)]
+        ends = [moved[:, pairs[:, c]] for c in range(4)]         # (samples, pairs, 3) each
+        # a link of no length at a sample is no link there (a slide not yet extended)
+        real = ((np.linalg.norm(ends[1] - ends[0], axis=-1) > 1e-9)
+                & (np.linalg.norm(ends[3] - ends[2], axis=-1) > 1e-9)).ravel()
+        d = np.where(real, segment_distances(*(e.reshape(-1, 3) for e in ends)), np.inf)
+        n = _first_smallest(d)
+        if np.isfinite(d[n]):
+            clear, where_clear = float(d[n]), ks[n // len(pairs)]
     offsets = [float(np.linalg.norm(sc["s0"])) for j in joints for sc in j["screws"]
                if sc["kind"] != "P"]
     return {"largest_offset": max(offsets, default=0.0),

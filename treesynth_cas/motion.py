@@ -122,16 +122,16 @@ class PosedPaths:
                 for ee, axes, links, tip, bodies in self.paths]
 
     def links(self) -> list:
-        """The distinct links (and tip lines) of every path that have a length: (end, end,
-        rigid body) with the ends as rows of :attr:`reference`; paths share the links of
-        their common part, and a rigid motion keeps a length, so this holds at every
-        configuration."""
+        """The distinct links (and tip lines) of every path: (end, end, rigid body) with the
+        ends as rows of :attr:`reference`; paths share the links of their common part.  A
+        link along a prismatic axis runs from a foot before the slide to one after it, so
+        its length changes with the motion: one of no length here may have one elsewhere."""
         out, seen = [], set()
         for _, _, links, tip, bodies in self.paths:
             for (a, b), body in zip(links + ([tip] if tip else []), bodies):
-                p, q = self.reference[a], self.reference[b]
-                key = (body, tuple(np.round(np.concatenate((p, q)), 9)))
-                if np.linalg.norm(q - p) > 1e-9 and key not in seen:
+                key = (body, int(self.on[a]), int(self.on[b]),
+                       tuple(np.round(np.concatenate((self.reference[a], self.reference[b])), 9)))
+                if key not in seen:
                     seen.add(key)
                     out.append((a, b, body))
         return out
