@@ -165,22 +165,24 @@ def _design_jacobians(topology, K: int, rng: np.random.Generator, structure: np.
     n_q = sum(JOINTS[j.type].freedoms for j in topology.joints)
     n = n_c + n_q
 
-    # each joint's columns: its coordinates, then its values.  Placed alone, a joint's
-    # Jets carry only its own columns (a few against n); design constraints place joints
-    # together (a parallel axis takes its group's direction), so there every Jet is wide
-    local = not plan
+    # each joint's columns: its coordinates, then its values; a joint's Jets carry only
+    # the columns of the joints placed with it (a few against n): its own, or those of
+    # every joint a design constraint ties it to (parallel axes share a direction,
+    # concurrent ones a point, an angle's two axes enter one row)
     own_columns, c_col, q_col = {}, 0, n_c
     for j in topology.joints:
         jt = JOINTS[j.type]
         own_columns[j.name] = np.r_[c_col:c_col + jt.n_coordinates, q_col:q_col + jt.freedoms]
         c_col, q_col = c_col + jt.n_coordinates, q_col + jt.freedoms
+    together = _placed_together([j.name for j in topology.joints], plan)
+    columns = {j: np.concatenate([own_columns[g] for g in group])
+               for j, group in together.items()}
 
     def seed(joint: str, col: int, values, slope=None) -> Jet:
-        cols = own_columns[joint]
-        a = np.zeros((K, 1 + (len(cols) if local else n)), dtype=np.int64)
+        cols = columns[joint]
+        a = np.zeros((K, 1 + len(cols)), dtype=np.int64)
         a[:, 0] = values
-        a[:, 1 + (int(np.flatnonzero(cols == col)[0]) if local else col)] = \
-            1 if slope is None else slope
+        a[:, 1 + int(np.flatnonzero(cols == col)[0])] = 1 if slope is None else slope
         return Jet(a)
 
     coords = {j.name: [seed(j.name, c, structure[c]) for c in own_columns[j.name][
@@ -199,11 +201,14 @@ def _design_jacobians(topology, K: int, rng: np.random.Generator, structure: np.
         lines = {name: (sv, dq.cross(pv, sv) if pv is not None else (0, 0, 0))
                  for name, (sv, pv) in placed.items()}
         grads = []
-        for f, g in implicit_rows(plan, lines):
-            f0, df = _parts(f, K, n)
-            g0, dg = _parts(g, K, n)
+        for (a, _, _), (f, g) in zip(plan.angle + plan.distance, implicit_rows(plan, lines)):
+            cols = columns[a]           # the row's two joints are placed together
+            f0, df = _parts(f, K, len(cols))
+            g0, dg = _parts(g, K, len(cols))
             ratio = f0[0] * pow(int(g0[0]), PRIME - 2, PRIME) % PRIME
-            grads.append((df[0, :n_c] - ratio * dg[0, :n_c] % PRIME) % PRIME)
+            row = np.zeros(n, dtype=np.int64)
+            row[cols] = (df[0] - ratio * dg[0] % PRIME) % PRIME
+            grads.append(row[:n_c])
         if grads:
             implicit = np.array(grads, dtype=np.int64)
 
@@ -226,7 +231,7 @@ def _design_jacobians(topology, K: int, rng: np.random.Generator, structure: np.
                 slope = (1 + t * t % PRIME) % PRIME * pow(2, -1, PRIME) % PRIME
                 f = dq.screw_motion(screw.s, screw.s0, 1, seed(j.name, q, t, slope),
                                     screw.pitch * theta)
-            factors.append((f, own_columns[j.name] if local else None))
+            factors.append((f, columns[j.name]))
         motions[j.name] = factors
 
     # displacement of every end-effector from the root (Eq. 4), by the product rule
@@ -241,9 +246,27 @@ def _design_jacobians(topology, K: int, rng: np.random.Generator, structure: np.
     return full, rot, implicit
 
 
-def _narrow(c, cols):
-    """A component of a factor on its own gradient columns ``cols`` (an int stays)."""
-    return Jet(c.a[:, np.concatenate(([0], 1 + cols))]) if isinstance(c, Jet) else c
+def _placed_together(names: list, plan) -> dict:
+    """joint -> the joints the design constraints place with it (itself alone without
+    any), in the topology's order: the connected parts of the constraints' relations."""
+    parent = {j: j for j in names}
+
+    def root(j):
+        while parent[j] != j:
+            parent[j] = parent[parent[j]]
+            j = parent[j]
+        return j
+    if plan:
+        related = [list(m) for m, _ in plan.parallel + plan.points] + [
+            list(pair[:2]) for pair in plan.perpendicular + plan.intersect + plan.angle
+            + plan.distance]
+        for members in related:
+            for j in members[1:]:
+                parent[root(j)] = root(members[0])
+    parts = {}
+    for j in names:
+        parts.setdefault(root(j), []).append(j)
+    return {j: parts[root(j)] for j in names}
 
 
 def _value(c):
@@ -253,7 +276,7 @@ def _value(c):
 
 def _product(factors: list, K: int, n: int) -> tuple:
     """F_1 ... F_L with its gradient, as Jets over all n columns, from factors (F_i, the
-    columns of its Jets, or None: all n).  d(F_1 ... F_L) is the sum over i of
+    columns its Jets carry).  d(F_1 ... F_L) is the sum over i of
     (F_1 ... F_(i-1)) dF_i (F_(i+1) ... F_L), each term formed on F_i's own columns (a
     joint's coordinates and value: few against n) with the prefix and suffix as values
     alone, so that no product carries the whole gradient: exactly the forward-mode
@@ -268,14 +291,6 @@ def _product(factors: list, K: int, n: int) -> tuple:
     suffix.reverse()                    # suffix[i]: F_(i+1) ... F_L (0-based: after F_i)
     grad = np.zeros((8, K, n), dtype=np.int64)
     for i, (f, cols) in enumerate(factors):
-        if cols is None:        # a wide factor: on the columns it depends on
-            used = [c.a[:, 1:] for c in f if isinstance(c, Jet)]
-            if not used:
-                continue
-            cols = np.flatnonzero(np.any(np.stack(used) != 0, axis=(0, 1)))
-            if cols.size == 0:
-                continue
-            f = tuple(_narrow(c, cols) for c in f)
         term = dq.dqmul(dq.dqmul(prefix[i], f), suffix[i + 1])
         for k, c in enumerate(term):
             if isinstance(c, Jet) and c.a.shape[1] > 1:
