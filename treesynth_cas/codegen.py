@@ -83,7 +83,8 @@ def content_hash(system, command: list) -> str:
 
 # what the generated files are made from: a cached system whose manifest records the
 # same hash of these sources is loaded without building its CasADi graph again
-_SOURCES = ("equations.py", "normalize.py", "dualquat.py", "joints.py", "algebra.py",
+_SOURCES = ("equations/__init__.py", "equations/layout.py", "equations/kernels.py",
+            "equations/system.py", "normalize.py", "dualquat.py", "joints.py", "algebra.py",
             "topology.py", "parse.py", "codegen.py", "solver/c/lm.c",
             "constraints/__init__.py", "constraints/spec.py", "constraints/plan.py",
             "constraints/rows.py", "constraints/place.py")

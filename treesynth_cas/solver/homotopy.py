@@ -21,7 +21,7 @@ import casadi as ca
 import numpy as np
 
 from .. import dualquat as dq
-from ..equations import _chain_motion, constraint_rows, path_blocks, project
+from ..equations.kernels import _chain_motion, constraint_rows, path_blocks, project
 from .sparse import square_solver
 from .tracking import follow
 
