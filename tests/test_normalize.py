@@ -127,6 +127,24 @@ def test_a_turn_in_the_joint_values_leaves_one_root_per_mechanism(topology):
     assert all(np.abs(a - b).max() > 1e-6 for i, a in enumerate(u) for b in u[i + 1:])
 
 
+@pytest.mark.parametrize("topology,square", [("SE-(RR,RR)", True), ("SS-(C,RR)", True),
+                                             ("SS-(R,T)", False)])
+def test_a_turn_in_a_tree_is_removed_only_where_it_isolates_the_roots(topology, square):
+    """In a tree the same rows make SE-(RR,RR) and SS-(C,RR) square with isolated roots;
+    SS-(R,T)'s design rows are dependent at its m = 5 (56 rows of rank 54 at a random
+    feasible point), so the rows would make a square system whose roots are never
+    isolated: it stays wide, as the counts of its gauge say."""
+    s = compile(topology)
+    assert s.square == square
+    x, poses = feasible_task(s, seed=3)
+    r, J = s.jacobian(x, s.task_vector(poses))
+    assert np.max(np.abs(np.asarray(r))) < 1e-10
+    if square:
+        assert s.gauge == 0 and np.linalg.cond(np.asarray(J.full())) < 1e8
+    else:
+        assert s.gauge == s.m - 1
+
+
 @pytest.mark.parametrize("topology", ["TS", "ST", "P-(PP,PP)", "CE"])
 def test_a_task_is_made_for_every_seed(topology):
     """`treesynth task TS` failed on 4 seeds of 30 (the walk along the Hooke joint's frame

@@ -183,7 +183,7 @@ def _normalization(t, m: int, counts, name: str, plan=None) -> list:
     gauge, structural = gauge_of(_layout(t, m, plan=plan), counts)
     if gauge > 0 and structural == 0:
         items = position_pairs(t)        # a slide or a turn two joints share, a row a position
-        if items and len(items) * (m - 1) == gauge:
+        if items and len(items) * (m - 1) == gauge and _isolates(t, m, name, plan, items):
             return items
     if gauge <= 0 or structural != gauge:
         return []       # none; or one in the joint values, which no row here removes
@@ -192,6 +192,23 @@ def _normalization(t, m: int, counts, name: str, plan=None) -> list:
     from ..task import feasible_task
     x, poses = feasible_task(plain, seed=0)
     return choose(plain, x, plain.task_vector(poses))
+
+
+def _isolates(t, m: int, name: str, plan, items) -> bool:
+    """Whether the rows of ``items`` make the Jacobian at a random feasible point square
+    and nonsingular.  Where the design rows themselves are dependent there (``SS-(R,T)`` at
+    its m = 5: 56 rows of rank 54), the rows would give a square system with no isolated
+    root, and no start would ever count; such a tree stays wide, its roots reported as not
+    isolated."""
+    from ..normalize import _rank
+    from ..task import feasible_task
+    square = compile(t, m, name=name, normalization=items, constraints=plan)
+    try:
+        x, poses = feasible_task(square, seed=0)
+    except ValueError:
+        return False
+    J = np.asarray(square.jacobian(x, square.task_vector(poses))[1].full())
+    return J.shape[0] == J.shape[1] == _rank(J)
 
 
 def c_name(topology, m: int, plan=None) -> str:
