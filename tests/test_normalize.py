@@ -132,8 +132,8 @@ def test_a_turn_in_the_joint_values_leaves_one_root_per_mechanism(topology):
 def test_a_turn_in_a_tree_is_removed_only_where_it_isolates_the_roots(topology, square):
     """In a tree the same rows make SE-(RR,RR) and SS-(C,RR) square with isolated roots;
     SS-(R,T)'s design rows are dependent at its m = 5 (56 rows of rank 54 at a random
-    feasible point), so the rows would make a square system whose roots are never
-    isolated: it stays wide, as the counts of its gauge say."""
+    feasible point; `analyze` calls it degenerate there), so the rows would make a square
+    system whose roots are never isolated: it stays wide."""
     s = compile(topology)
     assert s.square == square
     x, poses = feasible_task(s, seed=3)
