@@ -24,14 +24,15 @@ from pathlib import Path
 from _common import header, write_results
 
 from treesynth_cas import parse  # noqa: E402
-from treesynth_cas.counts import analyze, clear_caches  # noqa: E402
+from treesynth_cas.analysis import analyze  # noqa: E402
+from treesynth_cas.counts import clear_caches  # noqa: E402
 from treesynth_cas.ranks import rank_counts  # noqa: E402
 
 HAND = "3R-(4R,4R,5R,5R,5R)"
 REPO = Path(__file__).resolve().parents[1]
 ENGINE_BASELINE = "95b6c8d"
 PROBE = ("import os, time; os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})\n"
-         "from treesynth_cas.counts import analyze\n"
+         "from treesynth_cas.analysis import analyze\n"
          "t0 = time.perf_counter(); a = analyze('%s')\n"
          "print(time.perf_counter() - t0, a.counts.m, a.solvable)" % HAND)
 

@@ -13,7 +13,8 @@ import pytest
 
 from treesynth_cas import constraints as C
 from treesynth_cas import dualquat as dq
-from treesynth_cas.counts import analyze, tree_counts
+from treesynth_cas.analysis import analyze
+from treesynth_cas.counts import tree_counts
 from treesynth_cas.equations import compile
 from treesynth_cas.ranks import rank_counts
 from treesynth_cas.solver import solve

@@ -29,7 +29,7 @@ def analyze(topology, constraints=None):
     """Counts and solvability of a topology (Sections 4-8), with design constraints
     between joint axes (texts such as ``"parallel R4 R5"`` or task-file objects): see
     :mod:`treesynth_cas.counts` and :mod:`treesynth_cas.constraints`."""
-    from .counts import analyze as _analyze
+    from .analysis import analyze as _analyze
     plan = None
     if constraints:
         from .equations import as_plan

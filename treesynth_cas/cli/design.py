@@ -124,7 +124,7 @@ def _describe_analysis(a) -> str:
 
 
 def cmd_analyze(args) -> int:
-    from ..counts import analyze
+    from ..analysis import analyze
     plan = _plan(args.topology, args.constraint)
     try:
         a = analyze(topo.parse(args.topology), plan)
