@@ -68,7 +68,7 @@ class Jet:
         self.a = a
 
     # arithmetic with ints short-circuits the common 0 and 1; a Jet of one column is a
-    # value alone (no gradient), as the product rule of _displacement_rows uses them
+    # value alone (no gradient), as the product rule of _product uses them
     def __add__(self, o):
         if isinstance(o, Jet):
             if o.a.shape[1] == self.a.shape[1]:
@@ -148,7 +148,7 @@ def _mod(x) -> int:
     """A given number (a constraint's vector or point) as an element of GF(p): its exact
     binary fraction."""
     f = Fraction(x)
-    return f.numerator % PRIME * pow(f.denominator % PRIME, PRIME - 2, PRIME) % PRIME
+    return f.numerator % PRIME * _inverse(f.denominator) % PRIME
 
 
 def _design_jacobians(topology, K: int, rng: np.random.Generator, structure: np.ndarray,
@@ -205,7 +205,7 @@ def _design_jacobians(topology, K: int, rng: np.random.Generator, structure: np.
             cols = columns[a]           # the row's two joints are placed together
             f0, df = _parts(f, K, len(cols))
             g0, dg = _parts(g, K, len(cols))
-            ratio = f0[0] * pow(int(g0[0]), PRIME - 2, PRIME) % PRIME
+            ratio = f0[0] * _inverse(int(g0[0])) % PRIME
             row = np.zeros(n, dtype=np.int64)
             row[cols] = (df[0] - ratio * dg[0] % PRIME) % PRIME
             grads.append(row[:n_c])

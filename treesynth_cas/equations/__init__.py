@@ -22,11 +22,11 @@ import hashlib
 import casadi as ca
 import numpy as np
 
-from ..normalize import position_pairs
+from ..normalize import position_pairs, slides
 from ..topology import Topology
 from ..topology import parse as parse_topology
 from .kernels import _RowAssembler, _constraints, _kernels
-from .layout import _layout, gauge_of  # noqa: F401  (gauge_of: used by the tests)
+from .layout import _layout, gauge_of
 from .system import DesignSystem
 
 
@@ -73,7 +73,8 @@ def compile(topology, positions: int = None, name: str = None,
         raise ValueError(f"the number of positions must be an integer of at least 2, not {positions}")
     m = int(positions)
     name = name or c_name(t, m, plan)
-    if normalization is None:
+    chosen = normalization is None
+    if chosen:
         normalization = _normalization(t, m, counts, name, plan)
     L = _layout(t, m, normalization=normalization, plan=plan)
     kernels = _kernels(t, L, normalize)
@@ -119,6 +120,10 @@ def compile(topology, positions: int = None, name: str = None,
     jacobian = ca.Function(f"{name}_jacobian", [x, task], [r, Jm], ["x", "task"], ["r", "J"])
     fk = ca.Function(f"{name}_fk", [x], [ca.horzcat(*poses)], ["x"], ["poses"])
     system = DesignSystem(t, m, L, residual, jacobian, fk, counts, name)
+    if chosen and slides(normalization) and not _isolates(system):
+        # rows at every position that leave no isolated root (the design rows themselves
+        # dependent): the tree stays wide, its roots reported as not isolated
+        return compile(t, m, name, normalize, [], plan)
     if system.exact and not system.square and L.n_x > len(L.r_names):
         L.undetermined = _undetermined_at_a_task(system)
     return system
@@ -183,8 +188,8 @@ def _normalization(t, m: int, counts, name: str, plan=None) -> list:
     gauge, structural = gauge_of(_layout(t, m, plan=plan), counts)
     if gauge > 0 and structural == 0:
         items = position_pairs(t)        # a slide or a turn two joints share, a row a position
-        if items and len(items) * (m - 1) == gauge and _isolates(t, m, name, plan, items):
-            return items
+        if items and len(items) * (m - 1) == gauge:
+            return items        # kept if they isolate the roots (compile checks)
     if gauge <= 0 or structural != gauge:
         return []       # none; or one in the joint values, which no row here removes
     plain = compile(t, m, name=name, normalization=[], constraints=plan)
@@ -194,20 +199,18 @@ def _normalization(t, m: int, counts, name: str, plan=None) -> list:
     return choose(plain, x, plain.task_vector(poses))
 
 
-def _isolates(t, m: int, name: str, plan, items) -> bool:
-    """Whether the rows of ``items`` make the Jacobian at a random feasible point square
-    and nonsingular.  Where the design rows themselves are dependent there (``SS-(R,T)`` at
-    its m = 5: 56 rows of rank 54), the rows would give a square system with no isolated
-    root, and no start would ever count; such a tree stays wide, its roots reported as not
-    isolated."""
+def _isolates(system) -> bool:
+    """Whether ``system``'s Jacobian at a random feasible point is square and
+    nonsingular.  Where the design rows themselves are dependent there (``SS-(R,T)`` at its
+    m = 5: 56 rows of rank 54), gauge rows at every position would give a square system
+    with no isolated root, and no start would ever count."""
     from ..normalize import _rank
     from ..task import feasible_task
-    square = compile(t, m, name=name, normalization=items, constraints=plan)
     try:
-        x, poses = feasible_task(square, seed=0)
+        x, poses = feasible_task(system, seed=0)
     except ValueError:
         return False
-    J = np.asarray(square.jacobian(x, square.task_vector(poses))[1].full())
+    J = np.asarray(system.jacobian(x, system.task_vector(poses))[1].full())
     return J.shape[0] == J.shape[1] == _rank(J)
 
 
