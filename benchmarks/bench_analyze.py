@@ -53,17 +53,27 @@ def engines(repeat: int) -> dict:
         ["git", "-C", str(REPO), "show", f"{ENGINE_BASELINE}:treesynth_cas/ranks.py"],
         check=True, capture_output=True).stdout)
     out = {"now": [], "before": []}
+    process = {"now": [], "before": []}     # `treesynth analyze HAND` as a user runs it
     answers = set()
-    for _ in range(repeat):
+    for i in range(repeat):
         for which, path in (("before", old), ("now", REPO)):
-            env = dict(os.environ, PYTHONPATH=str(path), TREESYNTH_CACHE=str(root / which))
+            env = dict(os.environ, PYTHONPATH=str(path),
+                       TREESYNTH_CACHE=str(root / f"{which}-{i}"))      # cold each time
             res = subprocess.run([sys.executable, "-c", PROBE], env=env, capture_output=True,
                                  text=True, check=True, cwd=root)
             seconds, *answer = res.stdout.split()
             out[which].append(round(float(seconds), 3))
             answers.add(tuple(answer))
+            env["TREESYNTH_CACHE"] = str(root / f"{which}-{i}-process")
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "treesynth_cas.cli", "analyze", HAND], env=env,
+                           capture_output=True, check=True, cwd=root)
+            process[which].append(round(time.perf_counter() - t0, 3))
     return {"engine_baseline": ENGINE_BASELINE, "seconds": out,
             "ratio_best": round(min(out["before"]) / min(out["now"]), 2),
+            "process_wall_seconds": process,
+            "process_ratio_median": round(sorted(process["before"])[repeat // 2]
+                                          / sorted(process["now"])[repeat // 2], 2),
             "same_answer": len(answers) == 1}
 
 
