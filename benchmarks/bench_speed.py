@@ -7,7 +7,9 @@ which varies by 2x over a day here, is the same for all three):
 * before: ``treesynth solve --until-distinct 8 --jobs 1 --seed S -o F`` of commit
   BASELINE (the code when issue 13 was opened), exported into a temporary folder
   and run from there with its own cache;
-* now: the same command with this checkout.
+* now: the same command with this checkout;
+* uncombined: this checkout with ``--no-combine`` (no solutions made of others' parts,
+  solver/combine.py): what the combinations give, apart from everything else.
 
 Both tools run with a warm cache (one untimed run each first), as a user's second
 run does, and with their bytecode compiled (each into its own PYTHONPYCACHEPREFIX,
@@ -73,9 +75,9 @@ def main(seeds=range(1, 21)):
             for name, where in (("before", old), ("now", REPO))}
     out = tmp / "out.json"
 
-    def solve(seed):
+    def solve(seed, *extra):
         return [py, "-m", "treesynth_cas.cli", "solve", "--until-distinct", "8", "--jobs", "1",
-                "--seed", str(seed), "-o", str(out)]
+                "--seed", str(seed), "-o", str(out), *extra]
 
     # every process starts in an empty folder: ``python -m`` puts the working directory
     # first on sys.path, so started in this checkout both would run this code
@@ -88,13 +90,15 @@ def main(seeds=range(1, 21)):
         if not Path(where.stdout.strip()).resolve().is_relative_to(root.resolve()):
             raise SystemExit(f"{name}: imported {where.stdout.strip()}, not the code in {root}")
         subprocess.run(solve(0), env=env, cwd=cwd, check=True, capture_output=True)
-    rows = {"floor": [], "before": [], "now": []}
+    rows = {"floor": [], "before": [], "now": [], "uncombined": []}
     for seed in seeds:
         rows["floor"].append((*timed([py, "-c", "import casadi, numpy"], envs["now"], cwd), None, None))
-        for name in ("before", "now"):
-            cpu, wall = timed(solve(seed), envs[name], cwd)
+        for name, env, extra in (("before", envs["before"], ()), ("now", envs["now"], ()),
+                                 ("uncombined", envs["now"], ("--no-combine",))):
+            cpu, wall = timed(solve(seed, *extra), env, cwd)
             data = json.loads(out.read_text())
-            rows[name].append((cpu, wall, data["search"]["cpu_seconds"], len(data["solutions"])))
+            rows[name].append((cpu, wall, data["search"]["cpu_seconds"], len(data["solutions"]),
+                               data["search"]["starts"]))
     result = header("Table 5, treesynth solve --until-distinct 8 --jobs 1, whole process, "
                     f"against commit {BASELINE} and the import floor, one run")
     result["seeds"] = list(seeds)
@@ -105,8 +109,9 @@ def main(seeds=range(1, 21)):
         if name != "floor":
             summary[name]["solver_cpu_seconds"] = stats([v[2] for v in r])
             summary[name]["found_all_8_every_time"] = all(v[3] == 8 for v in r)
+            summary[name]["starts"] = stats([v[4] for v in r])
     med = {k: summary[k]["process_cpu_seconds"]["median"] for k in rows}
-    solver = {k: summary[k]["solver_cpu_seconds"]["median"] for k in ("before", "now")}
+    solver = {k: summary[k]["solver_cpu_seconds"]["median"] for k in ("before", "now", "uncombined")}
     result["summary"] = summary
     result["ratios"] = {
         "process_now_over_floor": round(med["now"] / med["floor"], 2),
@@ -115,6 +120,8 @@ def main(seeds=range(1, 21)):
         "solver_before_over_now": round(solver["before"] / solver["now"], 2),
         "solver_before_over_now_per_seed": stats([b[2] / n[2] for b, n in zip(rows["before"],
                                                                                 rows["now"])]),
+        "solver_uncombined_over_now": round(solver["uncombined"] / solver["now"], 2),
+        "process_uncombined_over_now": round(med["uncombined"] / med["now"], 2),
     }
     result["goals"] = {"process_over_floor_at_most": 1.5, "solver_before_over_now_at_least": 5.0}
     result["per_run"] = {k: [[round(x, 3) if isinstance(x, float) else x for x in v] for v in r]

@@ -4,6 +4,7 @@ traceback, nothing written.  (Interruptions of real processes: test_signals.py.)
 import copy
 import json
 import os
+import re
 from pathlib import Path
 
 import pytest
@@ -275,7 +276,7 @@ def test_a_late_write_failure_keeps_the_results(capsys, tmp_path, monkeypatch):
     where = Path(captured.err.split("the solutions are in ")[1].split(" instead")[0])
     data = json.loads(where.read_text())
     assert data["search"]["starts"] == 16 and len(data["solutions"]) >= 1
-    assert "solution 1: reached from" in captured.out
+    assert re.search(r"^solution 1: (reached from|made of) ", captured.out, re.M)
 
 
 # -- random documents: never a traceback ----------------------------------------------

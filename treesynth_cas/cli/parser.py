@@ -109,6 +109,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="local method (default auto: oriented -- LM on the rotations first, then "
                          "on everything -- up to 400 unknowns, staged -- position by position "
                          "through underdetermined systems -- above; each measured best there)")
+    so.add_argument("--no-combine", dest="combine", action="store_false",
+                    help="do not combine solutions that move a body alike (by default the "
+                         "branches below such a body are exchanged between them, and each "
+                         "mechanism so made is verified like a start's)")
     so.add_argument("--sort", choices=["compact", "travel", "singularity", "clearance"],
                     default="compact", help="order of the solutions (default compact: the "
                     "smallest max |s0| first); another order also writes --criteria")

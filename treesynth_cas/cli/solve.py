@@ -29,9 +29,14 @@ def _describe_solutions(out) -> str:
               "clearance": "ordered by the clearance between links along the motion, the "
                            "largest first"}[getattr(out, "sort", "compact")]
              + ("; APPROXIMATE (least squares)" if out.approximate else "")]
+    number = {id(sol): n for n, sol in enumerate(out.solutions, start=1)}
     for n, sol in enumerate(out.solutions, start=1):
         cond = (f"{sol.jacobian_condition:.1e}" if sol.jacobian_condition is not None else "n/a")
-        lines += ["", f"solution {n}: reached from {sol.hits} start(s); largest residual "
+        how = f"reached from {sol.hits} start(s)"
+        if sol.combined and not sol.hits:
+            how = "made of " + " and ".join(
+                f"solution {number[id(src)]}'s {' '.join(names)}" for names, src in sol.combined)
+        lines += ["", f"solution {n}: {how}; largest residual "
                       f"{sol.residual:.1e}; Jacobian condition {cond}"]
         head = "".join(f"{'d' + str(k):>9}" for k in range(2, s.m + 1))
         lines.append(f"  {'':<7}{'s':<26}{'s0':<29}{head}   (R, H: dtheta_k in rad; P: d_k)")
@@ -167,7 +172,7 @@ def _solve_and_write(args, system, task, client=None):
     progress = _Progress(args.starts, sys.stderr) if sys.stderr.isatty() else None
     out = solve(system, task, starts=args.starts, time_limit=args.time_limit,
                 until_distinct=args.until_distinct, jobs=args.jobs, seed=args.seed,
-                method=args.method, progress=progress,
+                method=args.method, progress=progress, combine=args.combine,
                 checkpoint=_Checkpoint(args.output) if args.output else None, executor=client)
     if progress:
         progress.close()

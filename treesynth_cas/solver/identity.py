@@ -23,12 +23,13 @@ def _sign_fixed(v: np.ndarray) -> np.ndarray:
     return v if v[i] >= 0 else -v
 
 
-def canonical(system, x) -> np.ndarray:
-    """A description of the mechanism that is the same for every x describing it."""
-    parts = []
+def joint_keys(system, x) -> dict:
+    """Per joint, the part of the canonical key that describes it (its sign-fixed lines,
+    its other unknowns, its sign-fixed motion at every position)."""
+    out = {}
     for name, (u, values) in system.joints_of(x).items():
         model = JOINTS[system.layout.block(name).type].model
-        on_a_line = set()
+        parts, on_a_line = [], set()
         for key, partner, _ in model.lines:
             sign = 1.0 if u[key][int(np.argmax(np.abs(u[key])))] >= 0 else -1.0
             parts += [sign * u[key]] + ([sign * u[partner]] if partner else [])
@@ -36,7 +37,13 @@ def canonical(system, x) -> np.ndarray:
         parts += [np.asarray(v, dtype=float) for k, v in u.items() if k not in on_a_line]
         for vals in values:
             parts.append(_sign_fixed(np.array(model.motion(u, vals, np.cos, np.sin), dtype=float)))
-    return np.concatenate([np.ravel(p) for p in parts])
+        out[name] = np.concatenate([np.ravel(p) for p in parts])
+    return out
+
+
+def canonical(system, x) -> np.ndarray:
+    """A description of the mechanism that is the same for every x describing it."""
+    return np.concatenate(list(joint_keys(system, x).values()))
 
 
 def normal_form(system, x) -> np.ndarray:
@@ -88,14 +95,32 @@ def same_mechanism(a: np.ndarray, b: np.ndarray, scale: float) -> bool:
 
 
 class Collector:
-    """The distinct solutions of a run, merged as the starts' results arrive."""
+    """The distinct solutions of a run, merged as the starts' results arrive; with a
+    ``combiner`` (:class:`~.combine.Combiner`), also those its combinations add."""
 
-    def __init__(self, system, scale, approximate):
+    def __init__(self, system, scale, approximate, combiner=None):
         self.system, self.scale, self.approximate = system, scale, approximate
-        self.found, self.keys = [], []
+        self.direct, self.keys = [], []       # what the starts found themselves
+        self.combiner = combiner
+        self._combined, self._version, self._combined_version = [], 0, 0
         self.done = self.converged = 0
         self.first_found_after = []
         self.workers = 1            # where the run's starts run now (the progress line)
+
+    @property
+    def found(self) -> list:
+        """The starts' own solutions (first start first), then their combinations."""
+        if self.combiner is not None and self._combined_version != self._version:
+            ordered = sorted(zip(self.direct, self.keys), key=lambda sk: sk[0].first_start)
+            self._combined = self.combiner.closure([s for s, _ in ordered],
+                                                   [k for _, k in ordered], self.done)
+            self._combined_version = self._version
+        return self.direct + self._combined
+
+    @property
+    def found_after(self) -> list:
+        """Starts done when each of :attr:`found` first appeared."""
+        return list(self.first_found_after) + [s.made_at for s in self._combined]
 
     def add(self, index, results):
         """The solutions of start ``index`` (none if it failed): (x, residual,
@@ -108,12 +133,15 @@ class Collector:
             self._merge(index, x, res, cond, key)
 
     def _merge(self, index, x, res, cond, key):
-        for sol, k in zip(self.found, self.keys):
+        for n, (sol, k) in enumerate(zip(self.direct, self.keys)):
             if same_mechanism(k, key, self.scale):
                 sol.hits += 1
                 if index < sol.first_start:     # keep the description of the earliest start
                     sol.x, sol.residual, sol.jacobian_condition, sol.first_start = x, res, cond, index
+                    self.keys[n] = key
+                    self._version += 1
                 return
-        self.found.append(Solution(x, res, cond, 1, index, self.approximate))
+        self.direct.append(Solution(x, res, cond, 1, index, self.approximate))
         self.keys.append(key)
         self.first_found_after.append(self.done)
+        self._version += 1

@@ -75,7 +75,8 @@ CHECKPOINT_SECONDS = 1.0
 
 def solve(system, poses, starts: int = 256, time_limit: float = None,
           until_distinct: int = None, jobs: int = None, seed: int = 0, method: str = "auto",
-          chunk: int = None, progress=None, checkpoint=None, executor=None) -> Solutions:
+          chunk: int = None, progress=None, checkpoint=None, executor=None,
+          combine: bool = True) -> Solutions:
     """Multistart solution of ``system`` for a task (a :class:`~treesynth_cas.task.Task`
     or poses per end-effector).
 
@@ -96,6 +97,10 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
     ``until_distinct``).  Which starts run, and so what is found, depends only on
     (seed, start): every executor gives the same solutions, hits and first starts for
     the same starts.
+
+    ``combine``: solutions that move a body alike also give the mechanisms made of the
+    parts of both (:mod:`.combine`), each verified like a start's root and reported
+    with ``hits`` 0; a function of what the starts found, so the same wherever they ran.
     """
     poses = getattr(poses, "poses", poses)
     method = default_method(system) if method == "auto" else method
@@ -109,17 +114,23 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
     scale = _starts.BOX_FRACTION * _starts.task_scale(poses)
     jobs = jobs or os.cpu_count() or 1
     approximate = not system.square and not system.exact
-    col = Collector(system, scale, approximate)
+    combiner = None
+    if combine and not approximate:
+        from .combine import Combiner
+        from .problem import Problem
+        combiner = Combiner(system, Problem(system, task, graph), scale)
+    col = Collector(system, scale, approximate, combiner)
     t0, c0 = time.perf_counter(), time.process_time()
     deadline = None if time_limit is None else time.monotonic() + time_limit
     state = {"stopped": "starts", "signal": None, "notes": [], "written": 0, "at": -np.inf}
     pool_cpu = []
 
     def result():
-        return Solutions(system, sorted(col.found, key=lambda s: (s.offset(system), s.first_start)),
+        found = col.found
+        return Solutions(system, sorted(found, key=lambda s: (s.offset(system), s.first_start)),
                          col.done, col.converged, time.perf_counter() - t0,
                          time.process_time() - c0 + sum(pool_cpu), method, state["stopped"],
-                         approximate, list(col.first_found_after), list(state["notes"]),
+                         approximate, col.found_after, list(state["notes"]),
                          state["signal"], poses, runner.name, runner.workers)
 
     def event(text):

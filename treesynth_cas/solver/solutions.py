@@ -25,6 +25,10 @@ class Solution:
     hits: int = 1
     first_start: int = 0
     approximate: bool = False
+    # a combination of others (:mod:`.combine`): (joint names, the solution they came
+    # from) for each run of joints; None for a start's own root
+    combined: list = None
+    made_at: int = 0                  # starts done when a combination was first made
 
     def offset(self, system) -> float:
         return largest_offset(system, self.x)
@@ -56,10 +60,17 @@ class Solutions:
     def to_dict(self) -> dict:
         from ..task import solutions_dict, task_dict
         s = self.system
-        out = solutions_dict(str(s.topology), s.m, [{
-            "residual": sol.residual, "jacobian_condition": sol.jacobian_condition,
-            "hits": sol.hits, "approximate": sol.approximate,
-            "joints": s.mechanism(sol.x)} for sol in self.solutions])
+        number = {id(sol): n for n, sol in enumerate(self.solutions, start=1)}
+
+        def entry(sol):
+            out = {"residual": sol.residual, "jacobian_condition": sol.jacobian_condition,
+                   "hits": sol.hits, "approximate": sol.approximate}
+            if sol.combined and not sol.hits:     # which joints of which solution (1 = first)
+                out["combined"] = [{"joints": list(names), "solution": number[id(src)]}
+                                   for names, src in sol.combined]
+            out["joints"] = s.mechanism(sol.x)
+            return out
+        out = solutions_dict(str(s.topology), s.m, [entry(sol) for sol in self.solutions])
         out["search"] = {"method": self.method, "starts": self.starts, "converged": self.converged,
                          "seconds": round(self.seconds, 3), "cpu_seconds": round(self.cpu_seconds, 3),
                          "stopped": self.stopped, "approximate": self.approximate,

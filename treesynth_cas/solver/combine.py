@@ -1,0 +1,221 @@
+"""Solutions that move a body alike exchange what hangs below it.
+
+Along every path the design equations (Eq. 35) read the product of the joints' motions
+from the root: a body's displacement D_b(k) at each position k, then the motions of
+the joints after it.  If two solutions move a body b the same way at every position
+(D_b^A(k) = D_b^B(k), up to the sign of the dual quaternion), each branch below b
+closes its loop through D_b alone, so A with a branch of b taken from B is a solution
+too: the branches below a body, and what lies above it, combine freely among the
+solutions that share its motion.  On the Table 5 task the 8 solutions are such a
+product, 2 x 2 x 2: two motions of the wrist's last body (the single-R fingers fix it),
+and for each two wrists and two fingers RR (each an RR dyad through the displacements
+it must make, which has 2 solutions), so that every start that finds one of the 8
+also gives the others it combines with.
+
+The combinations are a function of the solutions the starts found alone
+(:func:`closure`): the same set, descriptions and order for the same starts wherever
+they ran.  Every combination is polished and verified like a start's root
+(:func:`~treesynth_cas.solver.verify.verified`): a design constraint or gauge row
+across a branch, or a motion that only looked alike, fails there.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import dualquat as dq
+from .identity import canonical, joint_keys, normal_form
+from .solutions import Solution
+from .verify import verified
+
+
+@dataclass(frozen=True)
+class Body:
+    """A body of the tree: the joints from the root to it, and the branches below it
+    (each a tuple of joint names: what closes its loops through this body alone)."""
+
+    name: str
+    path: tuple
+    branches: tuple
+
+
+def bodies(topology) -> list:
+    """Every body below which something can be exchanged: the base if several edges
+    leave it, and the body after each joint that is not at an end-effector."""
+    below = {}
+
+    def subtree(vertex):
+        if vertex not in below:
+            out = []
+            for e in topology.edges:
+                if e.tail == vertex:
+                    out += [j.name for j in e.joints] + subtree(e.head)
+            below[vertex] = out
+        return below[vertex]
+
+    def leaving(vertex):
+        return [tuple([j.name for j in e.joints] + subtree(e.head))
+                for e in topology.edges if e.tail == vertex]
+
+    out = []
+    root = leaving(topology.root)
+    if len(root) > 1:
+        out.append(Body(topology.root, (), tuple(root)))
+    for e in topology.edges:
+        path = tuple(j.name for edge in topology.edges_to(e.tail) for j in edge.joints)
+        names = [j.name for j in e.joints]
+        for i, name in enumerate(names):
+            up = path + tuple(names[:i + 1])
+            if i + 1 < len(names):
+                branches = (tuple(names[i + 1:] + subtree(e.head)),)
+            else:
+                branches = tuple(leaving(e.head))
+            if branches:
+                out.append(Body(f"after {name}", up, branches))
+    return out
+
+
+def _motion_products(path_motions: list) -> np.ndarray:
+    """The product of the joints' motions (each an (m - 1) x 8 array, one row a
+    position), sign-fixed row by row: the body's displacement at every position."""
+    D = tuple(path_motions[0].T)
+    for M in path_motions[1:]:
+        D = dq.dqmul(D, tuple(M.T))
+    D = np.array(D).T
+    rows = np.arange(len(D))
+    return D * np.where(D[rows, np.argmax(np.abs(D), axis=1)] < 0, -1.0, 1.0)[:, None]
+
+
+@dataclass
+class _Item:
+    """A solution as the closure sees it: its joints' keys and its bodies' motions."""
+
+    solution: object
+    joints: dict
+    motions: list
+
+
+class Combiner:
+    """The combinations of a run's solutions, each verified once on ``problem``."""
+
+    def __init__(self, system, problem, scale: float):
+        self.system, self.problem, self.scale = system, problem, scale
+        self.bodies = bodies(system.topology)
+        # motions closer than this are the same, as the merge's keys are
+        self.tolerance = 1e-6 * max(1.0, scale)
+        self.order = [b.joint for b in system.layout.blocks]
+        # where each joint's part sits in a canonical key; its last 8 (m - 1) numbers
+        # are its motion at each position, sign-fixed (identity.joint_keys)
+        sizes = [len(v) for v in joint_keys(system, np.ones(system.layout.n_x)).values()]
+        ends = np.cumsum(sizes)
+        self._slices = {j: slice(int(e - n), int(e)) for j, n, e in zip(self.order, sizes, ends)}
+        self._parts = {}            # bytes of a key -> (joint keys, body motions)
+        self._checked = {}          # bytes of an assembled x -> (x, residual, condition, key)
+        self._made_at = {}          # bytes of an assembled x -> starts done when first made
+
+    def _item(self, sol, key: np.ndarray) -> _Item:
+        tag = key.tobytes()
+        if tag not in self._parts:
+            joints = {j: key[sl] for j, sl in self._slices.items()}
+            motion = {j: v[len(v) - 8 * (self.system.m - 1):].reshape(-1, 8)
+                      for j, v in joints.items()}
+            self._parts[tag] = (joints, [
+                _motion_products([motion[j] for j in b.path]).ravel() if b.path else np.zeros(0)
+                for b in self.bodies])
+        return _Item(sol, *self._parts[tag])
+
+    def closure(self, found: list, keys: list, done: int = 0) -> list:
+        """The solutions that combinations of ``found`` (the starts' own, in the order of
+        their first starts, with their canonical keys) add, each a
+        :class:`~.solutions.Solution` with ``hits`` 0 and ``combined`` saying which
+        joints came from which solution.  A pure function of ``found``; ``done`` (the
+        starts run so far) is recorded where a combination is first made."""
+        tol, self._same = self.tolerance, 1e-6 * max(1.0, self.scale)
+        items = [self._item(s, k) for s, k in zip(found, keys)]
+        keys = list(keys)
+        new = []
+        i = 0
+        while i < len(items):
+            for bi, body in enumerate(self.bodies):
+                mine = items[i].motions[bi]
+                group = [j for j in range(i) if np.max(np.abs(items[j].motions[bi] - mine),
+                                                       initial=0.0) <= tol] + [i]
+                if len(group) < 2:
+                    continue
+                for combo in _combinations(body, [items[j] for j in group], self.order,
+                                           self._same):
+                    key = np.concatenate([combo[j].joints[j] for j in self.order])
+                    if np.min(np.max(np.abs(np.array(keys) - key), axis=1)) <= self._same:
+                        continue
+                    got = self._assemble(combo, done)
+                    if got is None:
+                        continue
+                    sol, key = got
+                    keys.append(key)
+                    items.append(self._item(sol, key))
+                    new.append(sol)
+            i += 1
+        return new
+
+    def _assemble(self, combo: dict, done: int):
+        """(the solution made of each joint's member in ``combo``, polished and verified,
+        its canonical key), or None if it is not one."""
+        L = self.system.layout
+        base = combo[self.order[0]]
+        x = np.array(base.solution.x, dtype=float)
+        for name in self.order:
+            src = combo[name].solution.x
+            if combo[name] is base:
+                continue
+            b = L.block(name)
+            for _, start, size in b.structural:
+                x[start:start + size] = src[start:start + size]
+            for k in range(2, self.system.m + 1):
+                for q in range(b.per_position):
+                    j = L.q_index(name, k, q)
+                    x[j] = src[j]
+        tag = x.tobytes()
+        if tag not in self._checked:
+            self._made_at[tag] = done
+            with np.errstate(all="ignore"):
+                got = verified(self.problem, x, self.problem.r(x))
+            if got is not None:
+                xn = normal_form(self.system, got[0])
+                got = (xn, got[1], got[2], canonical(self.system, xn))
+            self._checked[tag] = got
+        got = self._checked[tag]
+        if got is None:
+            return None
+        members = {}                # each source with its joints, in the joints' order
+        for name in self.order:
+            members.setdefault(id(combo[name].solution), (combo[name].solution, []))[1].append(name)
+        members = [(tuple(names), sol) for sol, names in members.values()]
+        out = Solution(got[0], got[1], got[2], 0, max(s.first_start for _, s in members), False)
+        out.combined = members
+        out.made_at = self._made_at[tag]
+        return out, got[3]
+
+
+def _combinations(body: Body, group: list, order: list, tol: float):
+    """Each way to take what lies above ``body``, and each branch below it, from the
+    members of ``group`` (parts told apart by their joints' keys) with at least one part
+    from its last member (the others' were made when their last came), other than a
+    member whole: a dict joint -> member per combination."""
+    inside = {j for br in body.branches for j in br}
+    slots = [tuple(j for j in order if j not in inside)] + list(body.branches)
+    choices = []
+    for slot in slots:
+        distinct = []
+        for it in group:
+            part = np.concatenate([it.joints[j] for j in slot]) if slot else np.zeros(0)
+            if not any(np.max(np.abs(part - p), initial=0.0) <= tol for _, p in distinct):
+                distinct.append((it, part))
+        choices.append([(slot, it) for it, _ in distinct])
+    newest = group[-1]
+    for pick in itertools.product(*choices):
+        used = {id(it) for slot, it in pick if slot}
+        if len(used) > 1 and id(newest) in used:
+            yield {j: it for slot, it in pick for j in slot}
