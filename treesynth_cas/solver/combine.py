@@ -99,10 +99,11 @@ class _Item:
 
 
 class Combiner:
-    """The combinations of a run's solutions, each verified once on ``problem``."""
+    """The combinations of a run's solutions, each verified once on ``problem`` (a
+    :class:`~.problem.Problem`, or a function that builds it when first needed)."""
 
     def __init__(self, system, problem, scale: float):
-        self.system, self.problem, self.scale = system, problem, scale
+        self.system, self._problem, self.scale = system, problem, scale
         self.bodies = bodies(system.topology)
         # motions closer than this are the same, as the merge's keys are
         self.tolerance = 1e-6 * max(1.0, scale)
@@ -115,6 +116,12 @@ class Combiner:
         self._parts = {}            # bytes of a key -> (joint keys, body motions)
         self._checked = {}          # bytes of an assembled x -> (x, residual, condition, key)
         self._made_at = {}          # bytes of an assembled x -> starts done when first made
+
+    @property
+    def problem(self):
+        if callable(self._problem):
+            self._problem = self._problem()
+        return self._problem
 
     def _item(self, sol, key: np.ndarray) -> _Item:
         tag = key.tobytes()

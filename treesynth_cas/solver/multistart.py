@@ -118,7 +118,8 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
     if combine and not approximate:
         from .combine import Combiner
         from .problem import Problem
-        combiner = Combiner(system, Problem(system, task, graph), scale)
+        # the problem a combination is verified on, built when the first one is made
+        combiner = Combiner(system, lambda: Problem(system, task, graph, c_loop=False), scale)
     col = Collector(system, scale, approximate, combiner)
     t0, c0 = time.perf_counter(), time.process_time()
     deadline = None if time_limit is None else time.monotonic() + time_limit
