@@ -231,6 +231,18 @@ def test_a_cached_system_loads_without_its_graph(tmp_path, monkeypatch):
     assert codegen.cached("RR-(R,R)", s.m) is None
 
 
+def _imported(argv, env, modules) -> list:
+    """Which of ``modules`` a ``treesynth`` command run in a fresh process imported."""
+    import sys
+    probe = (f"import sys\nfrom treesynth_cas import cli\n"
+             f"try:\n    cli.main({argv!r})\nexcept SystemExit:\n    pass\n"
+             f"print(sorted(m for m in {tuple(modules)!r} if m in sys.modules))")
+    res = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True,
+                         timeout=300)
+    assert res.returncode == 0, res.stderr
+    return json.loads(res.stdout.strip().splitlines()[-1].replace("'", '"'))
+
+
 def test_solve_with_a_warm_cache_imports_neither_sympy_nor_networkx(tmp_path):
     """Goal 1 of issue 13 as a fact, not a timing: the Table 5 run from the cache
     derives no counts, builds no graph and parses no topology (the text is remembered:
@@ -240,12 +252,26 @@ def test_solve_with_a_warm_cache_imports_neither_sympy_nor_networkx(tmp_path):
     env = dict(os.environ, TREESYNTH_CACHE=str(tmp_path))
     run = [sys.executable, "-m", "treesynth_cas.cli", "solve", "--starts", "4", "--jobs", "1"]
     assert subprocess.run(run, env=env, capture_output=True, timeout=300).returncode == 0
-    probe = ("import sys; sys.argv = ['treesynth', 'solve', '--starts', '4', '--jobs', '1'];"
-             "from treesynth_cas import cli\n"
-             "try:\n    cli.main(sys.argv[1:])\nexcept SystemExit:\n    pass\n"
-             "print(sorted(m for m in ('sympy', 'networkx', 'lark', 'treesynth_cas.counts', "
-             "'treesynth_cas.equations', 'concurrent.futures.process') if m in sys.modules))")
-    res = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True,
-                         timeout=300)
-    assert res.returncode == 0, res.stderr
-    assert res.stdout.strip().splitlines()[-1] == "['treesynth_cas.equations']", res.stdout
+    assert _imported(["solve", "--starts", "4", "--jobs", "1"], env,
+                     ("sympy", "networkx", "lark", "treesynth_cas.counts",
+                      "treesynth_cas.equations", "concurrent.futures.process")) == \
+        ["treesynth_cas.equations"]
+
+
+def test_task_at_the_topologys_own_m_loads_the_cached_system(tmp_path):
+    """`treesynth task` without --m finds the entry a solve built at the topology's own m
+    (its manifest records the counts): no counts derived, no graph built, the same file."""
+    import os
+    import sys
+    env = dict(os.environ, TREESYNTH_CACHE=str(tmp_path / "cache"))
+    cold = tmp_path / "cold.json"
+    run = [sys.executable, "-m", "treesynth_cas.cli", "task", "RR-(RR,R,R)", "--seed", "4"]
+    assert subprocess.run(run + ["-o", str(cold)], env=env, capture_output=True,
+                          timeout=300).returncode == 0
+    solve = [sys.executable, "-m", "treesynth_cas.cli", "solve", "--starts", "2", "--jobs", "1"]
+    assert subprocess.run(solve, env=env, capture_output=True, timeout=300).returncode == 0
+    warm = tmp_path / "warm.json"
+    assert _imported(["task", "RR-(RR,R,R)", "--seed", "4", "-o", str(warm)], env,
+                     ("sympy", "treesynth_cas.counts")) == []
+    strip = lambda p: {k: v for k, v in json.loads(p.read_text()).items() if k != "source"}  # noqa: E731
+    assert strip(warm) == strip(cold)

@@ -106,11 +106,16 @@ def cached(topology, m: int, prefer: str = "so", plan=None):
     """The compiled system of ``topology`` at ``m`` positions from the cache, if an
     entry built from these very sources is there and undamaged; else None.  Loading
     it builds no CasADi graph and derives no counts (0.3 s and 1 s of the Table 5
-    run before, docs/speed.md)."""
+    run before, docs/speed.md).  ``m`` None: the topology's own m, as an entry's manifest
+    records it (the counts that gave it are not derived again)."""
     from .equations import c_name
     from .topology import format_topology
     from .topology import parse as parse_topology
     t = parse_topology(topology) if isinstance(topology, str) else topology
+    if m is None:
+        m = _own_m(t, plan)
+        if m is None:
+            return None
     name = c_name(t, m, plan)
     d = cache_root() / name
     man = _read_manifest(d / "manifest.json")
@@ -124,6 +129,25 @@ def cached(topology, m: int, prefer: str = "so", plan=None):
         return load(d, prefer)
     except (OSError, ValueError):
         return None
+
+
+def _own_m(t, plan=None):
+    """The m of a cache entry of ``t`` built at the m its counts give, or None."""
+    import re
+    from .equations import c_name
+    head, tail = c_name(t, 0, plan).split("_m0", 1)
+    pattern = re.compile(re.escape(head + "_m") + r"(\d+)" + re.escape(tail))
+    try:
+        entries = sorted(cache_root().iterdir())
+    except OSError:
+        return None
+    for d in entries:
+        hit = pattern.fullmatch(d.name)
+        if hit:
+            man = _read_manifest(d / "manifest.json")
+            if str((man.get("counts") or {}).get("m")) == hit.group(1):
+                return int(hit.group(1))
+    return None
 
 
 def _sha256(path: Path) -> str:

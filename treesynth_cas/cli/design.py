@@ -8,7 +8,7 @@ from pathlib import Path
 from .. import topology as topo
 from ..files import write_json
 from ..parse import TopologyError
-from .common import UsageError, _compile, _plan, _writable
+from .common import UsageError, _compile, _loaded, _plan, _writable
 
 
 def _describe_topology(t: topo.Topology) -> str:
@@ -143,7 +143,7 @@ def cmd_task(args) -> int:
     mech = out.with_name(out.stem + ".mechanism.json")
     _writable(args.output), _writable(mech)      # the text as given: "out/" names a folder
     plan = _plan(args.topology, args.constraint)
-    system = _compile(args.topology, args.m, plan)
+    system = _loaded(args.topology, args.m, plan)
     try:
         x, poses = tasks.feasible_task(system, seed=args.seed, scale=args.scale)
     except ValueError as err:
