@@ -177,3 +177,19 @@ def test_the_cli_says_what_a_combination_is_made_of(tmp_path, capsys):
     assert main(["solve", "--starts", "9", "--seed", "1", "--jobs", "1", "--no-combine",
                  "-o", str(out)]) == 0
     assert not any("combined" in sol for sol in json.loads(out.read_text())["solutions"])
+
+
+def test_what_a_run_shows_as_it_goes_is_what_it_returns():
+    """The combinations made as results arrive (progress, checkpoints, --until-distinct)
+    and those made afresh at the end are the same set; a start that reaches a
+    combination does not count it twice."""
+    t = builtin_task()
+    s = compile(t.topology)
+    seen = []
+    out = solve(s, t.poses, starts=40, jobs=1, seed=2,
+                progress=lambda col: seen.append(len(col.found)))
+    assert len(out) == 8 and seen[-1] == 8
+    assert seen == sorted(seen)
+    keys = [canonical(s, x.x) for x in out.solutions]
+    assert all(not same_mechanism(a, b, 10.0) for i, a in enumerate(keys) for b in keys[i + 1:])
+    assert sum(x.hits for x in out.solutions) == out.converged

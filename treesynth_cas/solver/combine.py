@@ -113,6 +113,7 @@ class Combiner:
         sizes = [len(v) for v in joint_keys(system, np.ones(system.layout.n_x)).values()]
         ends = np.cumsum(sizes)
         self._slices = {j: slice(int(e - n), int(e)) for j, n, e in zip(self.order, sizes, ends)}
+        self._same = 1e-6 * max(1.0, scale)        # parts and keys, as same_mechanism's
         self._parts = {}            # bytes of a key -> (joint keys, body motions)
         self._checked = {}          # bytes of an assembled x -> (x, residual, condition, key)
         self._made_at = {}          # bytes of an assembled x -> starts done when first made
@@ -134,38 +135,20 @@ class Combiner:
                 for b in self.bodies])
         return _Item(sol, *self._parts[tag])
 
+    def start(self) -> "Closure":
+        """An empty :class:`Closure` to add a run's solutions to as they come."""
+        return Closure(self)
+
     def closure(self, found: list, keys: list, done: int = 0) -> list:
         """The solutions that combinations of ``found`` (the starts' own, in the order of
         their first starts, with their canonical keys) add, each a
         :class:`~.solutions.Solution` with ``hits`` 0 and ``combined`` saying which
         joints came from which solution.  A pure function of ``found``; ``done`` (the
         starts run so far) is recorded where a combination is first made."""
-        tol, self._same = self.tolerance, 1e-6 * max(1.0, self.scale)
-        items = [self._item(s, k) for s, k in zip(found, keys)]
-        keys = list(keys)
-        new = []
-        i = 0
-        while i < len(items):
-            for bi, body in enumerate(self.bodies):
-                mine = items[i].motions[bi]
-                group = [j for j in range(i) if np.max(np.abs(items[j].motions[bi] - mine),
-                                                       initial=0.0) <= tol] + [i]
-                if len(group) < 2:
-                    continue
-                for combo in _combinations(body, [items[j] for j in group], self.order,
-                                           self._same):
-                    key = np.concatenate([combo[j].joints[j] for j in self.order])
-                    if np.min(np.max(np.abs(np.array(keys) - key), axis=1)) <= self._same:
-                        continue
-                    got = self._assemble(combo, done)
-                    if got is None:
-                        continue
-                    sol, key = got
-                    keys.append(key)
-                    items.append(self._item(sol, key))
-                    new.append(sol)
-            i += 1
-        return new
+        state = Closure(self)
+        for sol, key in zip(found, keys):
+            state.add(sol, key)
+        return state.run(done)
 
     def _assemble(self, combo: dict, done: int):
         """(the solution made of each joint's member in ``combo``, polished and verified,
@@ -204,6 +187,72 @@ class Combiner:
         out.combined = members
         out.made_at = self._made_at[tag]
         return out, got[3]
+
+
+class Closure:
+    """The combinations of solutions added one by one (:meth:`add`, then :meth:`run`):
+    each new one is compared with those before it, body by body, and every way of
+    putting the parts of a group that moves a body alike together is made once.  What
+    it holds depends on the order solutions came in only to rounding (which member a
+    part is copied from): :meth:`Combiner.closure` starts one afresh in a fixed order."""
+
+    def __init__(self, combiner: Combiner):
+        self.c = combiner
+        self.items, self.new = [], []
+        self.keys = np.zeros((0, 0))
+        self.motions = [np.zeros((0, 0)) for _ in combiner.bodies]
+        self._n = self._done = 0          # rows of keys / motions in use; items processed
+
+    def _append(self, item: _Item, key: np.ndarray) -> None:
+        n = self._n
+        if n == len(self.keys):             # grow the stacked arrays by doubling
+            grow = max(8, 2 * n)
+            self.keys = np.vstack([self.keys.reshape(n, len(key)), np.zeros((grow - n, len(key)))])
+            self.motions = [np.vstack([M.reshape(n, len(v)), np.zeros((grow - n, len(v)))])
+                            for M, v in zip(self.motions, item.motions)]
+        self.keys[n] = key
+        for M, v in zip(self.motions, item.motions):
+            M[n] = v
+        self.items.append(item)
+        self._n += 1
+
+    def known(self, key: np.ndarray) -> int:
+        """The index of an item describing the mechanism of ``key``, or -1."""
+        if not self._n:
+            return -1
+        d = np.max(np.abs(self.keys[:self._n] - key), axis=1)
+        j = int(np.argmin(d))
+        return j if d[j] <= self.c._same else -1
+
+    def add(self, sol, key: np.ndarray) -> None:
+        self._append(self.c._item(sol, key), key)
+
+    def run(self, done: int = 0) -> list:
+        """Process what was added since the last call; the combinations it made."""
+        c, made = self.c, []
+        while self._done < len(self.items):
+            i = self._done
+            for bi, body in enumerate(c.bodies):
+                M = self.motions[bi]
+                if not M.shape[1]:
+                    near = np.ones(i, dtype=bool)
+                else:
+                    near = np.max(np.abs(M[:i] - M[i]), axis=1) <= c.tolerance
+                if not near.any():
+                    continue
+                group = [self.items[j] for j in np.flatnonzero(near)] + [self.items[i]]
+                for combo in _combinations(body, group, c.order, c._same):
+                    key = np.concatenate([combo[j].joints[j] for j in c.order])
+                    if self.known(key) >= 0:
+                        continue
+                    got = c._assemble(combo, done)
+                    if got is None or self.known(got[1]) >= 0:
+                        continue
+                    self._append(c._item(*got), got[1])
+                    made.append(got[0])
+            self._done += 1
+        self.new += made
+        return made
 
 
 def _combinations(body: Body, group: list, order: list, tol: float):

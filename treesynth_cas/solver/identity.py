@@ -102,19 +102,32 @@ class Collector:
         self.system, self.scale, self.approximate = system, scale, approximate
         self.direct, self.keys = [], []       # what the starts found themselves
         self.combiner = combiner
-        self._combined, self._version, self._combined_version = [], 0, 0
+        # the combinations as the run goes (in the order results arrive), and the set
+        # of those a start has reached since
+        self._live = combiner.start() if combiner is not None else None
+        self._reached = set()
+        self._combined = []
         self.done = self.converged = 0
         self.first_found_after = []
         self.workers = 1            # where the run's starts run now (the progress line)
 
     @property
     def found(self) -> list:
-        """The starts' own solutions (first start first), then their combinations."""
-        if self.combiner is not None and self._combined_version != self._version:
-            ordered = sorted(zip(self.direct, self.keys), key=lambda sk: sk[0].first_start)
-            self._combined = self.combiner.closure([s for s, _ in ordered],
-                                                   [k for _, k in ordered], self.done)
-            self._combined_version = self._version
+        """The starts' own solutions, then the combinations made so far."""
+        if self._live is None:
+            return list(self.direct)
+        self._live.run(self.done)
+        self._combined = [s for s in self._live.new if id(s) not in self._reached]
+        return self.direct + self._combined
+
+    def final(self) -> list:
+        """:attr:`found` with the combinations made afresh from the starts' own solutions
+        in the order of their first starts: the same wherever the starts ran."""
+        if self.combiner is None:
+            return list(self.direct)
+        ordered = sorted(zip(self.direct, self.keys), key=lambda sk: sk[0].first_start)
+        self._combined = self.combiner.closure([s for s, _ in ordered],
+                                               [k for _, k in ordered], self.done)
         return self.direct + self._combined
 
     @property
@@ -139,9 +152,13 @@ class Collector:
                 if index < sol.first_start:     # keep the description of the earliest start
                     sol.x, sol.residual, sol.jacobian_condition, sol.first_start = x, res, cond, index
                     self.keys[n] = key
-                    self._version += 1
                 return
         self.direct.append(Solution(x, res, cond, 1, index, self.approximate))
         self.keys.append(key)
         self.first_found_after.append(self.done)
-        self._version += 1
+        if self._live is not None:
+            j = self._live.known(key)
+            if j < 0:
+                self._live.add(self.direct[-1], key)
+            else:                           # a combination a start has now reached
+                self._reached.add(id(self._live.items[j].solution))

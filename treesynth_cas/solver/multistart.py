@@ -126,8 +126,8 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
     state = {"stopped": "starts", "signal": None, "notes": [], "written": 0, "at": -np.inf}
     pool_cpu = []
 
-    def result():
-        found = col.found
+    def result(final=False):
+        found = col.final() if final else col.found
         return Solutions(system, sorted(found, key=lambda s: (s.offset(system), s.first_start)),
                          col.done, col.converged, time.perf_counter() - t0,
                          time.process_time() - c0 + sum(pool_cpu), method, state["stopped"],
@@ -189,6 +189,6 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
             pool_cpu.append(runner.cpu)
         if state["stopped"] == "starts" and deadline is not None and time.monotonic() >= deadline:
             state["stopped"] = "time limit"      # the pool stops itself at the deadline
-    return result()
+    return result(final=True)
 
 
