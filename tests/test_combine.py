@@ -193,3 +193,24 @@ def test_what_a_run_shows_as_it_goes_is_what_it_returns():
     keys = [canonical(s, x.x) for x in out.solutions]
     assert all(not same_mechanism(a, b, 10.0) for i, a in enumerate(keys) for b in keys[i + 1:])
     assert sum(x.hits for x in out.solutions) == out.converged
+
+
+def test_rank_keeps_the_numbers_a_combination_names(tmp_path, capsys):
+    """`treesynth rank` reorders a file: each combination still names the solutions
+    whose joints it took (the same joints, by their screws)."""
+    path = tmp_path / "s.json"
+    assert main(["solve", "--starts", "9", "--seed", "1", "--jobs", "1", "-o", str(path)]) == 0
+    before = json.loads(path.read_text())["solutions"]
+    assert main(["rank", str(path), "--by", "clearance"]) == 0
+    after = json.loads(path.read_text())["solutions"]
+    capsys.readouterr()
+    def joints(sol):        # each joint's numbers: lines and values
+        return {j["name"]: np.concatenate([np.ravel(sc[k]) for sc in j["screws"]
+                                           for k in ("s", "s0", "values") if k in sc])
+                for j in sol["joints"]}
+    made = [sol for sol in after if "combined" in sol]
+    assert made and len(made) == sum("combined" in sol for sol in before)
+    for sol in made:
+        for part in sol["combined"]:
+            src = joints(after[part["solution"] - 1])
+            assert all(np.abs(src[j] - joints(sol)[j]).max() < 1e-9 for j in part["joints"])

@@ -99,6 +99,11 @@ def cmd_rank(args) -> int:
         sol["criteria"] = criteria(system.topology, system.mechanism(x), task.poses)
     ranked = order([sol["criteria"] for sol in data["solutions"]], args.by)
     data["solutions"] = [data["solutions"][i] for i in ranked]
+    now = {old + 1: new for new, old in enumerate(ranked, start=1)}
+    for sol in data["solutions"]:           # a combination names its sources by number
+        for part in sol.get("combined") or []:
+            if isinstance(part, dict) and part.get("solution") in now:
+                part["solution"] = now[part["solution"]]
     data.setdefault("search", {})["sort"] = args.by
     data["task"] = data.get("task") or task_dict(str(system.topology), task.poses)
     write_json(args.output or args.solutions, data)
