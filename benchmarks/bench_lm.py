@@ -32,7 +32,7 @@ from treesynth_cas.codegen import LM_SOURCE  # noqa: E402
 from treesynth_cas.task import builtin_task, feasible_task  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
-BASELINE = "a283bd7"      # stop 17: the loop before the second round
+BASELINE = "a283bd7"      # stop 17: the loop before the second round (--baseline REV: another)
 _DBL = ctypes.POINTER(ctypes.c_double)
 
 
@@ -68,8 +68,13 @@ def compare(system, poses, starts: int, passes: int, tmp: Path) -> dict:
     task = system.task_vector(poses)
     scale = BOX_FRACTION * task_scale(poses)
     weights = Problem(system, task).rotation_weights
-    old = subprocess.run(["git", "-C", str(REPO), "show", f"{BASELINE}:treesynth_cas/c/lm.c"],
-                         check=True, capture_output=True, text=True).stdout
+    old = None
+    for where in ("treesynth_cas/solver/c/lm.c", "treesynth_cas/c/lm.c"):   # moved at a523dcf
+        got = subprocess.run(["git", "-C", str(REPO), "show", f"{BASELINE}:{where}"],
+                             capture_output=True, text=True)
+        if got.returncode == 0:
+            old = got.stdout
+            break
     builds = []
     for label, source in ((f"lm.c of {BASELINE}", old), ("lm.c now", LM_SOURCE.read_text())):
         d = tmp / f"{system.name}-{len(builds)}"
@@ -102,7 +107,9 @@ def compare(system, poses, starts: int, passes: int, tmp: Path) -> dict:
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--passes", type=int, default=3)
+    ap.add_argument("--baseline", default=BASELINE, help="the commit whose lm.c to compare with")
     args = ap.parse_args()
+    globals()["BASELINE"] = args.baseline
     table5 = builtin_task()
     mid = compile("3R-(3R,3R,3R)")
     _, mid_poses = feasible_task(mid, seed=5)
