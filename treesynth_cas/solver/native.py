@@ -80,6 +80,15 @@ class NativeSystem:
         J.flat[self.flat] = self._nz
         return self._r.copy(), J
 
+    def r_nonzeros(self, x, task=None):
+        """(r, the Jacobian's nonzeros in its sparsity's order), at ``task`` if given (it
+        stays the task of later calls): for sparse systems, whose J is never dense."""
+        if task is not None:
+            self.task[:] = task
+        self._x[:] = x
+        self._jac()
+        return self._r.copy(), self._nz.copy()
+
 
 # multiply-adds of work per call of the C loop, about: a call runs max(1, CALL_WORK / n^2)
 # iterations and hands its state to the next, so that a Ctrl-C or a deadline is seen

@@ -43,10 +43,14 @@ from __future__ import annotations
 import time
 import zlib
 
+import casadi as ca
 import numpy as np
 
 from .. import dualquat as dq
 from .. import interrupt
+
+from .arrowhead import ArrowheadSolver
+from .native import NativeSystem
 from .sparse import bordered_solver, matvec, min_norm_solver, square_solver
 from .tracking import blend, follow
 
@@ -57,6 +61,12 @@ SWEEP_STEP = 0.2       # largest step along it (unknowns are angles and O(1) lin
 FINAL_TRIES = 10       # Levenberg-Marquardt attempts where the last stage's sweep finds nothing
 FINAL_ITERATIONS = 200  # accepted steps per attempt (the hand's roots, where traced: 130-140)
 WALK_LENGTH = 6.0      # how far each further attempt first moves along the solution set
+# the minimum-norm step along the arrowhead (dense work on the structural unknowns, about
+# constant) once a stage has this many rows per structural unknown, MUMPS on the KKT
+# system (sparse, growing with the rows) below: on the hand (156 structural unknowns)
+# they cost the same at k = 10 (322 rows; 12 ms), MUMPS 2.3 ms against 5.8 at k = 2 and
+# 58 against 17 at k = 26 (benchmarks/bench_arrowhead.py)
+ARROWHEAD_ROWS = 2
 
 
 class Stages:
@@ -72,6 +82,7 @@ class Stages:
         self.r_position = np.asarray(L.r_position)
         self.sparsity = system.jacobian.sparsity_out(1)
         self._solvers = {}
+        self.native = NativeSystem(system, task) if getattr(system, "library", None) else None
         self.last_run = {}       # the last start: positions reached, seconds, roots found
         self.last_point = None   # the last start's root of positions 1..m-1
 
@@ -82,10 +93,44 @@ class Stages:
         return (rows[rows != omit], np.flatnonzero(self.x_position <= k))
 
     def solver(self, k: int, omit: int = None):
+        """(rows, cols, (J, r) -> the minimum-norm step) of stage k: along the arrowhead
+        (:mod:`.arrowhead`) where the rows split so, else, and where that step fails,
+        MUMPS on the KKT system."""
         if (k, omit) not in self._solvers:
             rows, cols = self.active(k, omit)
-            self._solvers[k, omit] = (rows, cols, min_norm_solver(self.sparsity, rows, cols))
+            L = self.system.layout
+            arrow = None
+            if len(rows) >= ARROWHEAD_ROWS * np.count_nonzero(self.x_position[cols] == 0):
+                arrow = ArrowheadSolver.make(self.sparsity, rows, cols, L.x_position,
+                                             L.r_position)
+            kkt = []
+
+            def general(J, r):
+                if not kkt:
+                    kkt.append(min_norm_solver(self.sparsity, rows, cols))
+                if not hasattr(J, "nonzeros"):
+                    J = ca.DM(self.sparsity, J)
+                return np.asarray(kkt[0](J, r)).ravel()
+
+            def solve(J, r):
+                if arrow is not None:
+                    try:
+                        d = arrow(J, r)
+                        if np.all(np.isfinite(d)):
+                            return d
+                    except np.linalg.LinAlgError:
+                        pass
+                return general(J, r)
+            self._solvers[k, omit] = (rows, cols, solve)
         return self._solvers[k, omit]
+
+    def jacobian(self, x, task):
+        """(r, J) at ``task``: J as its nonzeros from the generated library where there
+        is one (a CasADi DM costs 7 ms to read on the hand, the step 15 ms), else a DM."""
+        if self.native is not None:
+            return self.native.r_nonzeros(x, task)
+        r, J = self.system.jacobian(x, task)
+        return np.asarray(r).ravel(), J
 
     def rotation_rows(self) -> list:
         """The rotational design rows of the last position, the last end-effector's
@@ -155,8 +200,7 @@ class Stages:
             task = self._task_at(k, start, t)
             last, it = np.inf, 0
             for it in range(5):
-                r, J = self.system.jacobian(xp, task)
-                r = np.asarray(r).ravel()
+                r, J = self.jacobian(xp, task)
                 e = float(np.max(np.abs(r[rows])))
                 if e < 1e-10:
                     return xp, it
@@ -164,7 +208,7 @@ class Stages:
                     break
                 last = e
                 try:
-                    d = np.asarray(solve(J, r)).ravel()
+                    d = solve(J, r)
                 except RuntimeError:
                     break
                 xp = xp.copy()

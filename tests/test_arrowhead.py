@@ -1,0 +1,77 @@
+"""The minimum-norm step along the arrowhead (solver/arrowhead.py) against numpy's
+least-squares solution of the same wide system, on trees with and without design
+constraints, with a rank-deficient position block; rows that do not split are refused."""
+
+import numpy as np
+import pytest
+
+from treesynth_cas import compile
+from treesynth_cas.solver.arrowhead import ArrowheadSolver
+from treesynth_cas.solver.starts import initial_point
+from treesynth_cas.task import feasible_task
+
+FINGER = ["perpendicular R2 R3", "parallel R3 R4 R5", "through R3 1.0 0 0",
+          "through R4 1.4 0 0.1", "through R5 1.7 0 0.25"]
+
+
+def _stage(s, k, seed=1):
+    x, poses = feasible_task(s, seed=seed)
+    r, J = s.jacobian(initial_point(s, 0, seed, 0.3), s.task_vector(poses))
+    L = s.layout
+    rows = np.flatnonzero(np.asarray(L.r_position) <= k)
+    cols = np.flatnonzero(np.asarray(L.x_position) <= k)
+    return np.asarray(r).ravel(), J, rows, cols
+
+
+def _min_norm(A, b):
+    return np.linalg.lstsq(A, b, rcond=None)[0]       # the minimum-norm solution, wide A
+
+
+@pytest.mark.parametrize("topology, m, constraints, k", [
+    ("3R-(4R,5R)", 9, None, 2), ("3R-(4R,5R)", 9, None, 6), ("3R-(4R,5R)", 9, None, 9),
+    ("RR-(RR,R,R)", 3, None, 3), ("5R", None, FINGER, 7), ("SS", None, None, 7),
+])
+def test_the_step_is_the_minimum_norm_solution(topology, m, constraints, k):
+    s = compile(topology, m, constraints=constraints) if constraints else compile(topology, m)
+    r, J, rows, cols = _stage(s, k)
+    L = s.layout
+    solve = ArrowheadSolver.make(J.sparsity(), rows, cols, L.x_position, L.r_position)
+    assert solve is not None
+    A = np.asarray(J.full())[np.ix_(rows, cols)]
+    ref = _min_norm(A, -r[rows])
+    # the two agree to the conditioning of A (far from a root it reaches 1e8 here)
+    tol = 1e-15 * np.linalg.cond(A) * 100
+    for J_as in (J, np.array(J.nonzeros())):            # a DM, or its nonzeros
+        dx = solve(J_as, r)
+        assert np.abs(A @ dx + r[rows]).max() <= 1e-9 * max(1.0, np.abs(r).max())
+        assert np.abs(dx - ref).max() <= tol * np.abs(ref).max()
+
+
+def test_a_rank_deficient_position_block_gives_its_rows_to_the_structure():
+    """Position 2's values enter its rows through a matrix of rank 1 less than its
+    columns: the missing direction is met by the structural unknowns."""
+    s = compile("3R-(4R,5R)", 9)
+    r, J, rows, cols = _stage(s, 3)
+    L = s.layout
+    A = np.asarray(J.full())[np.ix_(rows, cols)]
+    xk, rk = np.asarray(L.x_position)[cols], np.asarray(L.r_position)[rows]
+    q2, r2 = np.flatnonzero(xk == 2), np.flatnonzero(rk == 2)
+    A[np.ix_(r2, q2[1:2])] = A[np.ix_(r2, q2[:1])]      # two equal columns
+    import casadi as ca
+    Jd = np.asarray(J.full())
+    Jd[np.ix_(rows, cols)] = A
+    Jm = ca.DM(J.sparsity(), Jd[tuple(np.asarray(v) for v in J.sparsity().get_triplet())])
+    solve = ArrowheadSolver.make(J.sparsity(), rows, cols, L.x_position, L.r_position)
+    dx = solve(Jm, r)
+    ref = _min_norm(A, -r[rows])
+    assert np.abs(A @ dx + r[rows]).max() <= 1e-9 * np.abs(r).max()
+    assert np.abs(dx - ref).max() <= 1e-7 * np.abs(ref).max()
+
+
+def test_rows_that_read_two_positions_are_refused():
+    s = compile("3R-(4R,5R)", 9)
+    _, J, rows, cols = _stage(s, 4)
+    L = s.layout
+    r_position = np.array(L.r_position)
+    r_position[rows[r_position[rows] == 3][:1]] = 2     # one row of position 3 called 2's
+    assert ArrowheadSolver.make(J.sparsity(), rows, cols, L.x_position, r_position) is None

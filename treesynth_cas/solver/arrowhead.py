@@ -1,0 +1,137 @@
+"""The minimum-norm step of a design system along its arrowhead.
+
+The rows of position k read the structural unknowns h (the joints' lines) and position
+k's own joint values q_k alone, and the rows on the structural unknowns read h alone, so
+the minimum-norm solution of J dx = b,
+
+    min |dh|^2 + sum_k |dq_k|^2   subject to   C0 dh = b0,  A_k dh + B_k dq_k = b_k,
+
+splits.  With B_k = U S V^T (its singular value decomposition, range U1, left null space
+U2), the rows of position k fix dq_k = V1 S^-1 U1^T (b_k - A_k dh) and ask U2^T A_k dh =
+U2^T b_k; what is left is a dense problem on dh alone,
+
+    min |dh|^2 + sum_k |W_k dh - c_k|^2  s.t.  C dh = d,   W_k = S^-1 U1^T A_k,  c_k = S^-1 U1^T b_k,
+
+solved by the null-space method: the constraints by a QR factorisation of C^T, the rest
+as a small least-squares problem (its size the stage's free dimensions).  The same step as the KKT system
+``[[I, J^T], [J, 0]]`` of :func:`~treesynth_cas.solver.sparse.min_norm_solver` (MUMPS),
+where J has full row rank; on the hand's last stage (802 x 806: 156 structural unknowns,
+25 positions of 30 rows and 26 values) 6 ms against 32-38 ms (docs/hand.md).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+RANK_TOL = 1e-12         # singular values of B_k below this times its largest: left null space
+
+
+class ArrowheadSolver:
+    """``(J, r) -> dx``: the minimum-norm solution of ``J[rows, cols] dx = -r[rows]`` for a
+    Jacobian of ``sparsity`` (J a CasADi DM, or its nonzeros in the sparsity's order).
+    :meth:`make` gives None where the rows do not split so (a row reading the values of
+    two positions, or positions of unequal shape)."""
+
+    @classmethod
+    def make(cls, sparsity, rows, cols, x_position, r_position):
+        rows, cols = np.asarray(rows), np.asarray(cols)
+        xk, rk = np.asarray(x_position)[cols], np.asarray(r_position)[rows]
+        positions = sorted(set(xk.tolist()) - {0})
+        if not positions or set(rk.tolist()) - {0} != set(positions):
+            return None
+        R = [np.flatnonzero(rk == k) for k in positions]
+        Q = [np.flatnonzero(xk == k) for k in positions]
+        if len({len(v) for v in R}) != 1 or len({len(v) for v in Q}) != 1:
+            return None
+        return cls._build(sparsity, rows, cols, xk, rk, positions, R, Q)
+
+    @classmethod
+    def _build(cls, sparsity, rows, cols, xk, rk, positions, R, Q):
+        self = cls()
+        nrow, ncol = sparsity.size1(), sparsity.size2()
+        tr, tc = (np.asarray(v, dtype=np.intp) for v in sparsity.get_triplet())
+        row_at = np.full(nrow, -1)
+        row_at[rows] = np.arange(len(rows))
+        col_at = np.full(ncol, -1)
+        col_at[cols] = np.arange(len(cols))
+        keep = (row_at[tr] >= 0) & (col_at[tc] >= 0)
+        src = np.flatnonzero(keep)
+        ri, ci = row_at[tr[src]], col_at[tc[src]]
+        H = np.flatnonzero(xk == 0)
+        h_at = np.full(len(cols), -1)
+        h_at[H] = np.arange(len(H))
+        K, nr, nq, nh = len(positions), len(R[0]), len(Q[0]), len(H)
+        pos_of = {k: i for i, k in enumerate(positions)}
+        local_row = np.zeros(len(rows), dtype=np.intp)
+        for v in R:
+            local_row[v] = np.arange(nr)
+        local_col = np.zeros(len(cols), dtype=np.intp)
+        for v in Q:
+            local_col[v] = np.arange(nq)
+        r0 = np.flatnonzero(rk == 0)
+        r0_at = np.full(len(rows), -1)
+        r0_at[r0] = np.arange(len(r0))
+        # destinations: C0 (r0 x nh), A (K x nr x nh), B (K x nr x nq), flat
+        dest, which = np.empty(len(src), dtype=np.intp), np.empty(len(src), dtype=np.int8)
+        for e, (i, j) in enumerate(zip(ri, ci)):
+            if rk[i] == 0:
+                if h_at[j] < 0:
+                    return None                 # a row on the structure reading values
+                which[e], dest[e] = 0, r0_at[i] * nh + h_at[j]
+            elif h_at[j] >= 0:
+                which[e], dest[e] = 1, (pos_of[rk[i]] * nr + local_row[i]) * nh + h_at[j]
+            elif xk[j] == rk[i]:
+                which[e], dest[e] = 2, (pos_of[rk[i]] * nr + local_row[i]) * nq + local_col[j]
+            else:
+                return None                     # a row reading two positions' values
+        self.src = [src[which == w] for w in range(3)]
+        self.dest = [dest[which == w] for w in range(3)]
+        self.shape = (len(r0), K, nr, nq, nh)
+        self.r0, self.R, self.Q, self.H = rows[r0], [rows[v] for v in R], Q, H
+        self.n = len(cols)
+        return self
+
+    def __call__(self, J, r) -> np.ndarray:
+        nz = np.asarray(J.nonzeros() if hasattr(J, "nonzeros") else J, dtype=float)
+        r = np.asarray(r, dtype=float).ravel()
+        n0, K, nr, nq, nh = self.shape
+        C0, A, B = np.zeros(n0 * nh), np.zeros(K * nr * nh), np.zeros(K * nr * nq)
+        for buf, s, d in zip((C0, A, B), self.src, self.dest):
+            buf[d] = nz[s]
+        C0, A, B = C0.reshape(n0, nh), A.reshape(K, nr, nh), B.reshape(K, nr, nq)
+        b0 = -r[self.r0]
+        b = -np.stack([r[v] for v in self.R])                     # K x nr
+        U, S, Vt = np.linalg.svd(B, full_matrices=True)            # U: K x nr x nr
+        p = S.shape[1]
+        ok = S > RANK_TOL * np.maximum(S[:, :1], 1e-300)
+        inv = np.where(ok, 1.0 / np.where(ok, S, 1.0), 0.0)        # K x p
+        Ut = U.transpose(0, 2, 1)
+        UA = Ut @ A                                                  # U^T A: K x nr x nh
+        Ub = (Ut @ b[:, :, None])[:, :, 0]                           # U^T b: K x nr
+        W = inv[:, :, None] * UA[:, :p]                             # K x p x nh
+        c = inv * Ub[:, :p]
+        null = np.concatenate([~ok, np.ones((K, nr - p), dtype=bool)], axis=1)
+        C = np.concatenate([C0, UA[null]])
+        d = np.concatenate([b0, Ub[null]])
+        # the constraints by the null-space method (never W^T W: that would square the
+        # conditioning W has where a position's block is nearly singular)
+        Wf, cf = W.reshape(-1, nh), c.ravel()
+        nc = len(C)
+        if nc > nh:
+            raise np.linalg.LinAlgError("more structural conditions than unknowns")
+        Qc, Rc = np.linalg.qr(C.T, mode="complete")             # C^T = [Y Z] [Rc; 0]
+        Y, Z = Qc[:, :nc], Qc[:, nc:]
+        y0 = np.linalg.solve(Rc[:nc].T, d)                      # C Y y0 = d
+        dh = Y @ y0
+        if nh > nc:                 # min |z|^2 + |W (Y y0 + Z z) - c|^2 over z
+            WZ = Wf @ Z
+            M = np.vstack([np.eye(nh - nc), WZ])
+            z = np.linalg.lstsq(M, np.concatenate([np.zeros(nh - nc), cf - Wf @ dh]),
+                                rcond=None)[0]
+            dh = dh + Z @ z
+        dq = (Vt[:, :p].transpose(0, 2, 1) @ (c - W @ dh)[:, :, None])[:, :, 0]   # V1 (c - W dh)
+        dx = np.zeros(self.n)
+        dx[self.H] = dh
+        for k, q in enumerate(self.Q):
+            dx[q] = dq[k]
+        return dx
