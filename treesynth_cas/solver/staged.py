@@ -61,12 +61,6 @@ SWEEP_STEP = 0.2       # largest step along it (unknowns are angles and O(1) lin
 FINAL_TRIES = 10       # Levenberg-Marquardt attempts where the last stage's sweep finds nothing
 FINAL_ITERATIONS = 200  # accepted steps per attempt (the hand's roots, where traced: 130-140)
 WALK_LENGTH = 6.0      # how far each further attempt first moves along the solution set
-# the minimum-norm step along the arrowhead (dense work on the structural unknowns, about
-# constant) once a stage has this many rows per structural unknown, MUMPS on the KKT
-# system (sparse, growing with the rows) below: on the hand (156 structural unknowns)
-# they cost the same at k = 10 (322 rows; 12 ms), MUMPS 2.3 ms against 5.8 at k = 2 and
-# 58 against 17 at k = 26 (benchmarks/bench_arrowhead.py)
-ARROWHEAD_ROWS = 2
 
 
 class Stages:
@@ -99,10 +93,7 @@ class Stages:
         if (k, omit) not in self._solvers:
             rows, cols = self.active(k, omit)
             L = self.system.layout
-            arrow = None
-            if len(rows) >= ARROWHEAD_ROWS * np.count_nonzero(self.x_position[cols] == 0):
-                arrow = ArrowheadSolver.make(self.sparsity, rows, cols, L.x_position,
-                                             L.r_position)
+            arrow = ArrowheadSolver.make(self.sparsity, rows, cols, L.x_position, L.r_position)
             kkt = []
 
             def general(J, r):
@@ -113,6 +104,7 @@ class Stages:
                 return np.asarray(kkt[0](J, r)).ravel()
 
             def solve(J, r):
+                """The step from J (a DM, or its nonzeros where ``solve.nonzeros``)."""
                 if arrow is not None:
                     try:
                         d = arrow(J, r)
@@ -121,13 +113,15 @@ class Stages:
                     except np.linalg.LinAlgError:
                         pass
                 return general(J, r)
+            solve.nonzeros = arrow is not None     # MUMPS wants the DM (7 ms to make)
             self._solvers[k, omit] = (rows, cols, solve)
         return self._solvers[k, omit]
 
-    def jacobian(self, x, task):
+    def jacobian(self, x, task, nonzeros: bool = True):
         """(r, J) at ``task``: J as its nonzeros from the generated library where there
-        is one (a CasADi DM costs 7 ms to read on the hand, the step 15 ms), else a DM."""
-        if self.native is not None:
+        is one and ``nonzeros`` (a CasADi DM costs 7 ms to read on the hand, the step
+        along the arrowhead 15 ms), else a DM."""
+        if nonzeros and self.native is not None:
             return self.native.r_nonzeros(x, task)
         r, J = self.system.jacobian(x, task)
         return np.asarray(r).ravel(), J
@@ -200,7 +194,7 @@ class Stages:
             task = self._task_at(k, start, t)
             last, it = np.inf, 0
             for it in range(5):
-                r, J = self.jacobian(xp, task)
+                r, J = self.jacobian(xp, task, solve.nonzeros)
                 e = float(np.max(np.abs(r[rows])))
                 if e < 1e-10:
                     return xp, it
