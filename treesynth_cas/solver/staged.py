@@ -11,8 +11,9 @@ already reaches positions 1..k-1:
 2. position k's poses move from where the fitted mechanism puts them to the
    target's, along the normalised blend of the two unit dual quaternions;
 3. the root is tracked with a secant predictor and minimum-norm Gauss-Newton
-   corrector (the KKT system of :func:`~treesynth_cas.solver.sparse.min_norm_solver`),
-   on the sparse compiled Jacobian restricted to positions 1..k.
+   corrector on the compiled Jacobian restricted to positions 1..k: the step along
+   its arrowhead (:mod:`.arrowhead`), or MUMPS on the KKT system
+   (:func:`~treesynth_cas.solver.sparse.min_norm_solver`) where the rows do not split.
 
 While the system is underdetermined the path is generically free of singular
 points (a wide matrix loses row rank in codimension excess + 1), which is what
