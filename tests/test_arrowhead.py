@@ -75,3 +75,18 @@ def test_rows_that_read_two_positions_are_refused():
     r_position = np.array(L.r_position)
     r_position[rows[r_position[rows] == 3][:1]] = 2     # one row of position 3 called 2's
     assert ArrowheadSolver.make(J.sparsity(), rows, cols, L.x_position, r_position) is None
+
+
+def test_the_step_falls_back_to_mumps_where_the_rows_do_not_split():
+    from treesynth_cas.solver.arrowhead import MinNormStep
+    s = compile("3R-(4R,5R)", 9)
+    r, J, rows, cols = _stage(s, 4)
+    L = s.layout
+    r_position = np.array(L.r_position)
+    r_position[rows[r_position[rows] == 3][:1]] = 2
+    step = MinNormStep(J.sparsity(), rows, cols, L.x_position, r_position)
+    assert step.arrow is None and not step.nonzeros
+    A = np.asarray(J.full())[np.ix_(rows, cols)]
+    ref = _min_norm(A, -r[rows])
+    for J_as in (J, np.array(J.nonzeros())):
+        assert np.abs(step(J_as, r) - ref).max() <= 1e-8 * np.abs(ref).max()

@@ -21,7 +21,10 @@ where J has full row rank; on the hand's last stage (802 x 806: 156 structural u
 
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
+
+from .sparse import min_norm_solver
 
 RANK_TOL = 1e-12         # singular values of B_k below this times its largest: left null space
 
@@ -135,3 +138,30 @@ class ArrowheadSolver:
         for k, q in enumerate(self.Q):
             dx[q] = dq[k]
         return dx
+
+
+class MinNormStep:
+    """``(J, r) -> dx``, the minimum-norm step of ``J[rows, cols] dx = -r[rows]``: along
+    the arrowhead where the rows split so, else -- and where that step fails -- MUMPS on
+    the KKT system (built on first use).  ``nonzeros``: whether J may come as its
+    nonzeros (the arrowhead reads them; MUMPS wants a DM, 7 ms to make on the hand)."""
+
+    def __init__(self, sparsity, rows, cols, x_position, r_position):
+        self.sparsity, self.rows, self.cols = sparsity, rows, cols
+        self.arrow = ArrowheadSolver.make(sparsity, rows, cols, x_position, r_position)
+        self.nonzeros = self.arrow is not None
+        self._kkt = None
+
+    def __call__(self, J, r) -> np.ndarray:
+        if self.arrow is not None:
+            try:
+                d = self.arrow(J, r)
+                if np.all(np.isfinite(d)):
+                    return d
+            except np.linalg.LinAlgError:
+                pass
+        if self._kkt is None:
+            self._kkt = min_norm_solver(self.sparsity, self.rows, self.cols)
+        if not hasattr(J, "nonzeros"):
+            J = ca.DM(self.sparsity, J)
+        return np.asarray(self._kkt(J, r)).ravel()

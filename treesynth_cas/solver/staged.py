@@ -44,15 +44,14 @@ from __future__ import annotations
 import time
 import zlib
 
-import casadi as ca
 import numpy as np
 
 from .. import dualquat as dq
 from .. import interrupt
 
-from .arrowhead import ArrowheadSolver
+from .arrowhead import MinNormStep
 from .native import NativeSystem
-from .sparse import bordered_solver, matvec, min_norm_solver, square_solver
+from .sparse import bordered_solver, matvec, square_solver
 from .tracking import blend, follow
 
 FIT_TRIES = 4          # initial values for the fit of a new position (the best is kept)
@@ -94,27 +93,7 @@ class Stages:
         if (k, omit) not in self._solvers:
             rows, cols = self.active(k, omit)
             L = self.system.layout
-            arrow = ArrowheadSolver.make(self.sparsity, rows, cols, L.x_position, L.r_position)
-            kkt = []
-
-            def general(J, r):
-                if not kkt:
-                    kkt.append(min_norm_solver(self.sparsity, rows, cols))
-                if not hasattr(J, "nonzeros"):
-                    J = ca.DM(self.sparsity, J)
-                return np.asarray(kkt[0](J, r)).ravel()
-
-            def solve(J, r):
-                """The step from J (a DM, or its nonzeros where ``solve.nonzeros``)."""
-                if arrow is not None:
-                    try:
-                        d = arrow(J, r)
-                        if np.all(np.isfinite(d)):
-                            return d
-                    except np.linalg.LinAlgError:
-                        pass
-                return general(J, r)
-            solve.nonzeros = arrow is not None     # MUMPS wants the DM (7 ms to make)
+            solve = MinNormStep(self.sparsity, rows, cols, L.x_position, L.r_position)
             self._solvers[k, omit] = (rows, cols, solve)
         return self._solvers[k, omit]
 
