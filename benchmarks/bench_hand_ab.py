@@ -9,42 +9,80 @@ other: the process's CPU seconds and wall seconds, the solutions and starts.
 
 Writes benchmarks/results/hand_ab.json (and prints each run as it ends).
 """
-import json, os, resource, subprocess, sys, time, tempfile
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
 from pathlib import Path
-REPO = Path("/work/main")
-tmp = Path(tempfile.mkdtemp(prefix="ab-hand-"))
-versions = {"old": sys.argv[1], "new": sys.argv[2]}
-seeds = [int(v) for v in sys.argv[3].split(",")]
-starts = sys.argv[4]
-dirs = {}
-for name, rev in versions.items():
-    d = tmp / name; d.mkdir()
-    arch = subprocess.run(["git", "-C", str(REPO), "archive", rev], capture_output=True, check=True).stdout
-    subprocess.run(["tar", "-x", "-C", str(d)], input=arch, check=True)
-    dirs[name] = d
-py = sys.executable
-base = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
-env = {n: dict(base, PYTHONPATH=str(d), TREESYNTH_CACHE=str(tmp / f"c-{n}"), PYTHONPYCACHEPREFIX=str(tmp / f"pyc-{n}")) for n, d in dirs.items()}
-run = tmp / "run"; run.mkdir()
-def cpu():
-    u = resource.getrusage(resource.RUSAGE_CHILDREN); return u.ru_utime + u.ru_stime
-for n in dirs:   # warm each cache
-    subprocess.run([py, "-m", "treesynth_cas.cli", "solve", "--starts", "1", "--time-limit", "5"], env=env[n], cwd=run, capture_output=True)
-rows = []
-for seed in seeds:
-    task = run / f"hand{seed}.json"
-    subprocess.run([py, "-m", "treesynth_cas.cli", "task", "3R-(4R,4R,5R,5R,5R)", "--seed", str(seed), "-o", str(task)], env=env["new"], cwd=run, check=True, capture_output=True)
-    for n in dirs:
-        out = run / f"out-{n}-{seed}.json"
-        c0, t0 = cpu(), time.perf_counter()
-        p = subprocess.run([py, "-m", "treesynth_cas.cli", "solve", str(task), "--starts", starts, "--jobs", "2", "--seed", "1", "--time-limit", "1500", "-o", str(out)], env=env[n], cwd=run, capture_output=True, text=True)
-        c, w = cpu() - c0, time.perf_counter() - t0
-        data = json.loads(out.read_text()) if out.exists() else {}
-        srch = data.get("search", {})
-        row = {"version": n, "task_seed": seed, "process_cpu": round(c, 1), "wall": round(w, 1), "solutions": len(data.get("solutions", [])), "starts": srch.get("starts"), "stopped": srch.get("stopped"), "rc": p.returncode}
-        rows.append(row); print(json.dumps(row), flush=True)
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import header, write_results  # noqa: E402
-result = header(f"the hand, treesynth solve --starts {starts} --jobs 2, {versions['old']} against {versions['new']}")
-result["versions"], result["runs"] = versions, rows
-write_results("hand_ab", result)
+
+from _common import header, write_results
+
+REPO = Path(__file__).resolve().parent.parent
+HAND = "3R-(4R,4R,5R,5R,5R)"
+
+
+def _children_cpu() -> float:
+    u = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return u.ru_utime + u.ru_stime
+
+
+def _export(rev: str, where: Path) -> Path:
+    where.mkdir(parents=True)
+    archive = subprocess.run(["git", "-C", str(REPO), "archive", rev], capture_output=True,
+                             check=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(where)], input=archive, check=True)
+    return where
+
+
+def main(old: str, new: str, seeds: list, starts: str):
+    tmp = Path(tempfile.mkdtemp(prefix="bench-hand-ab-"))
+    versions = {"old": old, "new": new}
+    py = sys.executable
+    base = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    env = {name: dict(base, PYTHONPATH=str(_export(rev, tmp / name)),
+                      TREESYNTH_CACHE=str(tmp / f"c-{name}"),
+                      PYTHONPYCACHEPREFIX=str(tmp / f"pyc-{name}"))
+           for name, rev in versions.items()}
+    run = tmp / "run"           # an empty folder: `python -m` puts it first on sys.path
+    run.mkdir()
+    cli = [py, "-m", "treesynth_cas.cli"]
+    for name in versions:       # each cache and bytecode built once, untimed
+        subprocess.run(cli + ["solve", "--starts", "1", "--time-limit", "5"], env=env[name],
+                       cwd=run, capture_output=True)
+    rows = []
+    for seed in seeds:
+        task = run / f"hand{seed}.json"
+        subprocess.run(cli + ["task", HAND, "--seed", str(seed), "-o", str(task)],
+                       env=env["new"], cwd=run, check=True, capture_output=True)
+        for name in versions:
+            out = run / f"out-{name}-{seed}.json"
+            c0, t0 = _children_cpu(), time.perf_counter()
+            p = subprocess.run(cli + ["solve", str(task), "--starts", starts, "--jobs", "2",
+                                      "--seed", "1", "--time-limit", "1500", "-o", str(out)],
+                               env=env[name], cwd=run, capture_output=True, text=True)
+            cpu, wall = _children_cpu() - c0, time.perf_counter() - t0
+            data = json.loads(out.read_text()) if out.exists() else {}
+            search = data.get("search", {})
+            rows.append({"version": name, "task_seed": seed, "process_cpu": round(cpu, 1),
+                         "wall": round(wall, 1), "solutions": len(data.get("solutions", [])),
+                         "starts": search.get("starts"), "stopped": search.get("stopped"),
+                         "rc": p.returncode})
+            print(json.dumps(rows[-1]), flush=True)
+    totals = {}
+    for name in versions:
+        mine = [r for r in rows if r["version"] == name]
+        cpu, found = sum(r["process_cpu"] for r in mine), sum(r["solutions"] for r in mine)
+        n = sum(r["starts"] or 0 for r in mine)
+        totals[name] = {"cpu": round(cpu, 1), "solutions": found, "starts": n,
+                        "solutions_per_cpu_minute": round(60 * found / cpu, 3),
+                        "cpu_per_start": round(cpu / max(n, 1), 1)}
+    result = header(f"the hand, treesynth solve --starts {starts} --jobs 2, {old} against {new}")
+    result.update({"versions": versions, "runs": rows, "totals": totals})
+    write_results("hand_ab", result)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1], sys.argv[2], [int(v) for v in sys.argv[3].split(",")], sys.argv[4])
