@@ -29,13 +29,12 @@ def _describe_solutions(out) -> str:
               "clearance": "ordered by the clearance between links along the motion, the "
                            "largest first"}[getattr(out, "sort", "compact")]
              + ("; APPROXIMATE (least squares)" if out.approximate else "")]
-    number = {id(sol): n for n, sol in enumerate(out.solutions, start=1)}
     for n, sol in enumerate(out.solutions, start=1):
         cond = (f"{sol.jacobian_condition:.1e}" if sol.jacobian_condition is not None else "n/a")
         how = f"reached from {sol.hits} start(s)"
-        if sol.combined and not sol.hits:
+        if out.sources(sol):
             how = "made of " + " and ".join(
-                f"solution {number[id(src)]}'s {' '.join(names)}" for names, src in sol.combined)
+                f"solution {i}'s {' '.join(names)}" for names, i in out.sources(sol))
         lines += ["", f"solution {n}: {how}; largest residual "
                       f"{sol.residual:.1e}; Jacobian condition {cond}"]
         head = "".join(f"{'d' + str(k):>9}" for k in range(2, s.m + 1))

@@ -160,8 +160,7 @@ def undetermined(system, x, task) -> list:
     _, ss, ct = np.linalg.svd(Ns.T) if Ns.size else (None, np.zeros(0), np.eye(len(N)))
     pure = ct[int(np.sum(ss > 1e-6)):] @ N
     for b in L.blocks:
-        cols = [L.q_index(b.joint, k, i) for k in range(2, L.m + 1) for i in range(b.per_position)]
-        sub = pure[:, cols]
+        sub = pure[:, L.value_indices(b.joint)]
         d = int(np.sum(np.linalg.svd(sub, compute_uv=False) > 1e-6)) if sub.size else 0
         if d:
             out.append([f"{b.joint}.q", d])

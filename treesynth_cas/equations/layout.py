@@ -77,6 +77,12 @@ class Layout:
         b = self.block(joint)
         return self.n_structural + (k - 2) * self.n_q + b.q_offset + i
 
+    def value_indices(self, joint: str) -> list:
+        """Indices in x of ``joint``'s values at every position, k = 2..m."""
+        b = self.block(joint)
+        return [self.q_index(joint, k, i) for k in range(2, self.m + 1)
+                for i in range(b.per_position)]
+
     def block(self, joint: str) -> Block:
         # a dict built on first use: x_vector, joints_of and the normal form ask for
         # every joint's block at every position of every start

@@ -64,7 +64,6 @@ class ArrowheadSolver:
         h_at = np.full(len(cols), -1)
         h_at[H] = np.arange(len(H))
         K, nr, nq, nh = len(positions), len(R[0]), len(Q[0]), len(H)
-        pos_of = {k: i for i, k in enumerate(positions)}
         local_row = np.zeros(len(rows), dtype=np.intp)
         for v in R:
             local_row[v] = np.arange(nr)
@@ -75,18 +74,16 @@ class ArrowheadSolver:
         r0_at = np.full(len(rows), -1)
         r0_at[r0] = np.arange(len(r0))
         # destinations: C0 (r0 x nh), A (K x nr x nh), B (K x nr x nq), flat
-        dest, which = np.empty(len(src), dtype=np.intp), np.empty(len(src), dtype=np.int8)
-        for e, (i, j) in enumerate(zip(ri, ci)):
-            if rk[i] == 0:
-                if h_at[j] < 0:
-                    return None                 # a row on the structure reading values
-                which[e], dest[e] = 0, r0_at[i] * nh + h_at[j]
-            elif h_at[j] >= 0:
-                which[e], dest[e] = 1, (pos_of[rk[i]] * nr + local_row[i]) * nh + h_at[j]
-            elif xk[j] == rk[i]:
-                which[e], dest[e] = 2, (pos_of[rk[i]] * nr + local_row[i]) * nq + local_col[j]
-            else:
-                return None                     # a row reading two positions' values
+        pos_index = np.zeros(max(positions) + 1, dtype=np.intp)
+        pos_index[positions] = np.arange(K)
+        on_h, structural_row = h_at[ci] >= 0, rk[ri] == 0
+        own = xk[ci] == rk[ri]
+        if np.any(structural_row & ~on_h) or np.any(~structural_row & ~on_h & ~own):
+            return None         # a row on the structure reading values, or two positions'
+        which = np.where(structural_row, 0, np.where(on_h, 1, 2)).astype(np.int8)
+        block_row = pos_index[rk[ri]] * nr + local_row[ri]
+        dest = np.where(structural_row, r0_at[ri] * nh + h_at[ci],
+                        np.where(on_h, block_row * nh + h_at[ci], block_row * nq + local_col[ci]))
         self.src = [src[which == w] for w in range(3)]
         self.dest = [dest[which == w] for w in range(3)]
         self.shape = (len(r0), K, nr, nq, nh)

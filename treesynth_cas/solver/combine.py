@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import dualquat as dq
-from .identity import canonical, joint_keys, normal_form
+from .identity import canonical, joint_keys, merge_tolerance, normal_form
 from .solutions import Solution
 from .verify import verified
 
@@ -106,14 +106,14 @@ class Combiner:
         self.system, self._problem, self.scale = system, problem, scale
         self.bodies = bodies(system.topology)
         # motions closer than this are the same, as the merge's keys are
-        self.tolerance = 1e-6 * max(1.0, scale)
+        self.tolerance = merge_tolerance(scale)
         self.order = [b.joint for b in system.layout.blocks]
         # where each joint's part sits in a canonical key; its last 8 (m - 1) numbers
         # are its motion at each position, sign-fixed (identity.joint_keys)
         sizes = [len(v) for v in joint_keys(system, np.ones(system.layout.n_x)).values()]
         ends = np.cumsum(sizes)
         self._slices = {j: slice(int(e - n), int(e)) for j, n, e in zip(self.order, sizes, ends)}
-        self._same = 1e-6 * max(1.0, scale)        # parts and keys, as same_mechanism's
+        self._same = merge_tolerance(scale)        # parts and keys, as same_mechanism's
         self._parts = {}            # bytes of a key -> (joint keys, body motions)
         self._checked = {}          # bytes of an assembled x -> (x, residual, condition, key)
         self._made_at = {}          # bytes of an assembled x -> starts done when first made
@@ -157,16 +157,13 @@ class Combiner:
         base = combo[self.order[0]]
         x = np.array(base.solution.x, dtype=float)
         for name in self.order:
-            src = combo[name].solution.x
             if combo[name] is base:
                 continue
-            b = L.block(name)
-            for _, start, size in b.structural:
+            src = combo[name].solution.x
+            for _, start, size in L.block(name).structural:
                 x[start:start + size] = src[start:start + size]
-            for k in range(2, self.system.m + 1):
-                for q in range(b.per_position):
-                    j = L.q_index(name, k, q)
-                    x[j] = src[j]
+            at = L.value_indices(name)
+            x[at] = src[at]
         tag = x.tobytes()
         if tag not in self._checked:
             self._made_at[tag] = done

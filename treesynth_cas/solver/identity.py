@@ -90,8 +90,14 @@ def normal_form(system, x) -> np.ndarray:
     return x
 
 
+def merge_tolerance(scale: float) -> float:
+    """How close two canonical keys (or parts of them) are when they describe one
+    mechanism, for a task of this scale."""
+    return 1e-6 * max(1.0, scale)
+
+
 def same_mechanism(a: np.ndarray, b: np.ndarray, scale: float) -> bool:
-    return float(np.max(np.abs(a - b))) <= 1e-6 * max(1.0, scale)
+    return float(np.max(np.abs(a - b))) <= merge_tolerance(scale)
 
 
 class Collector:

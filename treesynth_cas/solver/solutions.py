@@ -57,17 +57,23 @@ class Solutions:
     def __len__(self):
         return len(self.solutions)
 
+    def sources(self, sol) -> list:
+        """What a combination is made of: (joint names, number of the solution they came
+        from, 1 = the first listed) per source; [] for a start's own root."""
+        if not sol.combined or sol.hits:
+            return []
+        number = {id(s): n for n, s in enumerate(self.solutions, start=1)}
+        return [(names, number[id(src)]) for names, src in sol.combined]
+
     def to_dict(self) -> dict:
         from ..task import solutions_dict, task_dict
         s = self.system
-        number = {id(sol): n for n, sol in enumerate(self.solutions, start=1)}
-
         def entry(sol):
             out = {"residual": sol.residual, "jacobian_condition": sol.jacobian_condition,
                    "hits": sol.hits, "approximate": sol.approximate}
-            if sol.combined and not sol.hits:     # which joints of which solution (1 = first)
-                out["combined"] = [{"joints": list(names), "solution": number[id(src)]}
-                                   for names, src in sol.combined]
+            if self.sources(sol):                 # which joints of which solution (1 = first)
+                out["combined"] = [{"joints": list(names), "solution": n}
+                                   for names, n in self.sources(sol)]
             out["joints"] = s.mechanism(sol.x)
             return out
         out = solutions_dict(str(s.topology), s.m, [entry(sol) for sol in self.solutions])

@@ -48,7 +48,6 @@ import numpy as np
 
 from .. import dualquat as dq
 from .. import interrupt
-
 from .arrowhead import MinNormStep
 from .native import NativeSystem
 from .sparse import bordered_solver, matvec, square_solver
