@@ -90,3 +90,34 @@ def test_the_step_falls_back_to_mumps_where_the_rows_do_not_split():
     ref = _min_norm(A, -r[rows])
     for J_as in (J, np.array(J.nonzeros())):
         assert np.abs(step(J_as, r) - ref).max() <= 1e-8 * np.abs(ref).max()
+
+
+@pytest.mark.parametrize("topology, m, k", [("3R-(4R,5R)", 9, 5), ("RR-(RR,R,R)", 3, 3)])
+def test_the_qr_and_the_svd_of_the_blocks_give_one_step(topology, m, k, monkeypatch):
+    """Full-rank blocks go by their QR factorisation; forced onto the SVDs (QR_TOL above
+    every diagonal ratio) the step is the same."""
+    import treesynth_cas.solver.arrowhead as ah
+    s = compile(topology, m)
+    r, J, rows, cols = _stage(s, k)
+    L = s.layout
+    solve = ArrowheadSolver.make(J.sparsity(), rows, cols, L.x_position, L.r_position)
+    by_qr = solve(J, r)
+    monkeypatch.setattr(ah, "QR_TOL", 2.0)
+    by_svd = solve(J, r)
+    assert np.abs(by_qr - by_svd).max() <= 1e-9 * np.abs(by_svd).max()
+
+
+def test_a_row_left_out_of_the_last_position_is_still_split():
+    """The last stage leaves one rotational row out: its position has fewer rows than the
+    others, and the step is still the minimum-norm solution of the rows kept."""
+    s = compile("3R-(4R,5R)", 9)
+    r, J, rows, cols = _stage(s, 9)
+    L = s.layout
+    rk = np.asarray(L.r_position)[rows]
+    rows = np.delete(rows, np.flatnonzero(rk == 9)[2])
+    solve = ArrowheadSolver.make(J.sparsity(), rows, cols, L.x_position, L.r_position)
+    assert solve is not None and len(solve.groups) == 2
+    A = np.asarray(J.full())[np.ix_(rows, cols)]
+    dx, ref = solve(J, r), _min_norm(A, -r[rows])
+    assert np.abs(A @ dx + r[rows]).max() <= 1e-9 * max(1.0, np.abs(r).max())
+    assert np.abs(dx - ref).max() <= 1e-15 * np.linalg.cond(A) * 100 * np.abs(ref).max()

@@ -68,7 +68,10 @@ class NativeSystem:
         self._jac = _Function(self._lib, f"{name}_jacobian", (self._x, self.task),
                               (self._r, self._nz))
 
-    def r(self, x) -> np.ndarray:
+    def r(self, x, task=None) -> np.ndarray:
+        """The residual, at ``task`` if given (it stays the task of later calls)."""
+        if task is not None:
+            self.task[:] = task
         self._x[:] = x
         self._res()
         return self._r.copy()

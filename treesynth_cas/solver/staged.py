@@ -74,6 +74,7 @@ class Stages:
         self.x_position = np.asarray(L.x_position)
         self.r_position = np.asarray(L.r_position)
         self.sparsity = system.jacobian.sparsity_out(1)
+        self._triplet = tuple(np.asarray(v, dtype=np.intp) for v in self.sparsity.get_triplet())
         self._solvers = {}
         self.native = NativeSystem(system, task) if getattr(system, "library", None) else None
         self.last_run = {}       # the last start: positions reached, seconds, roots found
@@ -115,22 +116,57 @@ class Stages:
             start += nrow * (self.m - 1)
         return out
 
-    def _rj(self, x, task, rows, cols):
-        r, J = self.system.jacobian(x, task)
-        return (np.asarray(r).ravel()[rows], np.asarray(J[list(rows), list(cols)].full()))
+    def _matvec(self, J, v) -> np.ndarray:
+        """J v, for J a DM or its nonzeros."""
+        if hasattr(J, "nonzeros"):
+            return matvec(J, v)
+        return np.bincount(self._triplet[0], weights=J * v[self._triplet[1]],
+                           minlength=self.sparsity.size1())
+
+    def _block(self, k: int):
+        """(rows, cols, where, dest): position k's rows and values, and where its block's
+        entries are among the Jacobian's nonzeros and in the dense block (row-major)."""
+        key = ("block", k)
+        if key not in self._solvers:
+            rows = np.flatnonzero(self.r_position == k)
+            cols = np.flatnonzero(self.x_position == k)
+            row_at = np.full(self.sparsity.size1(), -1)
+            row_at[rows] = np.arange(len(rows))
+            col_at = np.full(self.sparsity.size2(), -1)
+            col_at[cols] = np.arange(len(cols))
+            tr, tc = self._triplet
+            where = np.flatnonzero((row_at[tr] >= 0) & (col_at[tc] >= 0))
+            self._solvers[key] = (rows, cols, where,
+                                  row_at[tr[where]] * len(cols) + col_at[tc[where]])
+        return self._solvers[key]
+
+    def _rj(self, x, k: int):
+        """The residual of position k's rows and its dense block on position k's values."""
+        rows, cols, where, dest = self._block(k)
+        if self.native is None:
+            r, J = self.system.jacobian(x, self.task)
+            return (np.asarray(r).ravel()[rows], np.asarray(J[list(rows), list(cols)].full()))
+        r, nz = self.native.r_nonzeros(x, self.task)
+        B = np.zeros(len(rows) * len(cols))
+        B[dest] = nz[where]
+        return r[rows], B.reshape(len(rows), len(cols))
+
+    def _r(self, x) -> np.ndarray:
+        if self.native is None:
+            return np.asarray(self.system.residual(x, self.task)).ravel()
+        return self.native.r(x, self.task)
 
     def fit(self, x, k: int, rng):
         """x with the values at position k fitted to the target's poses of position k
         (Levenberg-Marquardt over those values alone, from the current values and from
         random ones); returns (x, squared residual)."""
-        rows = np.flatnonzero(self.r_position == k)
-        cols = np.flatnonzero(self.x_position == k)
+        rows, cols = self._block(k)[:2]
         best = None
         for trial in range(FIT_TRIES):
             y = x.copy()
             if trial:
                 y[cols] = rng.uniform(-np.pi, np.pi, len(cols))
-            r, J = self._rj(y, self.task, rows, cols)
+            r, J = self._rj(y, k)
             lam = 1e-3
             for _ in range(60):
                 interrupt.check()
@@ -141,10 +177,10 @@ class Stages:
                     break
                 z = y.copy()
                 z[cols] += d
-                rn = np.asarray(self.system.residual(z, self.task)).ravel()[rows]
+                rn = self._r(z)[rows]
                 if float(rn @ rn) < float(r @ r):
                     y, lam = z, lam / 3
-                    r, J = self._rj(y, self.task, rows, cols)
+                    r, J = self._rj(y, k)
                     if float(r @ r) < 1e-24:
                         break
                 else:
@@ -200,13 +236,13 @@ class Stages:
         v = rng.normal(size=len(cols))
         v /= np.linalg.norm(v)
         walked, h = 0.0, step
-        Jx = self.system.jacobian(x, self.task)[1]
+        Jx = self.jacobian(x, self.task, solve.nonzeros)[1]
         while walked < length and h > 1e-4:
             interrupt.check()
             full = np.zeros(len(x))
             full[cols] = v
-            Av = np.zeros(Jx.size1())
-            Av[rows] = matvec(Jx, full)[rows]
+            Av = np.zeros(self.sparsity.size1())
+            Av[rows] = self._matvec(Jx, full)[rows]
             t = v + np.asarray(solve(Jx, Av)).ravel()
             if not np.linalg.norm(t) > 1e-12:
                 break
@@ -214,8 +250,7 @@ class Stages:
             y = x.copy()
             y[cols] += h * t
             for _ in range(6):
-                r, J = self.system.jacobian(y, self.task)
-                r = np.asarray(r).ravel()
+                r, J = self.jacobian(y, self.task, solve.nonzeros)
                 if not np.all(np.isfinite(r[rows])) or np.max(np.abs(r[rows])) < 1e-10:
                     break
                 y[cols] += np.asarray(solve(J, r)).ravel()
