@@ -57,7 +57,12 @@ FIT_TRIES = 4          # initial values for the fit of a new position (the best 
 STAGE_TRIES = 3        # fits and paths per stage before the start is given up
 SWEEP_STEPS = 300      # pseudo-arclength steps along the last stage's curve, each way
 SWEEP_STEP = 0.2       # largest step along it (unknowns are angles and O(1) lines)
-FINAL_TRIES = 10       # Levenberg-Marquardt attempts where the last stage's sweep finds nothing
+# Levenberg-Marquardt attempts where the last stage's sweep finds nothing, all made whether
+# or not one reaches a root.  Chosen on bench_hand's tasks 0-4 (6 starts x 30 attempts,
+# 2026-12-17, docs/hand.md): 12 roots, all distinct, about one attempt in 15; an attempt
+# 3.3 CPU-s against 35-40 s for the stages before, so a start's cost a root falls from
+# about 100 s at 10 attempts to about 70 s at 30 (and to 50 s at most with many more)
+FINAL_TRIES = 30
 FINAL_ITERATIONS = 200  # accepted steps per attempt (the hand's roots, where traced: 130-140)
 WALK_LENGTH = 6.0      # how far each further attempt first moves along the solution set
 
@@ -350,7 +355,7 @@ class Stages:
         def done(k, out):
             self.last_run = {"positions_reached": k, "seconds": time.perf_counter() - t0,
                              "roots": sum(np.max(np.abs(r)) <= 1e-9 for _, r in out),
-                             "final_attempts": len(attempts)}
+                             "final_attempts": len(attempts), "attempt_residuals": list(attempts)}
             return out
 
         for k in range(2, self.m):
@@ -392,18 +397,19 @@ class Stages:
         # Levenberg-Marquardt from the best point so far, then from fresh fits of the last
         # position after a walk along the solution set of positions 1..m-1: on the hand
         # most attempts stop at near-misses (local minima of |r|, where J is singular) and
-        # attempts from one point tend to stop at the same one; an attempt costs less
-        # than the stages before it
-        best = None
+        # attempts from one point tend to stop at the same one.  A root found does not end
+        # the attempts: they cost far less than the stages before them, and the walks
+        # take later ones to other roots (docs/hand.md)
+        best, found = None, []
         for attempt in range(FINAL_TRIES):
             xs, r = self.final_attempt(x, rng, fallback if attempt == 0 else None)
             e = float(np.max(np.abs(r))) if np.all(np.isfinite(r)) else np.inf
             attempts.append(e)
-            if best is None or e < best[0]:
-                best = (e, xs, r)
             if e <= 1e-9:       # the tolerance of the attempt: verification polishes it
-                break
-        return done(reached, [best[1:]])
+                found.append((xs, r))
+            elif best is None or e < best[0]:
+                best = (e, xs, r)
+        return done(reached, found or [best[1:]])
 
     def final_attempt(self, x, rng, y=None):
         """One Levenberg-Marquardt attempt at the whole system from ``y``, or from a fresh
