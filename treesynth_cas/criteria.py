@@ -26,14 +26,9 @@ import math
 
 import numpy as np
 
-from . import dualquat as dq
 from .geometry import path_geometry
 from .motion import PosedPaths, values_at
-
-
-def _scale(poses: dict) -> float:
-    t = [np.linalg.norm(dq.translation(P)) for ps in poses.values() for P in ps]
-    return max(1.0, float(max(t)))
+from .task import task_scale
 
 
 def segment_distances(p, q, r, s) -> np.ndarray:
@@ -129,7 +124,7 @@ def criteria(topology, joints: list, poses: dict, samples: int = 16) -> dict:
     """The criteria of one solution (see the module's docstring)."""
     m = len(next(iter(poses.values())))
     tips = {ee: p[0] for ee, p in poses.items()}
-    L = _scale(poses)
+    L = task_scale(poses)
     normals = {}
     geos = path_geometry(topology, joints, tips=tips)      # the reference, once
     posed = PosedPaths(topology, joints, tips, geos)

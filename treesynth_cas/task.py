@@ -20,6 +20,14 @@ import numpy as np
 from . import dualquat as dq
 from .files import FileError, read_json, write_json  # noqa: F401  (the task files' I/O)
 
+
+def task_scale(poses: dict) -> float:
+    """The size of a task: its largest translation, at least 1 (the starts' box, the
+    merge tolerance and the criteria's lengths are measured in it)."""
+    t = [np.linalg.norm(dq.translation(p)) for ps in poses.values() for p in ps]
+    return max(1.0, float(max(t)))
+
+
 TASK_FORMAT = "treesynth-task/1"
 SOLUTIONS_FORMAT = "treesynth-solutions/1"
 UNIT_TOLERANCE = 1e-2

@@ -120,10 +120,6 @@ class Collector:
     @property
     def found(self) -> list:
         """The starts' own solutions, then the combinations made so far."""
-        if self._live is None:
-            return list(self.direct)
-        self._live.run(self.done)
-        self._combined = [s for s in self._live.new if id(s) not in self._reached]
         return self.direct + self._combined
 
     def final(self) -> list:
@@ -150,6 +146,9 @@ class Collector:
         self.converged += 1
         for x, res, cond, key in results:
             self._merge(index, x, res, cond, key)
+        if self._live is not None:      # the running closure: each new one against all
+            self._live.run(self.done)
+            self._combined = [s for s in self._live.new if id(s) not in self._reached]
 
     def _merge(self, index, x, res, cond, key):
         for n, (sol, k) in enumerate(zip(self.direct, self.keys)):

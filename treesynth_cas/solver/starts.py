@@ -10,14 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import dualquat as dq
-from ..task import random_mechanism
-
-
-def task_scale(poses: dict) -> float:
-    """The size of a task: its largest translation."""
-    t = [np.linalg.norm(dq.translation(p)) for ps in poses.values() for p in ps]
-    return max(1.0, float(max(t)))
+from ..task import random_mechanism, task_scale  # noqa: F401  (the starts' box reads it)
 
 
 # Half-width of the box the initial points on the joint axes are drawn in, as a
