@@ -49,8 +49,8 @@ import numpy as np
 from .. import dualquat as dq
 from .. import interrupt
 from .arrowhead import MinNormStep
-from .native import NativeSystem
-from .sparse import bordered_solver, matvec, square_solver
+from .positions import Positions
+from .sparse import bordered_solver, square_solver
 from .tracking import blend, follow
 
 FIT_TRIES = 4          # initial values for the fit of a new position (the best is kept)
@@ -68,29 +68,14 @@ FINAL_ITERATIONS = 200  # accepted steps per attempt (the hand's roots, where tr
 WALK_LENGTH = 6.0      # how far each further attempt first moves along the solution set
 
 
-class Stages:
+class Stages(Positions):
     """The stages of one system and task, built once per process."""
 
     def __init__(self, system, task: np.ndarray, final=None):
-        L = system.layout
-        self.system, self.task, self.final = system, task, final
-        self.m = system.m
-        self.n_ee = len(L.end_effectors)
-        self.target = task.reshape(self.n_ee, self.m, 8)
-        self.x_position = np.asarray(L.x_position)
-        self.r_position = np.asarray(L.r_position)
-        self.sparsity = system.jacobian.sparsity_out(1)
-        self._triplet = tuple(np.asarray(v, dtype=np.intp) for v in self.sparsity.get_triplet())
-        self._solvers = {}
-        self.native = NativeSystem(system, task) if getattr(system, "library", None) else None
+        super().__init__(system, task)
+        self.final = final
         self.last_run = {}       # the last start: positions reached, seconds, roots found
         self.last_point = None   # the last start's root of positions 1..m-1
-
-    def active(self, k: int, omit: int = None):
-        """Rows and columns of positions 1..k (and every structural one), without row
-        ``omit``."""
-        rows = np.flatnonzero(self.r_position <= k)
-        return (rows[rows != omit], np.flatnonzero(self.x_position <= k))
 
     def solver(self, k: int, omit: int = None):
         """(rows, cols, (J, r) -> the minimum-norm step) of stage k: along the arrowhead
@@ -103,15 +88,6 @@ class Stages:
             self._solvers[k, omit] = (rows, cols, solve)
         return self._solvers[k, omit]
 
-    def jacobian(self, x, task, nonzeros: bool = True):
-        """(r, J) at ``task``: J as its nonzeros from the generated library where there
-        is one and ``nonzeros`` (a CasADi DM costs 7 ms to read on the hand, the step
-        along the arrowhead 15 ms), else a DM."""
-        if nonzeros and self.native is not None:
-            return self.native.r_nonzeros(x, task)
-        r, J = self.system.jacobian(x, task)
-        return np.asarray(r).ravel(), J
-
     def rotation_rows(self) -> list:
         """The rotational design rows of the last position, the last end-effector's
         first: the candidates to leave out of the last stage."""
@@ -122,57 +98,17 @@ class Stages:
             start += nrow * (self.m - 1)
         return out
 
-    def _matvec(self, J, v) -> np.ndarray:
-        """J v, for J a DM or its nonzeros."""
-        if hasattr(J, "nonzeros"):
-            return matvec(J, v)
-        return np.bincount(self._triplet[0], weights=J * v[self._triplet[1]],
-                           minlength=self.sparsity.size1())
-
-    def _block(self, k: int):
-        """(rows, cols, where, dest): position k's rows and values, and where its block's
-        entries are among the Jacobian's nonzeros and in the dense block (row-major)."""
-        key = ("block", k)
-        if key not in self._solvers:
-            rows = np.flatnonzero(self.r_position == k)
-            cols = np.flatnonzero(self.x_position == k)
-            row_at = np.full(self.sparsity.size1(), -1)
-            row_at[rows] = np.arange(len(rows))
-            col_at = np.full(self.sparsity.size2(), -1)
-            col_at[cols] = np.arange(len(cols))
-            tr, tc = self._triplet
-            where = np.flatnonzero((row_at[tr] >= 0) & (col_at[tc] >= 0))
-            self._solvers[key] = (rows, cols, where,
-                                  row_at[tr[where]] * len(cols) + col_at[tc[where]])
-        return self._solvers[key]
-
-    def _rj(self, x, k: int):
-        """The residual of position k's rows and its dense block on position k's values."""
-        rows, cols, where, dest = self._block(k)
-        if self.native is None:
-            r, J = self.system.jacobian(x, self.task)
-            return (np.asarray(r).ravel()[rows], np.asarray(J[list(rows), list(cols)].full()))
-        r, nz = self.native.r_nonzeros(x, self.task)
-        B = np.zeros(len(rows) * len(cols))
-        B[dest] = nz[where]
-        return r[rows], B.reshape(len(rows), len(cols))
-
-    def _r(self, x) -> np.ndarray:
-        if self.native is None:
-            return np.asarray(self.system.residual(x, self.task)).ravel()
-        return self.native.r(x, self.task)
-
     def fit(self, x, k: int, rng):
         """x with the values at position k fitted to the target's poses of position k
         (Levenberg-Marquardt over those values alone, from the current values and from
         random ones); returns (x, squared residual)."""
-        rows, cols = self._block(k)[:2]
+        rows, cols = self.block(k)[:2]
         best = None
         for trial in range(FIT_TRIES):
             y = x.copy()
             if trial:
                 y[cols] = rng.uniform(-np.pi, np.pi, len(cols))
-            r, J = self._rj(y, k)
+            r, J = self.block_rj(y, k)
             lam = 1e-3
             for _ in range(60):
                 interrupt.check()
@@ -183,10 +119,10 @@ class Stages:
                     break
                 z = y.copy()
                 z[cols] += d
-                rn = self._r(z)[rows]
+                rn = self.residual(z)[rows]
                 if float(rn @ rn) < float(r @ r):
                     y, lam = z, lam / 3
-                    r, J = self._rj(y, k)
+                    r, J = self.block_rj(y, k)
                     if float(r @ r) < 1e-24:
                         break
                 else:
@@ -248,7 +184,7 @@ class Stages:
             full = np.zeros(len(x))
             full[cols] = v
             Av = np.zeros(self.sparsity.size1())
-            Av[rows] = self._matvec(Jx, full)[rows]
+            Av[rows] = self.times(Jx, full)[rows]
             t = v + np.asarray(solve(Jx, Av)).ravel()
             if not np.linalg.norm(t) > 1e-12:
                 break
@@ -267,14 +203,11 @@ class Stages:
                 h *= 0.5
         return x
 
-    def _residual(self, x) -> np.ndarray:
-        return np.asarray(self.system.residual(x, self.task)).ravel()
-
     def newton(self, x, iterations: int = 12):
         """Newton on the whole square system (sparse); (x, residual)."""
         if getattr(self, "_square", None) is None:
             self._square = square_solver(self.sparsity)
-        r = self._residual(x)
+        r = self.residual(x)
         for _ in range(iterations):
             if not np.all(np.isfinite(r)) or np.max(np.abs(r)) <= 1e-13:
                 break
@@ -282,7 +215,7 @@ class Stages:
                 xn = x - np.asarray(self._square(self.system.jacobian(x, self.task)[1], r)).ravel()
             except RuntimeError:
                 break
-            rn = self._residual(xn)
+            rn = self.residual(xn)
             if not np.max(np.abs(rn)) < np.max(np.abs(r)):
                 break
             x, r = xn, rn
@@ -379,7 +312,7 @@ class Stages:
             if z is None:
                 continue
             if omit is None:
-                return done(self.m, [(z, self._residual(z))])
+                return done(self.m, [(z, self.residual(z))])
             reached = self.m
             found, best = [], (np.inf, z)
             for direction in (1, -1):
