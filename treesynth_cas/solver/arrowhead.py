@@ -24,7 +24,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from .sparse import min_norm_solver
+from .sparse import index_in, min_norm_solver, submatrix_entries
 
 RANK_TOL = 1e-12         # singular values of B_k below this times its largest: left null space
 # a position block whose QR diagonal falls below this times its largest is taken by its SVD:
@@ -55,18 +55,9 @@ class ArrowheadSolver:
     @classmethod
     def _build(cls, sparsity, rows, cols, xk, rk, positions, R, Q):
         self = cls()
-        nrow, ncol = sparsity.size1(), sparsity.size2()
-        tr, tc = (np.asarray(v, dtype=np.intp) for v in sparsity.get_triplet())
-        row_at = np.full(nrow, -1)
-        row_at[rows] = np.arange(len(rows))
-        col_at = np.full(ncol, -1)
-        col_at[cols] = np.arange(len(cols))
-        keep = (row_at[tr] >= 0) & (col_at[tc] >= 0)
-        src = np.flatnonzero(keep)
-        ri, ci = row_at[tr[src]], col_at[tc[src]]
+        src, ri, ci = submatrix_entries(sparsity, rows, cols)
         H = np.flatnonzero(xk == 0)
-        h_at = np.full(len(cols), -1)
-        h_at[H] = np.arange(len(H))
+        h_at = index_in(len(cols), H)
         K, nr, nq, nh = len(positions), max(len(v) for v in R), len(Q[0]), len(H)
         local_row = np.zeros(len(rows), dtype=np.intp)
         for v in R:
@@ -75,8 +66,7 @@ class ArrowheadSolver:
         for v in Q:
             local_col[v] = np.arange(nq)
         r0 = np.flatnonzero(rk == 0)
-        r0_at = np.full(len(rows), -1)
-        r0_at[r0] = np.arange(len(r0))
+        r0_at = index_in(len(rows), r0)
         # destinations: C0 (r0 x nh), A (K x nr x nh), B (K x nr x nq), flat
         pos_index = np.zeros(max(positions) + 1, dtype=np.intp)
         pos_index[positions] = np.arange(K)

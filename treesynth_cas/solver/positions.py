@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from .native import NativeSystem
-from .sparse import matvec
+from .sparse import matvec, submatrix_entries
 
 
 class Positions:
@@ -28,7 +28,7 @@ class Positions:
         self.r_position = np.asarray(L.r_position)
         self.sparsity = system.jacobian.sparsity_out(1)
         self._triplet = tuple(np.asarray(v, dtype=np.intp) for v in self.sparsity.get_triplet())
-        self._solvers = {}       # per stage: its rows, columns and linear solver; blocks
+        self._blocks = {}        # per position: its rows, columns and block's entries
         self.native = NativeSystem(system, task) if getattr(system, "library", None) else None
 
     def active(self, k: int, omit: int = None):
@@ -56,19 +56,12 @@ class Positions:
     def block(self, k: int):
         """(rows, cols, where, dest): position k's rows and values, and where its block's
         entries are among the Jacobian's nonzeros and in the dense block (row-major)."""
-        key = ("block", k)
-        if key not in self._solvers:
+        if k not in self._blocks:
             rows = np.flatnonzero(self.r_position == k)
             cols = np.flatnonzero(self.x_position == k)
-            row_at = np.full(self.sparsity.size1(), -1)
-            row_at[rows] = np.arange(len(rows))
-            col_at = np.full(self.sparsity.size2(), -1)
-            col_at[cols] = np.arange(len(cols))
-            tr, tc = self._triplet
-            where = np.flatnonzero((row_at[tr] >= 0) & (col_at[tc] >= 0))
-            self._solvers[key] = (rows, cols, where,
-                                  row_at[tr[where]] * len(cols) + col_at[tc[where]])
-        return self._solvers[key]
+            where, ri, ci = submatrix_entries(self.sparsity, rows, cols)
+            self._blocks[k] = (rows, cols, where, ri * len(cols) + ci)
+        return self._blocks[k]
 
     def block_rj(self, x, k: int):
         """The residual of position k's rows and its dense block on position k's values."""

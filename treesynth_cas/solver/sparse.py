@@ -135,5 +135,21 @@ def column_sumsq(J) -> np.ndarray:
     return np.asarray(ca.sum1(J * J)).ravel()
 
 
+def index_in(n: int, idx) -> np.ndarray:
+    """For each of 0..n-1 its place in ``idx``, -1 where it is not there."""
+    at = np.full(n, -1, dtype=np.intp)
+    at[np.asarray(idx, dtype=np.intp)] = np.arange(len(idx))
+    return at
+
+
+def submatrix_entries(sparsity: ca.Sparsity, rows, cols):
+    """The entries of ``J[rows, cols]`` for a J of ``sparsity``: (where they are among J's
+    nonzeros, their row and their column in the submatrix)."""
+    tr, tc = (np.asarray(v, dtype=np.intp) for v in sparsity.get_triplet())
+    row_at, col_at = index_in(sparsity.size1(), rows), index_in(sparsity.size2(), cols)
+    src = np.flatnonzero((row_at[tr] >= 0) & (col_at[tc] >= 0))
+    return src, row_at[tr[src]], col_at[tc[src]]
+
+
 def matvec(J, v) -> np.ndarray:
     return np.asarray(ca.mtimes(J, ca.DM(v))).ravel()

@@ -74,6 +74,7 @@ class Stages(Positions):
     def __init__(self, system, task: np.ndarray, final=None):
         super().__init__(system, task)
         self.final = final
+        self._solvers = {}       # per stage: its rows, columns and linear solver
         self.last_run = {}       # the last start: positions reached, seconds, roots found
         self.last_point = None   # the last start's root of positions 1..m-1
 
