@@ -161,3 +161,47 @@ def test_chunks_are_sized_by_the_time_starts_take():
     assert pool._chunk_size() == 1
     pool.timed = [10, 0.5]
     assert pool._chunk_size() == int(executors.CHUNK_SECONDS / 0.05)
+
+
+def _reports_then_works(i):
+    """A start that reports a root early, then works on (checking its deadline)."""
+    executors.base.report_early((i, 0, f"root of {i}"))
+    end = time.monotonic() + 0.6
+    while time.monotonic() < end:
+        interrupt.check()
+        time.sleep(0.01)
+    return i, [f"root of {i}"]
+
+
+def test_the_pool_hands_over_early_roots_before_the_start_ends():
+    pool = executors.ProcessPool(_reports_then_works, range(4), 2, None, _setup, (),
+                                 max_chunk=1)
+    batches = list(pool)
+    pool.close()
+    early = [item for b in batches if isinstance(b, executors.Early) for item in b]
+    assert sorted(early) == [(i, 0, f"root of {i}") for i in range(4)]
+    for i in range(4):              # each root before its start's result, which repeats it
+        at = [n for n, b in enumerate(batches) if any(r[0] == i for r in b)]
+        assert isinstance(batches[at[0]], executors.Early) and len(at) == 2
+        assert batches[at[1]] == [(i, [f"root of {i}"])]
+
+
+def test_early_roots_of_a_start_cut_by_the_deadline_are_kept():
+    pool = executors.ProcessPool(_reports_then_works, range(2), 2, time.monotonic() + 0.3,
+                                 _setup, (), max_chunk=1)
+    batches = list(pool)
+    pool.close()
+    assert sorted(i for b in batches for i, *_ in b) == [0, 1]
+    assert all(isinstance(b, executors.Early) for b in batches if b)   # no start finished
+
+
+def test_serial_hands_early_roots_on_from_inside_the_start():
+    heard = []
+    runner = executors.Serial(_reports_then_works, range(2), _setup, (),
+                              on_early=lambda b: heard.append((type(b), list(b), len(got))))
+    got = []
+    for batch in runner:
+        got += batch
+    assert heard == [(executors.Early, [(0, 0, "root of 0")], 0),
+                     (executors.Early, [(1, 0, "root of 1")], 1)]
+    assert not executors.base.listening()       # nothing listens once the run is over

@@ -232,3 +232,26 @@ def test_the_time_limit_holds_while_starts_are_still_running():
 def test_the_default_method_is_the_one_measured_best_for_the_size(topology, method):
     from treesynth_cas.solver import default_method
     assert default_method(compile(topology)) == method
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_staged_roots_arrive_before_their_start_ends_and_count_once(jobs):
+    """The staged method hands each root over as it finds it (serially and on the
+    process pool): the run knows a solution while no start has finished, and the
+    solutions, hits and first starts are those of an executor that takes only the
+    starts' results (a thread pool)."""
+    from concurrent.futures import ThreadPoolExecutor
+    t = builtin_task()
+    system = compile(t.topology)
+    seen = []
+    out = solve(system, t.poses, starts=3, jobs=jobs, seed=2, method="staged",
+                progress=lambda col: seen.append((col.done, len(col.found))))
+    assert any(done == 0 and found >= 1 for done, found in seen)
+    with ThreadPoolExecutor(1) as ex:
+        ref = solve(system, t.poses, starts=3, seed=2, method="staged", executor=ex)
+    assert len(ref) >= 1 and out.starts == ref.starts == 3
+    assert out.converged == ref.converged
+    assert [(s.hits, s.first_start) for s in out.solutions] == \
+        [(s.hits, s.first_start) for s in ref.solutions]
+    for a, b in zip(out.solutions, ref.solutions):
+        assert np.allclose(a.x, b.x, atol=1e-9)

@@ -161,7 +161,8 @@ def test_the_time_limit_holds_inside_a_start(jobs, method, tmp_path):
 
 def test_the_time_limit_holds_inside_a_staged_start(tmp_path):
     """A staged start of 3R-(3R,3R,3R) takes several times the limit (the hand's, which
-    `auto` runs staged, minutes): the limit stops it inside its stages."""
+    `auto` runs staged, minutes): the limit stops it inside the start.  The start counts
+    only if it had handed roots over before it was stopped (its last stage's attempts)."""
     task = tmp_path / "mid.json"
     run = subprocess.run([sys.executable, "-m", "treesynth_cas.cli", "task", "3R-(3R,3R,3R)",
                           "--seed", "4", "-o", str(task)], capture_output=True, text=True,
@@ -173,7 +174,8 @@ def test_the_time_limit_holds_inside_a_staged_start(tmp_path):
     assert proc.returncode == 0, stderr
     search = json.loads(out.read_text())["search"]
     assert search["stopped"] == "time limit" and search["method"] == "staged"
-    assert search["seconds"] <= 3 + 2.0 and search["starts"] == 0, search
+    assert search["seconds"] <= 3 + 2.0 and search["starts"] <= 1, search
+    assert search["converged"] == search["starts"], search
 
 
 def test_a_storm_of_ctrl_c_leaves_a_whole_file(tmp_path):

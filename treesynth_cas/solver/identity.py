@@ -115,6 +115,7 @@ class Collector:
         self._combined = []
         self.done = self.converged = 0
         self.first_found_after = []
+        self._early = {}            # start -> ordinals of its roots merged before its result
         self.workers = 1            # where the run's starts run now (the progress line)
 
     @property
@@ -124,7 +125,10 @@ class Collector:
 
     def final(self) -> list:
         """:attr:`found` with the combinations made afresh from the starts' own solutions
-        in the order of their first starts: the same wherever the starts ran."""
+        in the order of their first starts: the same wherever the starts ran.  A start
+        cut short after it reported roots counts as done."""
+        self.done += len(self._early)
+        self._early.clear()
         if self.combiner is None:
             return list(self.direct)
         ordered = sorted(zip(self.direct, self.keys), key=lambda sk: sk[0].first_start)
@@ -139,16 +143,34 @@ class Collector:
 
     def add(self, index, results):
         """The solutions of start ``index`` (none if it failed): (x, residual,
-        condition, canonical key) each."""
+        condition, canonical key) each; those it reported early (:meth:`add_early`)
+        are its first ones and are not counted again."""
         self.done += 1
-        if not results:
+        early = self._early.pop(index, None)
+        if early is None and not results:
             return
-        self.converged += 1
-        for x, res, cond, key in results:
-            self._merge(index, x, res, cond, key)
+        if early is None:
+            self.converged += 1
+        for n, (x, res, cond, key) in enumerate(results):
+            if early is None or n not in early:
+                self._merge(index, x, res, cond, key)
         if self._live is not None:      # the running closure: each new one against all
             self._live.run(self.done)
             self._combined = [s for s in self._live.new if id(s) not in self._reached]
+
+    def add_early(self, items):
+        """Roots running starts reported before their results: ``(index, ordinal,
+        (x, residual, condition, key))`` each (a start run again after its worker died
+        reports them again: each is merged once).  The start is not done until its
+        result comes; it counts as converged from its first root."""
+        for index, n, (x, res, cond, key) in items:
+            early = self._early.setdefault(index, set())
+            if n in early:
+                continue
+            if not early:
+                self.converged += 1
+            early.add(n)
+            self._merge(index, x, res, cond, key)
 
     def _merge(self, index, x, res, cond, key):
         for n, (sol, k) in enumerate(zip(self.direct, self.keys)):

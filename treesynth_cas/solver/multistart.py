@@ -39,14 +39,18 @@ def _warn(text: str) -> None:
     warnings.warn(TreesynthWarning(text), stacklevel=3)
 
 
+class _Enough(Exception):
+    """Enough distinct solutions are known (raised from inside a serial start)."""
+
+
 def _runner(executor, system, graph, task, method, seed, scale, starts, jobs, deadline,
-            event, chunk):
+            event, chunk, early=None):
     """The executor of a run's starts (see :mod:`.executors`); its ``name`` is recorded."""
     indices = range(starts)
     if executor is None:
         init = (system, task, method, seed, scale, graph)
         if jobs == 1:
-            return executors.Serial(run_forked, indices, init_forked, init)
+            return executors.Serial(run_forked, indices, init_forked, init, on_early=early)
         return executors.ProcessPool(run_forked, indices, jobs, deadline, init_forked, init,
                                      event, max_chunk=chunk)
     from ..codegen import portable
@@ -83,7 +87,10 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
     Stops after ``starts`` starts, at ``time_limit`` seconds (also inside a start), once
     ``until_distinct`` distinct solutions are known, on SIGINT (KeyboardInterrupt) or
     SIGTERM, or when worker processes keep dying -- whichever comes first -- and returns
-    what was found so far (``stopped`` says why; a start cut short does not count).
+    what was found so far (``stopped`` says why; a start cut short counts only if it
+    had reported roots: ``staged`` hands each root over as its last stage finds it, in
+    this process and on the process pool, so that the first solution is known before
+    the start ends).
     ``converged`` counts the starts that gave at least one solution (``staged`` can give
     several).  ``progress(collector)`` is called as results arrive; ``checkpoint(
     solutions)`` with what is known whenever a new distinct solution appears (at most
@@ -138,30 +145,42 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
         state["notes"].append(text)
         _warn(text)
 
-    runner = _runner(executor, system, graph, task, method, seed, scale, starts, jobs,
-                     deadline, event, chunk)
-    col.workers = runner.workers
-
     def take(results):
-        for i, res in results:
-            col.add(i, res)
+        """A list of results, or of early roots (executors.Early); True once enough
+        distinct solutions are known."""
+        if isinstance(results, executors.Early):
+            col.add_early(results)
+        else:
+            for i, res in results:
+                col.add(i, res)
         col.workers = runner.workers
         if progress:
             progress(col)
+        if checkpoint and len(col.found) > state["written"] and \
+                time.perf_counter() - state["at"] >= CHECKPOINT_SECONDS:
+            state["written"], state["at"] = len(col.found), time.perf_counter()
+            state["stopped"] = "running"
+            checkpoint(result())
+            state["stopped"] = "starts"
+        return until_distinct is not None and len(col.found) >= until_distinct
+
+    def early(results):
+        # in this process, from inside a start (the serial runner): enough ends the run
+        if take(results):
+            raise _Enough
+
+    runner = _runner(executor, system, graph, task, method, seed, scale, starts, jobs,
+                     deadline, event, chunk, early)
+    col.workers = runner.workers
 
     with interrupt.watching(deadline):
         try:
             for results in runner:
-                take(results)
-                if checkpoint and len(col.found) > state["written"] and \
-                        time.perf_counter() - state["at"] >= CHECKPOINT_SECONDS:
-                    state["written"], state["at"] = len(col.found), time.perf_counter()
-                    state["stopped"] = "running"
-                    checkpoint(result())
-                    state["stopped"] = "starts"
-                if until_distinct is not None and len(col.found) >= until_distinct:
+                if take(results):
                     state["stopped"] = "distinct"
                     break
+        except _Enough:
+            state["stopped"] = "distinct"
         except KeyboardInterrupt as err:
             state["stopped"], state["signal"] = "interrupted", getattr(err, "signum", None)
             try:

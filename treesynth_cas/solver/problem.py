@@ -43,6 +43,14 @@ class Problem:
         if library and c_loop and self.n <= C_LM_LIMIT:
             self.clm = CompiledLM(library, system.name)
         self._memo = {}
+        self.on_root = None      # set by the start's runner: where report() sends
+
+    def report(self, x, r) -> None:
+        """A root found before the method ends (``staged``'s attempts): verified and
+        handed on at once by whoever runs the start, so that a run sees it, and keeps
+        it, before the start ends.  The method still returns it."""
+        if self.on_root is not None:
+            self.on_root(x, r)
 
     def memo(self, key: str, build):
         """What ``build()`` returns, built once per problem (a method's solver, say)."""

@@ -71,9 +71,10 @@ WALK_LENGTH = 6.0      # how far each further attempt first moves along the solu
 class Stages(Positions):
     """The stages of one system and task, built once per process."""
 
-    def __init__(self, system, task: np.ndarray, final=None):
+    def __init__(self, system, task: np.ndarray, final=None, report=None):
         super().__init__(system, task)
         self.final = final
+        self.report = report     # (x, r) of each root as it is found (Problem.report)
         self._solvers = {}       # per stage: its rows, columns and linear solver
         self.last_run = {}       # the last start: positions reached, seconds, roots found
         self.last_point = None   # the last start's root of positions 1..m-1
@@ -323,6 +324,7 @@ class Stages(Positions):
                     xs, r = self.newton(w)
                     if np.max(np.abs(r)) <= 1e-10:
                         found.append((xs, r))
+                        self._report(xs, r)
             if found:
                 return done(self.m, found)
             fallback = best[1]
@@ -342,9 +344,14 @@ class Stages(Positions):
             attempts.append(e)
             if e <= 1e-9:       # the tolerance of the attempt: verification polishes it
                 found.append((xs, r))
+                self._report(xs, r)
             elif best is None or e < best[0]:
                 best = (e, xs, r)
         return done(reached, found or [best[1:]])
+
+    def _report(self, x, r) -> None:
+        if self.report is not None:
+            self.report(x, r)
 
     def final_attempt(self, x, rng, y=None):
         """One Levenberg-Marquardt attempt at the whole system from ``y``, or from a fresh
@@ -364,5 +371,5 @@ def staged(problem, x0) -> list:
         return [levenberg_marquardt(problem, x0)]
     stages = problem.memo("stages", lambda: Stages(
         problem.system, problem.task,
-        final=lambda y, **kw: levenberg_marquardt(problem, y, **kw)))
+        final=lambda y, **kw: levenberg_marquardt(problem, y, **kw), report=problem.report))
     return stages.run(x0)

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import interrupt
+from .executors.base import listening, report_early
 from .identity import canonical, normal_form
 from .methods import local_method
 from .problem import Problem
@@ -36,21 +37,45 @@ class StartRunner:
         self.problem = Problem(system, task, graph)
         self.method = local_method(method)
 
-    def candidates(self, x0) -> list:
-        """Every verified solution one start gives: (x, residual, condition)."""
+    def candidates(self, x0, on_root=None) -> list:
+        """Every verified solution one start gives: (x, residual, condition).  A method
+        that reports its roots as it finds them (``Problem.report``) has each verified
+        at once and handed to ``on_root(verified)``; they come first in the list, in the
+        order reported."""
+        reported, seen = [], []
+
+        def report(x, r):
+            v = verified(self.problem, x, r)
+            seen.append(x)
+            if v is not None:
+                reported.append(v)
+                if on_root is not None:
+                    on_root(v)
+
+        self.problem.on_root = report
         with np.errstate(all="ignore"):
             try:
                 found = self.method(self.problem, x0)
             except (RuntimeError, np.linalg.LinAlgError, ValueError):
-                return []
-            return [v for v in (verified(self.problem, x, r) for x, r in found) if v is not None]
+                found = []
+            finally:
+                self.problem.on_root = None
+            rest = (verified(self.problem, x, r) for x, r in found
+                    if not any(x is y for y in seen))
+            return reported + [v for v in rest if v is not None]
+
+    def _solution(self, v):
+        x = normal_form(self.system, v[0])
+        return x, v[1], v[2], canonical(self.system, x)
 
     def __call__(self, i: int):
-        found = []
-        for x, res, cond in self.candidates(initial_point(self.system, self.seed, i, self.scale)):
-            x = normal_form(self.system, x)
-            found.append((x, res, cond, canonical(self.system, x)))
-        return i, found
+        on_root, done = None, {}
+        if listening():
+            def on_root(v):
+                done[id(v)] = self._solution(v)
+                report_early((i, len(done) - 1, done[id(v)]))
+        x0 = initial_point(self.system, self.seed, i, self.scale)
+        return i, [done.get(id(v)) or self._solution(v) for v in self.candidates(x0, on_root)]
 
 
 # -- the process pool: the runner built by each forked worker's initializer -------------

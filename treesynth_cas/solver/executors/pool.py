@@ -27,7 +27,7 @@ from collections import deque
 from concurrent.futures import FIRST_COMPLETED, wait
 
 from ... import interrupt
-from .base import GRACE, MAX_RESTARTS, WorkersDied, chunk_size
+from .base import GRACE, MAX_RESTARTS, Early, WorkersDied, chunk_size, listen_early
 
 def _orphan_guard(parent: int) -> None:
     try:
@@ -40,7 +40,7 @@ def _orphan_guard(parent: int) -> None:
         os._exit(1)
 
 
-def _worker_init(parent, deadline, initializer, initargs):
+def _worker_init(parent, deadline, early, initializer, initargs):
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     # the parent's request to hand over: recorded, and honoured at the next check()
@@ -48,11 +48,15 @@ def _worker_init(parent, deadline, initializer, initargs):
     _orphan_guard(parent)
     interrupt.reset(deadline)
     _WORKER["parent"] = parent
+    listen_early(early.put)
     initializer(*initargs)
 
 
 _WORKER = {}
 HAND_OVER = signal.SIGUSR1
+# s between looks at the workers' early roots while no chunk finishes (a start of the
+# hand takes a minute or more; its first root can come after 20 s)
+EARLY_POLL = 0.2
 
 
 def _chunk(run_one, indices):
@@ -83,7 +87,8 @@ class ProcessPool:
     def __init__(self, run_one, indices, jobs: int, deadline, initializer, initargs,
                  on_event=None, max_chunk: int = 32):
         self.run_one, self.queue, self.jobs, self.deadline = run_one, deque(indices), jobs, deadline
-        self.initargs = (os.getpid(), deadline, initializer, initargs)
+        self.initargs = (os.getpid(), deadline, None, initializer, initargs)
+        self.early = None               # the workers' early roots (base.report_early)
         self.on_event, self.max_chunk = on_event, max_chunk
         self.workers = jobs
         self.executor, self.pending, self.procs, self.cpu, self.restarts = None, {}, {}, 0.0, 0
@@ -95,6 +100,9 @@ class ProcessPool:
     def _open(self):
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
+        if self.early is None:          # one queue for the run: forked workers inherit it
+            self.early = mp.get_context("fork").Queue()
+            self.initargs = self.initargs[:2] + (self.early,) + self.initargs[3:]
         self.executor = ProcessPoolExecutor(self.jobs, mp_context=mp.get_context("fork"),
                                             initializer=_worker_init, initargs=self.initargs)
         self.pending, self.procs = {}, {}
@@ -123,11 +131,17 @@ class ProcessPool:
                 self._submit()
                 if not self.pending:
                     return
-                timeout = (None if self.deadline is None
-                           else max(0.0, self.deadline + GRACE - time.monotonic()))
+                end = None if self.deadline is None else self.deadline + GRACE
+                timeout = EARLY_POLL if end is None else \
+                    max(0.0, min(EARLY_POLL, end - time.monotonic()))
                 done, _ = wait(list(self.pending), timeout=timeout, return_when=FIRST_COMPLETED)
+                early = self._early()
+                if early:
+                    yield early
                 if not done:
-                    return          # past the deadline and its grace: the rest is stopped
+                    if end is not None and time.monotonic() >= end:
+                        return      # past the deadline and its grace: the rest is stopped
+                    continue
                 for fut in sorted(done, key=lambda f: self.pending[f][0]):
                     results, _, seconds = fut.result()   # BrokenProcessPool: a worker died
                     del self.pending[fut]
@@ -137,6 +151,17 @@ class ProcessPool:
                     yield results
             except BrokenProcessPool:
                 self._restart()
+
+    def _early(self) -> Early:
+        """The early roots the workers have sent so far."""
+        import queue
+        out = Early()
+        while self.early is not None:
+            try:
+                out.append(self.early.get_nowait())
+            except (queue.Empty, OSError, ValueError, EOFError):
+                break
+        return out
 
     def _restart(self):
         for p in self.procs.values():
@@ -183,7 +208,8 @@ class ProcessPool:
                     out.append(fut.result()[0])
                 except BrokenProcessPool:
                     pass
-        return out
+        early = self._early()
+        return ([early] if early else []) + out
 
     def close(self) -> None:
         """Stop the workers: the chunks still running are stopped (a start of a large
