@@ -60,3 +60,12 @@ def primitive_matrix(sc: dict, value: float) -> np.ndarray:
         return M
     assert sc["kind"] == "R", sc["kind"]
     return revolute(sc["s"], sc["s0"], value)
+
+
+def line_distance_angle(s1, m1, s2, m2):
+    """Distance and angle between two lines in Plücker coordinates (unit s, moment m):
+    a link's length and twist along their common normal."""
+    c = np.cross(s1, s2)
+    angle = np.arccos(np.clip(abs(s1 @ s2), 0, 1))
+    dist = abs(s1 @ m2 + s2 @ m1) / np.linalg.norm(c)
+    return dist, angle

@@ -51,13 +51,6 @@ def test_same_set_whatever_the_number_of_jobs(table5_run):
         assert np.abs(a.x - b.x).max() < 1e-9
 
 
-def _line_distance_angle(s1, m1, s2, m2):
-    c = np.cross(s1, s2)
-    angle = np.arccos(np.clip(abs(s1 @ s2), 0, 1))
-    dist = abs(s1 @ m2 + s2 @ m1) / np.linalg.norm(c)
-    return dist, angle
-
-
 @pytest.mark.parametrize("seed", range(20))
 def test_rr_through_three_poses_has_two_solutions_forming_a_bennett_linkage(seed):
     """Perez & McCarthy (2003): an RR dyad through 3 spatial poses has exactly 2
@@ -70,10 +63,10 @@ def test_rr_through_three_poses_has_two_solutions_forming_a_bennett_linkage(seed
     (a1, b1), (a2, b2) = [[(sol.x[6 * j:6 * j + 3], sol.x[6 * j + 3:6 * j + 6]) for j in (0, 1)]
                           for sol in out.solutions]
     # fixed axes a1, a2; moving axes b1, b2 (reference position); the loop a1-b1-b2-a2
-    l1, t1 = _line_distance_angle(*a1, *b1)
-    l3, t3 = _line_distance_angle(*a2, *b2)
-    l2, t2 = _line_distance_angle(*b1, *b2)
-    l4, t4 = _line_distance_angle(*a1, *a2)
+    l1, t1 = helpers.line_distance_angle(*a1, *b1)
+    l3, t3 = helpers.line_distance_angle(*a2, *b2)
+    l2, t2 = helpers.line_distance_angle(*b1, *b2)
+    l4, t4 = helpers.line_distance_angle(*a1, *a2)
     assert l1 == pytest.approx(l3, rel=1e-6) and t1 == pytest.approx(t3, rel=1e-6)
     assert l2 == pytest.approx(l4, rel=1e-6) and t2 == pytest.approx(t4, rel=1e-6)
     assert np.sin(t1) / l1 == pytest.approx(np.sin(t2) / l2, rel=1e-5)   # Bennett's ratio

@@ -35,4 +35,4 @@ class Serial:
         return []                # every finished start was handed over already
 
     def close(self) -> None:
-        pass
+        listen_early(None)       # a run that stopped inside a start: nothing listens now
