@@ -6,8 +6,9 @@ seeds 1..TASKS, never the tasks of the other benchmarks), each solved by the
 default method on ``--jobs`` processes within a time budget that grows with the
 tree.  Per task: starts, converged starts, distinct verified solutions, CPU
 seconds of all processes, seconds to the first verified solution; per tree:
-CPU seconds per verified solution (a start that converged; for the small trees most
-are repeats of their few distinct solutions) and per distinct verified solution
+CPU seconds per converged start (a start that gave a verified solution; for the small
+trees most are repeats of their few distinct solutions, and a staged start can give
+several) and per distinct verified solution
 (median over tasks, and the worst task) against the number of unknowns.  ``3R-(3R,3R,3R)`` is goal 3 (at least 5
 distinct verified solutions per CPU-second).
 
@@ -32,9 +33,11 @@ from treesynth_cas.counts import tree_counts  # noqa: E402
 from treesynth_cas.task import feasible_task  # noqa: E402
 from treesynth_cas.topology import parse  # noqa: E402
 
-# (tree, time budget per task in seconds)
-FAMILY = (("RR-(RR,R,R)", 10), ("3R-(3R,3R,3R)", 30), ("3R-(4R,4R,5R)", 60),
-          ("3R-(4R,4R,5R,5R)", 120), ("3R-(4R,4R,5R,5R,5R)", 300))
+# (tree, time budget per task in seconds): the staged trees' budgets hold a few of their
+# starts (60 and 120 s held none of the mid trees' until 2026-12-17: those rows said only
+# "at least")
+FAMILY = (("RR-(RR,R,R)", 10), ("3R-(3R,3R,3R)", 30), ("3R-(4R,4R,5R)", 180),
+          ("3R-(4R,4R,5R,5R)", 240), ("3R-(4R,4R,5R,5R,5R)", 300))
 
 
 def _finite(v):
@@ -70,11 +73,11 @@ def draw(rows, path: Path):
         pts = [(r["unknowns"], r[what][key]) for r in rows if r[what][key] is not None]
         return [p[0] for p in pts], [p[1] for p in pts]
     ax.loglog(*series("cpu_seconds_per_verified_root", "median"), "o-",
-              label="per verified solution (median over tasks)")
+              label="per converged start (median over tasks)")
     ax.loglog(*series("cpu_seconds_per_solution", "median"), "s--",
               label="per distinct solution (median)")
     ax.loglog(*series("cpu_seconds_per_verified_root", "worst"), "v:",
-              label="per verified solution, worst task")
+              label="per converged start, worst task")
     # a tree where some task found nothing: its cost is at least the CPU time spent
     # on the tasks divided by the solutions found (or by 1 if none)
     low = [(r["unknowns"], sum(t["cpu_seconds"] for t in r["tasks"]) /
@@ -92,8 +95,11 @@ def draw(rows, path: Path):
         y = r["cpu_seconds_per_verified_root"]["median"]
         if y is None:
             continue
-        ax.annotate(f"{r['topology']}\nm = {r['m']}", (r["unknowns"], y), fontsize=7,
-                    textcoords="offset points", xytext=(4, -14))
+        # the large trees sit close together on the right: their names to the left
+        left = r["unknowns"] > 400
+        ax.annotate(f"{r['topology']}, m = {r['m']}", (r["unknowns"], y), fontsize=7,
+                    textcoords="offset points", xytext=(-8, 0) if left else (4, -10),
+                    ha="right" if left else "left", va="center" if left else "top")
     ax.set_xlabel("unknowns (x)")
     ax.set_ylabel("CPU seconds")
     ax.set_title("Cost of a solution against the size of the tree", fontsize=10)

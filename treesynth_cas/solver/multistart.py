@@ -159,9 +159,10 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
         if checkpoint and len(col.found) > state["written"] and \
                 time.perf_counter() - state["at"] >= CHECKPOINT_SECONDS:
             state["written"], state["at"] = len(col.found), time.perf_counter()
-            state["stopped"] = "running"
+            # "running" in the file; then what it was (also "interrupted" while draining)
+            was, state["stopped"] = state["stopped"], "running"
             checkpoint(result())
-            state["stopped"] = "starts"
+            state["stopped"] = was
         return until_distinct is not None and len(col.found) >= until_distinct
 
     def early(results):

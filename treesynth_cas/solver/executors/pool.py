@@ -154,12 +154,13 @@ class ProcessPool:
 
     def _early(self) -> Early:
         """The early roots the workers have sent so far."""
+        import pickle
         import queue
         out = Early()
         while self.early is not None:
             try:
                 out.append(self.early.get_nowait())
-            except (queue.Empty, OSError, ValueError, EOFError):
+            except (queue.Empty, OSError, ValueError, EOFError, pickle.UnpicklingError):
                 break
         return out
 
@@ -175,6 +176,9 @@ class ProcessPool:
         lost = sorted(self.pending.values())
         self.queue.extendleft(reversed([i for ch in lost for i in ch]))
         self.close()
+        # a worker killed while writing can leave half a message: the next workers get a
+        # new queue (the starts of the lost chunks report their roots again)
+        self.early = None
         self.restarts += 1
         if self.on_event:
             self.on_event(f"{'; '.join(dead) or 'a worker process died'}: the "
