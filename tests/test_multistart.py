@@ -248,3 +248,40 @@ def test_staged_roots_arrive_before_their_start_ends_and_count_once(jobs):
         [(s.hits, s.first_start) for s in ref.solutions]
     for a, b in zip(out.solutions, ref.solutions):
         assert np.allclose(a.x, b.x, atol=1e-9)
+
+
+def test_what_the_workers_hand_over_after_ctrl_c_keeps_the_run_interrupted(monkeypatch):
+    """After Ctrl-C the run takes what the running work finished (``drain``); a checkpoint
+    written then still says "running" in its file, and the run ends "interrupted" (a Dask
+    run once ended "starts", exit 0, when a drained result made a new solution)."""
+    import treesynth_cas.solver.multistart as multistart
+    from treesynth_cas.solver.worker import StartRunner
+    from treesynth_cas.solver.starts import BOX_FRACTION, task_scale
+    t = builtin_task()
+    s, _ = multistart.prepare(compile(t.topology), "oriented")
+    runner = StartRunner(s, s.task_vector(t.poses), "oriented", 0,
+                         BOX_FRACTION * task_scale(t.poses))
+    first = next(r for r in (runner(i) for i in range(20)) if r[1])
+    second = next(r for r in (runner(i) for i in range(first[0] + 1, 40))
+                  if r[1] and not same_mechanism(r[1][0][3], first[1][0][3], 10.0))
+
+    class Interrupted:
+        name, workers, cpu = "fake", 1, 0.0
+
+        def __iter__(self):
+            yield [first]
+            raise KeyboardInterrupt
+
+        def drain(self):
+            return [[second]]
+
+        def close(self):
+            pass
+
+    monkeypatch.setattr(multistart, "_runner", lambda *a, **k: Interrupted())
+    monkeypatch.setattr(multistart, "CHECKPOINT_SECONDS", 0.0)
+    written = []
+    out = multistart.solve(s, t.poses, starts=40, jobs=1, combine=False,
+                           checkpoint=lambda sols: written.append((sols.stopped, len(sols))))
+    assert written == [("running", 1), ("running", 2)]
+    assert out.stopped == "interrupted" and len(out) == 2
