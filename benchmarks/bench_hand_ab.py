@@ -10,48 +10,17 @@ other: the process's CPU seconds and wall seconds, the solutions and starts.
 Writes benchmarks/results/hand_ab.json (and prints each run as it ends).
 """
 import json
-import os
-import resource
 import subprocess
 import sys
-import tempfile
 import time
-from pathlib import Path
 
-from _common import header, write_results
-
-REPO = Path(__file__).resolve().parent.parent
-HAND = "3R-(4R,4R,5R,5R,5R)"
-
-
-def _children_cpu() -> float:
-    u = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return u.ru_utime + u.ru_stime
-
-
-def _export(rev: str, where: Path) -> Path:
-    where.mkdir(parents=True)
-    archive = subprocess.run(["git", "-C", str(REPO), "archive", rev], capture_output=True,
-                             check=True).stdout
-    subprocess.run(["tar", "-x", "-C", str(where)], input=archive, check=True)
-    return where
+from _common import CLI, HAND, children_cpu, header, two_versions, write_results
 
 
 def main(old: str, new: str, seeds: list, starts: str):
-    tmp = Path(tempfile.mkdtemp(prefix="bench-hand-ab-"))
-    versions = {"old": old, "new": new}
-    py = sys.executable
-    base = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
-    env = {name: dict(base, PYTHONPATH=str(_export(rev, tmp / name)),
-                      TREESYNTH_CACHE=str(tmp / f"c-{name}"),
-                      PYTHONPYCACHEPREFIX=str(tmp / f"pyc-{name}"))
-           for name, rev in versions.items()}
-    run = tmp / "run"           # an empty folder: `python -m` puts it first on sys.path
-    run.mkdir()
-    cli = [py, "-m", "treesynth_cas.cli"]
-    for name in versions:       # each cache and bytecode built once, untimed
-        subprocess.run(cli + ["solve", "--starts", "1", "--time-limit", "5"], env=env[name],
-                       cwd=run, capture_output=True)
+    versions, env, run = two_versions(old, new, "bench-hand-ab-",
+                                      [["solve", "--starts", "1", "--time-limit", "5"]])
+    cli = CLI
     rows = []
     for seed in seeds:
         task = run / f"hand{seed}.json"
@@ -59,11 +28,11 @@ def main(old: str, new: str, seeds: list, starts: str):
                        env=env["new"], cwd=run, check=True, capture_output=True)
         for name in versions:
             out = run / f"out-{name}-{seed}.json"
-            c0, t0 = _children_cpu(), time.perf_counter()
+            c0, t0 = children_cpu(), time.perf_counter()
             p = subprocess.run(cli + ["solve", str(task), "--starts", starts, "--jobs", "2",
                                       "--seed", "1", "--time-limit", "1500", "-o", str(out)],
                                env=env[name], cwd=run, capture_output=True, text=True)
-            cpu, wall = _children_cpu() - c0, time.perf_counter() - t0
+            cpu, wall = children_cpu() - c0, time.perf_counter() - t0
             data = json.loads(out.read_text()) if out.exists() else {}
             search = data.get("search", {})
             rows.append({"version": name, "task_seed": seed, "process_cpu": round(cpu, 1),

@@ -14,7 +14,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from _common import header, write_results
+from _common import HAND, header, ints, write_results
 
 import treesynth_cas.solver as ms  # noqa: E402
 import treesynth_cas.solver.staged as staged  # noqa: E402
@@ -24,17 +24,10 @@ from treesynth_cas.solver.starts import BOX_FRACTION, initial_point, task_scale 
 from treesynth_cas.solver.worker import StartRunner  # noqa: E402
 from treesynth_cas.task import feasible_task  # noqa: E402
 
-HAND = "3R-(4R,4R,5R,5R,5R)"
-
-
-def _ints(text):
-    return [int(v) for v in text.split(",")]
-
-
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--tasks", type=_ints, default=[0, 3])
-    ap.add_argument("--starts", type=_ints, default=[0, 1])
+    ap.add_argument("--tasks", type=ints, default=[0, 3])
+    ap.add_argument("--starts", type=ints, default=[0, 1])
     ap.add_argument("--attempts", type=int, default=30)
     args = ap.parse_args()
     staged.FINAL_TRIES = args.attempts

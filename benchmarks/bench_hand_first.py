@@ -2,7 +2,7 @@
 (issue 13, goal 4).
 
 Both versions are exported from git into a temporary folder, each with its own cache and
-bytecode (as bench_hand_ab.py does); for each task seed, `treesynth task` writes a seeded
+bytecode (_common.two_versions, as bench_hand_ab.py); for each task seed, `treesynth task` writes a seeded
 random feasible hand task and each version runs
 
     treesynth solve TASK --until-distinct 1 --jobs 2 --seed 1 --time-limit LIMIT
@@ -16,34 +16,19 @@ what the user waits) and CPU seconds, whether it found a solution, the starts it
 Writes benchmarks/results/hand_first.json (and prints each run as it ends).
 """
 import json
-import os
 import statistics
 import subprocess
 import sys
-import tempfile
 import time
-from pathlib import Path
 
-from _common import header, write_results
-from bench_hand_ab import HAND, _children_cpu, _export
+from _common import CLI, HAND, children_cpu, header, two_versions, write_results
 
 
 def main(old: str, new: str, seeds: list, limit: str = "300"):
-    tmp = Path(tempfile.mkdtemp(prefix="bench-hand-first-"))
-    versions = {"old": old, "new": new}
-    py = sys.executable
-    base = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
-    env = {name: dict(base, PYTHONPATH=str(_export(rev, tmp / name)),
-                      TREESYNTH_CACHE=str(tmp / f"c-{name}"),
-                      PYTHONPYCACHEPREFIX=str(tmp / f"pyc-{name}"))
-           for name, rev in versions.items()}
-    run = tmp / "run"           # an empty folder: `python -m` puts it first on sys.path
-    run.mkdir()
-    cli = [py, "-m", "treesynth_cas.cli"]
-    for name in versions:       # each cache and bytecode built once, untimed
-        subprocess.run(cli + ["solve", "--starts", "1", "--time-limit", "5"], env=env[name],
-                       cwd=run, capture_output=True)
-        subprocess.run(cli + ["compile", HAND], env=env[name], cwd=run, capture_output=True)
+    versions, env, run = two_versions(old, new, "bench-hand-first-",
+                                      [["solve", "--starts", "1", "--time-limit", "5"],
+                                       ["compile", HAND]])
+    cli = CLI
     rows = []
     for n, seed in enumerate(seeds):
         task = run / f"hand{seed}.json"
@@ -51,11 +36,11 @@ def main(old: str, new: str, seeds: list, limit: str = "300"):
                        env=env["new"], cwd=run, check=True, capture_output=True)
         for name in (list(versions) if n % 2 == 0 else list(versions)[::-1]):
             out = run / f"out-{name}-{seed}.json"
-            c0, t0 = _children_cpu(), time.perf_counter()
+            c0, t0 = children_cpu(), time.perf_counter()
             p = subprocess.run(cli + ["solve", str(task), "--until-distinct", "1", "--jobs", "2",
                                       "--seed", "1", "--time-limit", limit, "-o", str(out)],
                                env=env[name], cwd=run, capture_output=True, text=True)
-            cpu, wall = _children_cpu() - c0, time.perf_counter() - t0
+            cpu, wall = children_cpu() - c0, time.perf_counter() - t0
             data = json.loads(out.read_text()) if out.exists() else {}
             search = data.get("search", {})
             rows.append({"version": name, "task_seed": seed, "wall": round(wall, 1),

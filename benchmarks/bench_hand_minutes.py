@@ -12,21 +12,13 @@ second it first holds a solution is the time to the first solution, start-up inc
 Writes benchmarks/results/hand_minutes.json (and prints each run as it ends).
 """
 import json
-import resource
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-from _common import header, write_results
-
-HAND = "3R-(4R,4R,5R,5R,5R)"
-
-
-def _children_cpu() -> float:
-    u = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return u.ru_utime + u.ru_stime
+from _common import CLI, HAND, children_cpu, header, write_results
 
 
 def _solutions(path: Path) -> int:
@@ -38,13 +30,13 @@ def _solutions(path: Path) -> int:
 
 def main(seeds: list, seconds: float):
     tmp = Path(tempfile.mkdtemp(prefix="bench-hand-minutes-"))
-    cli = [sys.executable, "-m", "treesynth_cas.cli"]
+    cli = CLI
     rows = []
     for seed in seeds:
         task, out = tmp / f"hand{seed}.json", tmp / f"out{seed}.json"
         subprocess.run(cli + ["task", HAND, "--seed", str(seed), "-o", str(task)],
                        cwd=tmp, check=True, capture_output=True)
-        c0, t0 = _children_cpu(), time.perf_counter()
+        c0, t0 = children_cpu(), time.perf_counter()
         p = subprocess.Popen(cli + ["solve", str(task), "--time-limit", str(seconds), "--jobs", "2",
                                     "--seed", "1", "-o", str(out)],
                              cwd=tmp, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -55,7 +47,7 @@ def main(seeds: list, seconds: float):
             if n and (not counts or n > counts[-1][1]):
                 counts.append((round(time.perf_counter() - t0, 1), n))
                 first = first or counts[-1][0]
-        wall, cpu = time.perf_counter() - t0, _children_cpu() - c0
+        wall, cpu = time.perf_counter() - t0, children_cpu() - c0
         data = json.loads(out.read_text()) if out.exists() else {}
         search = data.get("search", {})
         rows.append({"task_seed": seed, "time_limit": seconds, "wall": round(wall, 1),

@@ -21,7 +21,7 @@ import argparse
 import time
 
 import numpy as np
-from _common import header, write_results
+from _common import HAND, header, ints, write_results
 
 import treesynth_cas.solver as ms  # noqa: E402
 import treesynth_cas.solver.staged as staged  # noqa: E402
@@ -33,17 +33,10 @@ from treesynth_cas.solver.verify import verified  # noqa: E402
 from treesynth_cas.solver.worker import StartRunner  # noqa: E402
 from treesynth_cas.task import feasible_task  # noqa: E402
 
-HAND = "3R-(4R,4R,5R,5R,5R)"
-
-
-def _ints(text):
-    return [int(v) for v in text.split(",")]
-
-
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--tasks", type=_ints, default=[0, 1])
-    ap.add_argument("--starts", type=_ints, default=[0])
+    ap.add_argument("--tasks", type=ints, default=[0, 1])
+    ap.add_argument("--starts", type=ints, default=[0])
     ap.add_argument("--attempts", type=int, default=20)
     ap.add_argument("--out", default="hand_onto_c")
     args = ap.parse_args()
