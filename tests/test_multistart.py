@@ -250,6 +250,22 @@ def test_staged_roots_arrive_before_their_start_ends_and_count_once(jobs):
         assert np.allclose(a.x, b.x, atol=1e-9)
 
 
+def test_early_roots_that_come_after_their_starts_result_are_not_counted_again():
+    """The pool's queue of early roots and its results' pipe are not ordered: a start's
+    roots can come after its result, which holds them already (CI once counted 4 starts
+    of 3 and a second hit this way)."""
+    from treesynth_cas.solver.identity import Collector
+    col = Collector(None, 1.0, False)
+    root = (np.zeros(3), 1e-14, 10.0, np.array([1.0, 2.0, 3.0]))
+    col.add_early([(0, 0, root)])
+    col.add(0, [root])
+    col.add(1, [root])
+    col.add_early([(1, 0, root), (2, 0, root)])    # 1's late, 2's before its result
+    col.final()
+    assert (col.done, col.converged) == (3, 3)
+    assert [(s.hits, s.first_start) for s in col.direct] == [(3, 0)]
+
+
 def test_what_the_workers_hand_over_after_ctrl_c_keeps_the_run_interrupted(monkeypatch):
     """After Ctrl-C the run takes what the running work finished (``drain``); a checkpoint
     written then still says "running" in its file, and the run ends "interrupted" (a Dask

@@ -116,6 +116,9 @@ class Collector:
         self.done = self.converged = 0
         self.first_found_after = []
         self._early = {}            # start -> ordinals of its roots merged before its result
+        # starts whose result came: the pool's queue of early roots and its results'
+        # pipe are not ordered, so a start's early roots can come after its result
+        self._finished = set()
         self.workers = 1            # where the run's starts run now (the progress line)
 
     @property
@@ -146,6 +149,7 @@ class Collector:
         condition, canonical key) each; those it reported early (:meth:`add_early`)
         are its first ones and are not counted again."""
         self.done += 1
+        self._finished.add(index)
         early = self._early.pop(index, None)
         if early is None and not results:
             return
@@ -162,8 +166,11 @@ class Collector:
         """Roots running starts reported before their results: ``(index, ordinal,
         (x, residual, condition, key))`` each (a start run again after its worker died
         reports them again: each is merged once).  The start is not done until its
-        result comes; it counts as converged from its first root."""
+        result comes; it counts as converged from its first root.  Roots that come
+        after their start's result are in that result already: dropped."""
         for index, n, (x, res, cond, key) in items:
+            if index in self._finished:
+                continue
             early = self._early.setdefault(index, set())
             if n in early:
                 continue
