@@ -264,6 +264,14 @@ def test_early_roots_that_come_after_their_starts_result_are_not_counted_again()
     col.final()
     assert (col.done, col.converged) == (3, 3)
     assert [(s.hits, s.first_start) for s in col.direct] == [(3, 0)]
+    # what it remembers of finished starts stays as small as the starts out of order
+    col = Collector(None, 1.0, False)
+    for i in [1, 0, 3, 2] + list(range(5, 1000)):
+        col.add(i, [root] if i == 0 else [])
+    assert len(col._finished) == 995
+    col.add(4, [])
+    col.add_early([(500, 0, root), (4, 0, root)])
+    assert not col._finished and col.done == 1000 and col.direct[0].hits == 1
 
 
 def test_what_the_workers_hand_over_after_ctrl_c_keeps_the_run_interrupted(monkeypatch):

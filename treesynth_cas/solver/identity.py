@@ -117,8 +117,10 @@ class Collector:
         self.first_found_after = []
         self._early = {}            # start -> ordinals of its roots merged before its result
         # starts whose result came: the pool's queue of early roots and its results'
-        # pipe are not ordered, so a start's early roots can come after its result
-        self._finished = set()
+        # pipe are not ordered, so a start's early roots can come after its result.  Those
+        # below ``_below`` all came; the set holds the rest (the starts are drawn in order,
+        # so it stays as small as the starts running out of order)
+        self._finished, self._below = set(), 0
         self.workers = 1            # where the run's starts run now (the progress line)
 
     @property
@@ -150,6 +152,9 @@ class Collector:
         are its first ones and are not counted again."""
         self.done += 1
         self._finished.add(index)
+        while self._below in self._finished:
+            self._finished.discard(self._below)
+            self._below += 1
         early = self._early.pop(index, None)
         if early is None and not results:
             return
@@ -169,7 +174,7 @@ class Collector:
         result comes; it counts as converged from its first root.  Roots that come
         after their start's result are in that result already: dropped."""
         for index, n, (x, res, cond, key) in items:
-            if index in self._finished:
+            if index < self._below or index in self._finished:
                 continue
             early = self._early.setdefault(index, set())
             if n in early:
