@@ -11,9 +11,11 @@ on it, one after the other, the order of the two alternating from task to task: 
 process's wall seconds (start-up, loading the compiled system, the starts, writing the file:
 what the user waits) and CPU seconds, whether it found a solution, the starts it finished.
 
-    python benchmarks/bench_hand_first.py OLD_REV NEW_REV SEEDS [LIMIT]   # e.g. 84d4e5a HEAD 16,17 300
+    python benchmarks/bench_hand_first.py OLD_REV NEW_REV SEEDS [LIMIT [NAME]]   # e.g. 84d4e5a HEAD 16,17 300
 
-Writes benchmarks/results/hand_first.json (and prints each run as it ends).
+Writes benchmarks/results/NAME.json, hand_first.json by default (and prints each run as it
+ends).  The same commit twice measures one version on new tasks, each run twice: the spread
+of the machine beside that of the tasks.
 """
 import json
 import statistics
@@ -24,7 +26,7 @@ import time
 from _common import CLI, HAND, children_cpu, header, two_versions, write_results
 
 
-def main(old: str, new: str, seeds: list, limit: str = "300"):
+def main(old: str, new: str, seeds: list, limit: str = "300", name: str = "hand_first"):
     versions, env, run = two_versions(old, new, "bench-hand-first-",
                                       [["solve", "--starts", "1", "--time-limit", "5"],
                                        ["compile", HAND]])
@@ -71,8 +73,8 @@ def main(old: str, new: str, seeds: list, limit: str = "300"):
                        "median": round(statistics.median(per_task), 2) if per_task else None,
                        "min": round(min(per_task), 2) if per_task else None,
                        "max": round(max(per_task), 2) if per_task else None}})
-    write_results("hand_first", result)
+    write_results(name, result)
 
 
 if __name__ == "__main__":
-    main(sys.argv[1], sys.argv[2], [int(v) for v in sys.argv[3].split(",")], *sys.argv[4:5])
+    main(sys.argv[1], sys.argv[2], [int(v) for v in sys.argv[3].split(",")], *sys.argv[4:6])
