@@ -26,7 +26,7 @@ import time
 from _common import CLI, HAND, children_cpu, header, two_versions, write_results
 
 
-def main(old: str, new: str, seeds: list, limit: str = "300", name: str = "hand_first"):
+def main(old: str, new: str, seeds: list, limit: str = "300", results: str = "hand_first"):
     versions, env, run = two_versions(old, new, "bench-hand-first-",
                                       [["solve", "--starts", "1", "--time-limit", "5"],
                                        ["compile", HAND]])
@@ -73,7 +73,7 @@ def main(old: str, new: str, seeds: list, limit: str = "300", name: str = "hand_
                        "median": round(statistics.median(per_task), 2) if per_task else None,
                        "min": round(min(per_task), 2) if per_task else None,
                        "max": round(max(per_task), 2) if per_task else None}})
-    write_results(name, result)
+    write_results(results, result)
 
 
 if __name__ == "__main__":
