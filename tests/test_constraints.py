@@ -78,6 +78,8 @@ def test_a_bad_constraint_is_one_message_that_names_it(texts, where, says):
     ("TS", "parallel T1 S1", "universal (Hooke) joint, which has no single axis"),
     ("PRR", "through P1 0 0 0", "prismatic joint: it has a direction but no axis line"),
     ("PRR", "intersect P1 R2", "takes joints with a line (R, H, C)"),
+    ("RE", "through E2 0 0 0", "planar joint: it has a direction but no axis line"),
+    ("RE", "concurrent R1 E2", "takes joints with a line (R, H, C)"),
 ])
 def test_a_constraint_needs_joints_with_the_axis_it_speaks_of(topology, text, says):
     with pytest.raises(C.ConstraintError, match=r"\(--constraint 1\)") as err:
@@ -104,14 +106,15 @@ def test_special_numbers_are_other_kinds():
 def float_ranks(topology, constraints, K):
     """(rank of the design rows on the constrained set, the joint-value columns' share)
     of the compiled equations at K + 1 positions at a random constrained mechanism: the
-    rank of [design rows; structural rows] minus that of the structural rows, by SVD."""
+    rank of [design rows; constraint rows] minus that of the constraint rows (the
+    structural ones and a joint's own rows at each position, E's n . t = 0), by SVD."""
     s = compile(topology, K + 1, constraints=constraints)
     x, poses = feasible_task(s, seed=3)
     J = np.asarray(s.jacobian(x, s.task_vector(poses))[1].full())
     pos = np.asarray(s.layout.r_position)
     design = pos > 0
     design &= np.array([".c" not in n.split(".k")[-1] for n in s.layout.r_names])
-    structural = pos == 0
+    structural = ~design
 
     def rank(A):
         sv = np.linalg.svd(A, compute_uv=False)
@@ -131,6 +134,8 @@ def float_ranks(topology, constraints, K):
     ("RRR", ["concurrent R1 R2 R3"]),
     ("RRR", ["parallel R1 R2", "distance R1 R2 0.2"]),
     ("PRR", ["direction P1 0 0 1", "parallel R2 R3"]),
+    ("RE", ["direction E2 0 0 1"]),
+    ("RRE", ["perpendicular R1 E3", "parallel R2 E3"]),
     ("RR-(RR,R,R)", ["parallel R3 R4", "intersect R5 R6"]),
     ("R-(RR,RR)", ["concurrent R2 R4", "direction R1 0 1 0"]),
 ])
@@ -385,6 +390,30 @@ def test_a_finger_with_parallel_flexion_axes_is_solved():
         assert max(np.linalg.norm(np.cross(s["R3"], s[n])) for n in ("R4", "R5")) < 1e-12
         for n, point in (("R3", (1.0, 0, 0)), ("R4", (1.4, 0, 0.1)), ("R5", (1.7, 0, 0.25))):
             np.testing.assert_allclose(np.cross(point, s[n]), J[n]["s0"], atol=1e-12)
+
+
+def test_a_planar_pair_with_its_normal_given_is_solved():
+    """RE with the planar pair's normal along z (c = 2: m = (6 - 2) / (6 - 4) + 1 = 3):
+    every solution reaches every pose by plain 4x4 matrices (the R, then the E's two
+    slides and its rotation) and keeps the normal where it was put."""
+    s = compile("RE", constraints=["direction E2 0 0 1"])
+    assert s.m == 3 and s.square
+    _, poses = feasible_task(s, seed=2)
+    out = solve(s, poses, starts=32, seed=0, jobs=1)
+    assert out.solutions
+    P = [helpers.dq_matrix(q) for q in np.asarray(poses["E1"])]
+    for sol in out.solutions:
+        J = {j["name"]: j["screws"] for j in s.mechanism(sol.x)}
+        (r,), (pa, pb, rn) = J["R1"], J["E2"]
+        np.testing.assert_allclose(rn["s"], [0, 0, 1], atol=1e-12)
+        for k in range(1, 3):
+            M = helpers.revolute(r["s"], r["s0"], r["values"][k - 1])
+            for p in (pa, pb):
+                T = np.eye(4)
+                T[:3, 3] = p["values"][k - 1] * np.asarray(p["s"])
+                M = M @ T
+            M = M @ helpers.revolute(rn["s"], rn["s0"], rn["values"][k - 1])
+            np.testing.assert_allclose(M, P[k] @ np.linalg.inv(P[0]), atol=1e-9)
 
 
 # -- the command line and task files -------------------------------------------------------

@@ -84,6 +84,16 @@ def _place_E(c):
             Screw("R", *_line_through(n, c[5:8]))]
 
 
+def _place_E_on(n, p, c):
+    # Planar joint whose normal a design constraint sets: the slides span the plane
+    # normal to n (from the coordinates' c[2:5]), the rotation about n through c[5:8]
+    u = dq.cross(n, c[2:5])
+    v = dq.cross(n, u)
+    z = 0 * c[0]
+    return [Screw("P", u, (z, z, z)), Screw("P", v, (z, z, z)),
+            Screw("R", *_line_through(n, c[5:8]))]
+
+
 def _place_S(c):
     p = c[0:3]
     return [Screw("R", *_line_through(c[3 + 3 * i:6 + 3 * i], p)) for i in range(3)]
@@ -403,8 +413,11 @@ class JointType:
     place: Callable[[Sequence], list] = field(repr=False, compare=False)
     model: Model = field(repr=False, compare=False, default=None)
     # what a design constraint can say of it (treesynth_cas.constraints): "line" (an axis
-    # with a position: R, H, C), "direction" (P: a direction only), None (several axes)
+    # with a position: R, H, C), "direction" (a direction only: P's, E's normal), None
+    # (several axes)
     axis: str = None
+    # its placement with that axis given, where its screws do not all lie along it (E)
+    place_on_axis: Callable = field(repr=False, compare=False, default=None)
 
     @property
     def freedoms(self) -> int:
@@ -416,6 +429,8 @@ class JointType:
         through ``p`` (None for a direction alone), the rest of its placement from
         ``coords`` (the helical pitch): a placement whose axis is set by design
         constraints (:func:`treesynth_cas.constraints.axes`)."""
+        if self.place_on_axis is not None:
+            return self.place_on_axis(s, p, coords)
         z = 0 * coords[0]
         s0 = dq.cross(p, s) if p is not None else (z, z, z)
         return [Screw(kind, s, (z, z, z) if kind == "P" else s0,
@@ -434,7 +449,8 @@ JOINTS: dict = {j.letter: j for j in [
     JointType("T", "universal (Hooke)", ("R", "R"),
               "two R axes meeting at right angles", 8, _place_T, UniversalModel()),
     JointType("E", "planar", ("P", "P", "R"),
-              "two P spanning a plane and an R normal to it", 8, _place_E, PlanarModel()),
+              "two P spanning a plane and an R normal to it", 8, _place_E, PlanarModel(),
+              "direction", _place_E_on),
     JointType("S", "spherical", ("R", "R", "R"), "three R through one point", 12, _place_S,
               SphericalModel()),
 ]}
