@@ -62,6 +62,22 @@ def primitive_matrix(sc: dict, value: float) -> np.ndarray:
     return revolute(sc["s"], sc["s0"], value)
 
 
+def reaches(system, poses, sol, tol=1e-9) -> bool:
+    """Every end-effector's displacement from pose 1 by the product of its path's
+    primitive 4x4 motions (Eq. 3 written with matrices, not with this code's algebra)."""
+    joints = {j["name"]: j for j in system.mechanism(sol.x)}
+    for ee in system.topology.end_effectors:
+        P1 = dq_matrix(poses[ee.name][0])
+        for k in range(2, system.m + 1):
+            M = np.eye(4)
+            for j in ee.joints:
+                for sc in joints[j.name]["screws"]:
+                    M = M @ primitive_matrix(sc, sc["values"][k - 2])
+            if np.abs(M @ P1 - dq_matrix(poses[ee.name][k - 1])).max() > tol:
+                return False
+    return True
+
+
 def line_distance_angle(s1, m1, s2, m2):
     """Distance and angle between two lines in Plücker coordinates (unit s, moment m):
     a link's length and twist along their common normal."""

@@ -23,22 +23,6 @@ helpers = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(helpers)
 
 
-def reaches(system, poses, sol, tol=1e-9) -> bool:
-    """Every end-effector's displacement from pose 1 by the product of its path's
-    primitive 4x4 motions (Eq. 3 written with matrices, not with this code's algebra)."""
-    joints = {j["name"]: j for j in system.mechanism(sol.x)}
-    for ee in system.topology.end_effectors:
-        P1 = helpers.dq_matrix(poses[ee.name][0])
-        for k in range(2, system.m + 1):
-            M = np.eye(4)
-            for j in ee.joints:
-                for sc in joints[j.name]["screws"]:
-                    M = M @ helpers.primitive_matrix(sc, sc["values"][k - 2])
-            if np.abs(M @ P1 - helpers.dq_matrix(poses[ee.name][k - 1])).max() > tol:
-                return False
-    return True
-
-
 def everything(system, poses, seed):
     return solve(system, poses, starts=160, jobs=1, seed=seed, combine=False)
 
@@ -103,7 +87,7 @@ def test_table5_is_a_product_and_the_rest_follows_from_four(table5):
     for sol in new:
         assert sol.hits == 0 and sol.combined and sol.residual <= 1e-10
         assert sol.jacobian_condition < 1e12
-        assert reaches(s, poses, sol)
+        assert helpers.reaches(s, poses, sol)
         assert _in(full.solutions, s, sol) and not _in(seeds, s, sol)
 
 
@@ -124,7 +108,7 @@ def test_two_separate_dyads_give_four_from_two(seed):
     new = comb.closure([a, b], [canonical(s, a.x), canonical(s, b.x)])
     assert len(new) == 2
     for sol in new:
-        assert reaches(s, poses, sol) and _in(full.solutions, s, sol)
+        assert helpers.reaches(s, poses, sol) and _in(full.solutions, s, sol)
         assert {src.first_start for _, src in sol.combined} == {0, 1}
 
 
@@ -138,7 +122,7 @@ def test_what_only_looks_alike_is_refused(table5):
     new = comb.closure(few, [canonical(s, x.x) for x in few])
     assert len(comb._checked) > len(new)      # tried and refused
     for sol in new:
-        assert reaches(s, poses, sol) and _in(full.solutions, s, sol)
+        assert helpers.reaches(s, poses, sol) and _in(full.solutions, s, sol)
 
 
 def test_a_run_with_combinations_is_the_same_on_one_process_and_two():
@@ -156,7 +140,7 @@ def test_a_run_with_combinations_is_the_same_on_one_process_and_two():
     assert len(without) < len(one)
     assert all(_in(one.solutions, s, x) for x in without.solutions)
     for sol in one.solutions:
-        assert reaches(s, t.poses, sol)
+        assert helpers.reaches(s, t.poses, sol)
 
 
 def test_the_cli_says_what_a_combination_is_made_of(tmp_path, capsys):

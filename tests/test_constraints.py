@@ -401,19 +401,10 @@ def test_a_planar_pair_with_its_normal_given_is_solved():
     _, poses = feasible_task(s, seed=2)
     out = solve(s, poses, starts=32, seed=0, jobs=1)
     assert out.solutions
-    P = [helpers.dq_matrix(q) for q in np.asarray(poses["E1"])]
     for sol in out.solutions:
-        J = {j["name"]: j["screws"] for j in s.mechanism(sol.x)}
-        (r,), (pa, pb, rn) = J["R1"], J["E2"]
-        np.testing.assert_allclose(rn["s"], [0, 0, 1], atol=1e-12)
-        for k in range(1, 3):
-            M = helpers.revolute(r["s"], r["s0"], r["values"][k - 1])
-            for p in (pa, pb):
-                T = np.eye(4)
-                T[:3, 3] = p["values"][k - 1] * np.asarray(p["s"])
-                M = M @ T
-            M = M @ helpers.revolute(rn["s"], rn["s0"], rn["values"][k - 1])
-            np.testing.assert_allclose(M, P[k] @ np.linalg.inv(P[0]), atol=1e-9)
+        normal = {j["name"]: j["screws"] for j in s.mechanism(sol.x)}["E2"][2]["s"]
+        np.testing.assert_allclose(normal, [0, 0, 1], atol=1e-12)
+        assert helpers.reaches(s, poses, sol)
 
 
 # -- the command line and task files -------------------------------------------------------

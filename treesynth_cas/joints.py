@@ -74,24 +74,23 @@ def _place_T(c):
     return [Screw("R", *_line_through(s1, p)), Screw("R", *_line_through(s2, p))]
 
 
+def _planar(u, v, n, point):
+    # Planar joint: slides along u and v, then a rotation about n through point
+    z = 0 * point[0]
+    return [Screw("P", u, (z, z, z)), Screw("P", v, (z, z, z)),
+            Screw("R", *_line_through(n, point))]
+
+
 def _place_E(c):
-    # Planar joint: two slides spanning a plane, then a rotation normal to it.
     u = dq.stereographic(c[0], c[1])
     v = dq.cross(u, c[2:5])
-    n = dq.cross(u, v)
-    z = 0 * c[0]
-    return [Screw("P", u, (z, z, z)), Screw("P", v, (z, z, z)),
-            Screw("R", *_line_through(n, c[5:8]))]
+    return _planar(u, v, dq.cross(u, v), c[5:8])
 
 
 def _place_E_on(n, p, c):
-    # Planar joint whose normal a design constraint sets: the slides span the plane
-    # normal to n (from the coordinates' c[2:5]), the rotation about n through c[5:8]
+    # its normal set by a design constraint: the slides span the plane normal to n
     u = dq.cross(n, c[2:5])
-    v = dq.cross(n, u)
-    z = 0 * c[0]
-    return [Screw("P", u, (z, z, z)), Screw("P", v, (z, z, z)),
-            Screw("R", *_line_through(n, c[5:8]))]
+    return _planar(u, dq.cross(n, u), n, c[5:8])
 
 
 def _place_S(c):
