@@ -178,8 +178,8 @@ def test_orientation_first_converges_more_often_than_plain_lm():
 
 def test_sparse_levenberg_marquardt_takes_the_dense_steps(monkeypatch):
     """Above DENSE_LIMIT the LM step solves the augmented sparse system instead of the
-    normal equations: the same step (J^T J + lam D) dx = -J^T r, and it converges from
-    the starts the dense loop converges from (whose geodesic acceleration it lacks)."""
+    normal equations: the same step (J^T J + lam D) dx = -J^T r, and it converges to the
+    root the dense loop converges to from near it."""
     from treesynth_cas.solver import problem as problem_module
     from treesynth_cas.solver.lm import _dense_steps, _sparse_steps, levenberg_marquardt
     from treesynth_cas.solver.starts import BOX_FRACTION, task_scale
@@ -202,12 +202,14 @@ def test_sparse_levenberg_marquardt_takes_the_dense_steps(monkeypatch):
         (dd, pd), (ds, ps) = step_d(lam), step_s(lam)
         assert np.allclose(dd, ds, rtol=1e-7, atol=1e-10 * np.abs(dd).max())
         assert pd == pytest.approx(ps, rel=1e-7)
-    for i in range(6):
-        x0 = initial_point(s, 0, i, scale)
-        _, rd = levenberg_marquardt(dense, x0)
-        _, rs = levenberg_marquardt(sparse, x0)
-        if np.abs(rd).max() < 1e-9:
-            assert np.abs(rs).max() < 1e-9
+    # from near a root both converge to it (from far away they need not take the same
+    # path: only the dense loop bends its steps by geodesic acceleration)
+    root = next(x for x, r in (levenberg_marquardt(dense, initial_point(s, 0, i, scale))
+                               for i in range(20)) if np.abs(r).max() < 1e-9)
+    near = root + 1e-3 * np.random.default_rng(0).normal(size=len(root))
+    for problem in (dense, sparse):
+        x, r = levenberg_marquardt(problem, near)
+        assert np.abs(r).max() < 1e-9 and np.abs(x - root).max() < 1e-6
 
 
 def test_the_time_limit_holds_while_starts_are_still_running():

@@ -61,11 +61,13 @@ def test_the_c_loop_stops_when_the_cost_no_longer_falls():
     poses = {ee: [random_unit_dq(rng, 1.0) for _ in range(8)] for ee in s.layout.end_effectors}
     task = s.task_vector(poses)
     solver = Problem(s, task)
-    status, x, info = solver.clm(task, initial_point(s, 0, 0, 1.0), 5000, 1e-9)
-    assert status == 2 and 50 <= info[0] < 5000     # the stall rule (50 steps), not the budget
-    r, J = solver.native.rj(x)
-    assert np.abs(r).max() > 1e-3
-    assert np.abs(J.T @ r).max() <= 1e-6 * np.abs(J).max() * np.abs(r).sum()
+    for start in range(3):
+        status, x, info = solver.clm(task, initial_point(s, 0, start, 1.0), 5000, 1e-9)
+        # stalled (50 steps without progress, or the damping ran away), not the budget
+        assert status == 2 and info[0] < 5000
+        r, J = solver.native.rj(x)
+        assert np.abs(r).max() > 1e-3
+        assert np.abs(J.T @ r).max() <= 1e-6 * np.abs(J).max() * np.abs(r).sum()
 
 
 @needs_cc

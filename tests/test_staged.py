@@ -117,20 +117,26 @@ def test_the_last_stage_sweep_brackets_solutions_of_table_5():
     task = s.task_vector(t.poses)
     st = Stages(s, task)
     rng = np.random.default_rng(0)
-    y, _ = st.fit(initial_point(s, 0, 0, 0.25 * task_scale(t.poses)), 2, rng)
-    x = st.track(y, 2)
-    solved = 0
-    for omit in st.rotation_rows()[:3]:
-        assert omit in st.active(s.m)[0] and omit not in st.active(s.m, omit)[0]
-        y, _ = st.fit(x, s.m, rng)
-        z = st.track(y, s.m, omit=omit)
-        if z is None:
+    solved = tracked = 0
+    for start in range(6):          # a start's curves need not all reach a root: a few
+        if solved:
+            break
+        y, _ = st.fit(initial_point(s, 0, start, 0.25 * task_scale(t.poses)), 2, rng)
+        x = st.track(y, 2)
+        if x is None:
             continue
-        r = np.asarray(s.residual(z, task)).ravel()
-        assert np.abs(np.delete(r, omit)).max() < 1e-9 and abs(r[omit]) > 1e-8
-        for direction in (1, -1):
-            brackets, (smallest, _) = st.sweep(z, omit, direction)
-            assert smallest <= abs(r[omit])
-            solved += sum(np.abs(st.newton(w)[1]).max() < 1e-12 for w in brackets)
-    assert solved >= 1
+        for omit in st.rotation_rows()[:3]:
+            assert omit in st.active(s.m)[0] and omit not in st.active(s.m, omit)[0]
+            y, _ = st.fit(x, s.m, rng)
+            z = st.track(y, s.m, omit=omit)
+            if z is None:
+                continue
+            tracked += 1
+            r = np.asarray(s.residual(z, task)).ravel()
+            assert np.abs(np.delete(r, omit)).max() < 1e-9 and abs(r[omit]) > 1e-8
+            for direction in (1, -1):
+                brackets, (smallest, _) = st.sweep(z, omit, direction)
+                assert smallest <= abs(r[omit])
+                solved += sum(np.abs(st.newton(w)[1]).max() < 1e-12 for w in brackets)
+    assert tracked and solved >= 1
 

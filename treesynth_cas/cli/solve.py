@@ -87,8 +87,9 @@ def _fallback_write(asked, data) -> Path | None:
 
 
 class _Checkpoint:
-    """Writes what a run knows whenever it finds a new solution: a process killed
-    outright (SIGKILL, power) leaves the file as of its last find."""
+    """Writes what a run knows when it finds a new solution (at most every
+    ``multistart.CHECKPOINT_SECONDS``, the first that long after the start): a process
+    killed outright (SIGKILL, power) leaves the file as of a second before it died."""
 
     def __init__(self, path):
         self.path, self.failed = path, False

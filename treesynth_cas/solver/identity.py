@@ -18,26 +18,31 @@ from ..joints import JOINTS
 from .solutions import Solution
 
 
-def _sign_fixed(v: np.ndarray) -> np.ndarray:
-    i = int(np.argmax(np.abs(v)))
-    return v if v[i] >= 0 else -v
-
-
 def joint_keys(system, x) -> dict:
     """Per joint, the part of the canonical key that describes it (its sign-fixed lines,
-    its other unknowns, its sign-fixed motion at every position)."""
+    its other unknowns, its sign-fixed motion at every position).  The motions of all
+    positions are one call of the joint's ``motion`` on arrays of its values (the
+    catalogue's algebra takes them as it takes numbers)."""
+    L = system.layout
+    x = np.asarray(x, dtype=float).ravel()
+    n = system.m - 1
     out = {}
-    for name, (u, values) in system.joints_of(x).items():
-        model = JOINTS[system.layout.block(name).type].model
+    for b in L.blocks:
+        model = JOINTS[b.type].model
+        u = {name: x[start:start + size] for name, start, size in b.structural}
         parts, on_a_line = [], set()
         for key, partner, _ in model.lines:
             sign = 1.0 if u[key][int(np.argmax(np.abs(u[key])))] >= 0 else -1.0
             parts += [sign * u[key]] + ([sign * u[partner]] if partner else [])
             on_a_line |= {key, partner}
         parts += [np.asarray(v, dtype=float) for k, v in u.items() if k not in on_a_line]
-        for vals in values:
-            parts.append(_sign_fixed(np.array(model.motion(u, vals, np.cos, np.sin), dtype=float)))
-        out[name] = np.concatenate([np.ravel(p) for p in parts])
+        if n:
+            q = [x[L.value_track(b.joint, i)] for i in range(b.per_position)]
+            M = np.array([np.broadcast_to(np.asarray(c, dtype=float), (n,))
+                          for c in model.motion(u, q, np.cos, np.sin)]).T
+            big = M[np.arange(n), np.argmax(np.abs(M), axis=1)]
+            parts.append(M * np.where(big < 0, -1.0, 1.0)[:, None])
+        out[b.joint] = np.concatenate([np.ravel(p) for p in parts])
     return out
 
 
@@ -80,13 +85,11 @@ def normal_form(system, x) -> np.ndarray:
             if partner:
                 p0, n0 = where[partner]
                 x[p0:p0 + n0] *= -1
-            for k in range(2, system.m + 1):
-                for i in flips:
-                    x[L.q_index(b.joint, k, i)] *= -1
-        for k in range(2, system.m + 1):
-            for i in model.angles:
-                j = L.q_index(b.joint, k, i)
-                x[j] = math.remainder(x[j], 2 * math.pi)
+            for i in flips:
+                x[L.value_track(b.joint, i)] *= -1
+        for i in model.angles:
+            at = L.value_track(b.joint, i)
+            x[at] = [math.remainder(v, 2 * math.pi) for v in x[at]]
     return x
 
 

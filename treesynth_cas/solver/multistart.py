@@ -16,8 +16,6 @@ import os
 import time
 import warnings
 
-import numpy as np
-
 from .. import interrupt
 from ..files import TreesynthWarning
 from . import executors
@@ -72,8 +70,10 @@ def _runner(executor, system, graph, task, method, seed, scale, starts, jobs, de
                          max_chunk=chunk)
 
 
-# a new distinct solution is written out (``checkpoint``) at most this often, so that a
-# process killed outright loses at most this much of what it found
+# a new distinct solution is written out (``checkpoint``) at most this often, the first
+# time this long after the run began, so that a process killed outright loses at most
+# this much of what it found; a run that ends sooner writes only its result (Table 5's
+# first checkpoint, 7 ms with its fsync, had been a tenth of the solver's time)
 CHECKPOINT_SECONDS = 1.0
 
 
@@ -130,7 +130,7 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
     col = Collector(system, scale, approximate, combiner)
     t0, c0 = time.perf_counter(), time.process_time()
     deadline = None if time_limit is None else time.monotonic() + time_limit
-    state = {"stopped": "starts", "signal": None, "notes": [], "written": 0, "at": -np.inf}
+    state = {"stopped": "starts", "signal": None, "notes": [], "written": 0, "at": t0}
     pool_cpu = []
 
     def result(final=False):
