@@ -77,11 +77,12 @@ class Layout:
         b = self.block(joint)
         return self.n_structural + (k - 2) * self.n_q + b.q_offset + i
 
-    def value_track(self, joint: str, i: int = 0) -> range:
-        """Indices in x of value ``i`` of ``joint`` at k = 2..m: :meth:`q_index` for
-        every position at once (the canonical keys read every value of every start)."""
+    def value_track(self, joint: str, i: int = 0) -> slice:
+        """Where in x value ``i`` of ``joint`` sits at k = 2..m: :meth:`q_index` for
+        every position at once, as a slice (the canonical keys read every value of every
+        start)."""
         start = self.q_index(joint, 2, i)
-        return range(start, start + (self.m - 1) * self.n_q, self.n_q)
+        return slice(start, start + (self.m - 1) * self.n_q, self.n_q)
 
     def value_indices(self, joint: str) -> list:
         """Indices in x of ``joint``'s values at every position, k = 2..m."""

@@ -80,13 +80,18 @@ def bodies(topology) -> list:
 
 def _motion_products(path_motions: list) -> np.ndarray:
     """The product of the joints' motions (each an (m - 1) x 8 array, one row a
-    position), sign-fixed row by row: the body's displacement at every position."""
-    D = tuple(path_motions[0].T)
-    for M in path_motions[1:]:
-        D = dq.dqmul(D, tuple(M.T))
-    D = np.array(D).T
-    rows = np.arange(len(D))
-    return D * np.where(D[rows, np.argmax(np.abs(D), axis=1)] < 0, -1.0, 1.0)[:, None]
+    position), sign-fixed row by row: the body's displacement at every position.  On
+    plain floats, position by position: through the algebra a product on arrays of the
+    positions costs 20 times more at Table 5's two positions (a third of combining)."""
+    tracks = [M.tolist() for M in path_motions]
+    out = []
+    for k in range(len(tracks[0])):
+        D = tracks[0][k]
+        for T in tracks[1:]:
+            D = dq.dqmul(D, T[k])
+        big = max(range(8), key=lambda i: abs(D[i]))
+        out.append([-c for c in D] if D[big] < 0 else list(D))
+    return np.array(out)
 
 
 @dataclass
@@ -96,6 +101,14 @@ class _Item:
     solution: object
     joints: dict
     motions: list
+
+    def part(self, slot: tuple) -> np.ndarray:
+        """The keys of the joints of ``slot``, end to end (kept: every later solution
+        compares its parts with this one's)."""
+        cache = self.__dict__.setdefault("_parts", {})
+        if slot not in cache:
+            cache[slot] = np.concatenate([self.joints[j] for j in slot]) if slot else np.zeros(0)
+        return cache[slot]
 
 
 class Combiner:
@@ -263,7 +276,7 @@ def _combinations(body: Body, group: list, order: list, tol: float):
     for slot in slots:
         distinct = []
         for it in group:
-            part = np.concatenate([it.joints[j] for j in slot]) if slot else np.zeros(0)
+            part = it.part(slot)
             if not any(np.max(np.abs(part - p), initial=0.0) <= tol for _, p in distinct):
                 distinct.append((it, part))
         choices.append([(slot, it) for it, _ in distinct])

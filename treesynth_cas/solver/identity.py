@@ -18,31 +18,36 @@ from ..joints import JOINTS
 from .solutions import Solution
 
 
+def _sign(v) -> float:
+    """-1 if the component of ``v`` largest in size (the first such) is negative, else 1."""
+    return -1.0 if v[max(range(len(v)), key=lambda i: abs(v[i]))] < 0 else 1.0
+
+
 def joint_keys(system, x) -> dict:
     """Per joint, the part of the canonical key that describes it (its sign-fixed lines,
-    its other unknowns, its sign-fixed motion at every position).  The motions of all
-    positions are one call of the joint's ``motion`` on arrays of its values (the
-    catalogue's algebra takes them as it takes numbers)."""
+    its other unknowns, its sign-fixed motion at every position).  Worked out on plain
+    floats: through the catalogue's algebra numpy scalars cost several times more per
+    operation (a Table 5 key 0.34 ms that way; the starts and every combination take one)."""
     L = system.layout
-    x = np.asarray(x, dtype=float).ravel()
-    n = system.m - 1
+    xs = np.asarray(x, dtype=float).ravel().tolist()
     out = {}
     for b in L.blocks:
         model = JOINTS[b.type].model
-        u = {name: x[start:start + size] for name, start, size in b.structural}
+        u = {name: xs[start:start + size] for name, start, size in b.structural}
         parts, on_a_line = [], set()
         for key, partner, _ in model.lines:
-            sign = 1.0 if u[key][int(np.argmax(np.abs(u[key])))] >= 0 else -1.0
-            parts += [sign * u[key]] + ([sign * u[partner]] if partner else [])
+            sign = _sign(u[key])
+            parts += [sign * c for c in u[key]] + ([sign * c for c in u[partner]] if partner else [])
             on_a_line |= {key, partner}
-        parts += [np.asarray(v, dtype=float) for k, v in u.items() if k not in on_a_line]
-        if n:
-            q = [x[L.value_track(b.joint, i)] for i in range(b.per_position)]
-            M = np.array([np.broadcast_to(np.asarray(c, dtype=float), (n,))
-                          for c in model.motion(u, q, np.cos, np.sin)]).T
-            big = M[np.arange(n), np.argmax(np.abs(M), axis=1)]
-            parts.append(M * np.where(big < 0, -1.0, 1.0)[:, None])
-        out[b.joint] = np.concatenate([np.ravel(p) for p in parts])
+        for k, v in u.items():
+            if k not in on_a_line:
+                parts += v
+        tracks = [xs[L.value_track(b.joint, i)] for i in range(b.per_position)]
+        for q in (zip(*tracks) if tracks else [()] * (system.m - 1)):
+            motion = [float(c) for c in model.motion(u, q, math.cos, math.sin)]
+            sign = _sign(motion)
+            parts += [sign * c for c in motion]
+        out[b.joint] = np.array(parts)
     return out
 
 
@@ -54,8 +59,9 @@ def canonical(system, x) -> np.ndarray:
 def normal_form(system, x) -> np.ndarray:
     """The same mechanism written with each line's largest direction component
     positive (``(s, s0, theta) -> (-s, -s0, -theta)``) and revolute angles in
-    (-pi, pi] (not the helical angle: it drives the slide)."""
-    x = np.array(x, dtype=float)
+    (-pi, pi] (not the helical angle: it drives the slide).  On a list of floats, as
+    :func:`joint_keys`."""
+    xs = np.asarray(x, dtype=float).ravel().tolist()
     L = system.layout
     # lines written s_B = s_A by a parallel constraint turn over with their group's first
     head = {j: g[0] for g in L.sign_groups for j in g}
@@ -65,32 +71,33 @@ def normal_form(system, x) -> np.ndarray:
         blk = L.block(joint)
         key = JOINTS[blk.type].model.lines[0][0]
         start, size = next((st, sz) for name, st, sz in blk.structural if name == key)
-        return x[start:start + size]
-    turn = {g[0]: first_direction(g[0])[int(np.argmax(np.abs(first_direction(g[0]))))] < 0
-            for g in L.sign_groups}
+        return xs[start:start + size]
+    turn = {g[0]: _sign(first_direction(g[0])) < 0 for g in L.sign_groups}
+
+    def flip(where):
+        xs[where] = [-v for v in xs[where]]
     for b in L.blocks:
         model = JOINTS[b.type].model
         where = {name: (start, size) for name, start, size in b.structural}
         for key, partner, flips in model.lines:
             start, size = where[key]
-            s = x[start:start + size]
             if b.joint in pinned:
                 continue        # s = v: turning it over would break its constraint row
             if b.joint in head:
                 if not turn[head[b.joint]]:
                     continue
-            elif s[int(np.argmax(np.abs(s)))] >= 0:
+            elif _sign(xs[start:start + size]) > 0:
                 continue
-            x[start:start + size] *= -1
+            flip(slice(start, start + size))
             if partner:
                 p0, n0 = where[partner]
-                x[p0:p0 + n0] *= -1
+                flip(slice(p0, p0 + n0))
             for i in flips:
-                x[L.value_track(b.joint, i)] *= -1
+                flip(L.value_track(b.joint, i))
         for i in model.angles:
             at = L.value_track(b.joint, i)
-            x[at] = [math.remainder(v, 2 * math.pi) for v in x[at]]
-    return x
+            xs[at] = [math.remainder(v, 2 * math.pi) for v in xs[at]]
+    return np.array(xs)
 
 
 def merge_tolerance(scale: float) -> float:
