@@ -91,74 +91,102 @@ class ArrowheadSolver:
         self.n = len(cols)
         return self
 
-    def _eliminate(self, A, B, b):
-        """Each position's rows without its values: (W, c, Cn, dn, V) with dq_k = V_k (c_k -
-        W_k dh) and |dq_k| = |c_k - W_k dh|, Cn dh = dn the conditions its left null space
-        puts on the structure.  By a QR factorisation of every B_k where all have full
-        column rank (1.5 ms for the hand's 25 blocks against 5.6 ms for their SVDs,
-        measured 2026-12-17), by their SVDs, which drop singular values below RANK_TOL,
-        where one nearly has not (V None: the QR's coordinates are dq's own)."""
+    def _eliminate(self, A, B):
+        """Each position's rows without its values, as operators on the right-hand side:
+        (W, Rinv, Qt, Cn, V, nq) such that with Qt b = [u; w] (u its first nq) and c =
+        Rinv u, dq_k = V_k (c_k - W_k dh), |dq_k| = |c_k - W_k dh|, and Cn dh = w are the
+        conditions its left null space puts on the structure.  By a QR factorisation of
+        every B_k where all have full column rank (1.5 ms for the hand's 25 blocks against
+        5.6 ms for their SVDs, measured 2026-12-17), by their SVDs, which drop singular
+        values below RANK_TOL, where one nearly has not (V None: the QR's coordinates are
+        dq's own; with the SVD, Rinv is the inverse singular values, a diagonal)."""
         K, nr, nq = B.shape
         if nr >= nq:
             Qb, Rb = np.linalg.qr(B, mode="complete")               # Qb: K x nr x nr
             diag = np.abs(np.diagonal(Rb, axis1=1, axis2=2))        # K x nq
             if np.all(diag.min(axis=1) > QR_TOL * np.maximum(diag.max(axis=1), 1e-300)):
                 Qt = Qb.transpose(0, 2, 1)
-                QA, Qb_ = Qt @ A, (Qt @ b[:, :, None])[:, :, 0]
+                QA = Qt @ A
                 Rinv = np.linalg.inv(Rb[:, :nq])
-                W, c = Rinv @ QA[:, :nq], (Rinv @ Qb_[:, :nq, None])[:, :, 0]
-                return (W, c, QA[:, nq:].reshape(-1, A.shape[2]), Qb_[:, nq:].ravel(), None)
+                return (Rinv @ QA[:, :nq], Rinv, Qt, QA[:, nq:].reshape(-1, A.shape[2]),
+                        None, nq, None)
         U, S, Vt = np.linalg.svd(B, full_matrices=True)            # U: K x nr x nr
         p = S.shape[1]
         ok = S > RANK_TOL * np.maximum(S[:, :1], 1e-300)
         inv = np.where(ok, 1.0 / np.where(ok, S, 1.0), 0.0)        # K x p
         Ut = U.transpose(0, 2, 1)
         UA = Ut @ A                                                  # U^T A: K x nr x nh
-        Ub = (Ut @ b[:, :, None])[:, :, 0]                           # U^T b: K x nr
         null = np.concatenate([~ok, np.ones((K, nr - p), dtype=bool)], axis=1)
-        return (inv[:, :, None] * UA[:, :p], inv * Ub[:, :p], UA[null], Ub[null],
-                Vt[:, :p].transpose(0, 2, 1))
+        return (inv[:, :, None] * UA[:, :p], inv, Ut, UA[null],
+                Vt[:, :p].transpose(0, 2, 1), p, null)
 
-    def __call__(self, J, r) -> np.ndarray:
+    def factor(self, J) -> "ArrowheadFactor":
+        """Everything of the step that depends on J alone (the blocks' and the
+        constraints' factorisations): the factor then takes right-hand sides at a few
+        hundred microseconds each on the hand, where a whole step costs 6-7 ms, which a
+        corrector that keeps J for several steps (the chord method) spends once."""
         nz = np.asarray(J.nonzeros() if hasattr(J, "nonzeros") else J, dtype=float)
-        r = np.asarray(r, dtype=float).ravel()
         n0, K, nr, nq, nh = self.shape
         C0, A, B = np.zeros(n0 * nh), np.zeros(K * nr * nh), np.zeros(K * nr * nq)
         for buf, s, d in zip((C0, A, B), self.src, self.dest):
             buf[d] = nz[s]
         C0, A, B = C0.reshape(n0, nh), A.reshape(K, nr, nh), B.reshape(K, nr, nq)
-        b0 = -r[self.r0]
-        b = np.zeros(K * nr)
-        b[self.b_dest] = -r[self.b_src]
-        b = b.reshape(K, nr)
-        parts = [(idx, self._eliminate(A[idx, :n], B[idx, :n], b[idx, :n]))
-                 for n, idx in self.groups]
-        C = np.concatenate([C0] + [e[2] for _, e in parts])
-        d = np.concatenate([b0] + [e[3] for _, e in parts])
+        parts = [(n, idx, self._eliminate(A[idx, :n], B[idx, :n])) for n, idx in self.groups]
+        C = np.concatenate([C0] + [e[3] for _, _, e in parts])
         # the constraints by the null-space method (never W^T W: that would square the
         # conditioning W has where a position's block is nearly singular)
-        Wf = np.concatenate([e[0].reshape(-1, nh) for _, e in parts])
-        cf = np.concatenate([e[1].ravel() for _, e in parts])
+        Wf = np.concatenate([e[0].reshape(-1, nh) for _, _, e in parts])
         nc = len(C)
         if nc > nh:
             raise np.linalg.LinAlgError("more structural conditions than unknowns")
         Qc, Rc = np.linalg.qr(C.T, mode="complete")             # C^T = [Y Z] [Rc; 0]
         Y, Z = Qc[:, :nc], Qc[:, nc:]
-        y0 = np.linalg.solve(Rc[:nc].T, d)                      # C Y y0 = d
-        dh = Y @ y0
+        F = ArrowheadFactor()
+        F.solver, F.parts, F.Wf, F.Y, F.Z = self, parts, Wf, Y, Z
+        F.RcT = Rc[:nc].T
+        F.M = None
         if nh > nc:                 # min |z|^2 + |W (Y y0 + Z z) - c|^2 over z
-            WZ = Wf @ Z
-            M = np.vstack([np.eye(nh - nc), WZ])
-            z = np.linalg.lstsq(M, np.concatenate([np.zeros(nh - nc), cf - Wf @ dh]),
-                                rcond=None)[0]
-            dh = dh + Z @ z
+            F.M = np.linalg.qr(np.vstack([np.eye(nh - nc), Wf @ Z]))    # full column rank
+        return F
+
+    def __call__(self, J, r) -> np.ndarray:
+        return self.factor(J).solve(r)
+
+
+class ArrowheadFactor:
+    """:meth:`ArrowheadSolver.factor` of one J: ``solve(r)``, the minimum-norm solution
+    of ``J[rows, cols] dx = -r[rows]``."""
+
+    def solve(self, r) -> np.ndarray:
+        S = self.solver
+        r = np.asarray(r, dtype=float).ravel()
+        n0, K, nr, nq, nh = S.shape
+        b = np.zeros(K * nr)
+        b[S.b_dest] = -r[S.b_src]
+        b = b.reshape(K, nr)
+        cs, dns = [], [-r[S.r0]]
+        for n, idx, (W, Rinv, Qt, _, V, p, null) in self.parts:
+            Qb = (Qt @ b[idx, :n, None])[:, :, 0]
+            if V is None:
+                cs.append((Rinv @ Qb[:, :p, None])[:, :, 0])
+                dns.append(Qb[:, p:].ravel())
+            else:
+                cs.append(Rinv * Qb[:, :p])
+                dns.append(Qb[null])
+        d = np.concatenate(dns)
+        cf = np.concatenate([c.ravel() for c in cs])
+        dh = self.Y @ np.linalg.solve(self.RcT, d)              # C Y y0 = d
+        if self.M is not None:
+            Qm, Rm = self.M
+            rhs = np.concatenate([np.zeros(Rm.shape[0]), cf - self.Wf @ dh])
+            dh = dh + self.Z @ np.linalg.solve(Rm, Qm.T @ rhs)
         dq = np.zeros((K, nq))
-        for idx, (W, c, _, _, V) in parts:
+        for (n, idx, (W, _, _, _, V, _, _)), c in zip(self.parts, cs):
             dk = c - (W @ dh[:, None])[:, :, 0]
             dq[idx] = dk if V is None else (V @ dk[:, :, None])[:, :, 0]    # V1 (c - W dh)
-        dx = np.zeros(self.n)
-        dx[self.H] = dh
-        for k, q in enumerate(self.Q):
+        dx = np.zeros(S.n)
+        dx[S.H] = dh
+        for k, q in enumerate(S.Q):
             dx[q] = dq[k]
         return dx
 
@@ -176,13 +204,32 @@ class MinNormStep:
         self._kkt = None
 
     def __call__(self, J, r) -> np.ndarray:
+        return self.factor(J)(r)
+
+    def factor(self, J):
+        """``r -> dx`` for this J: along the arrowhead, its factorisations made once
+        (:meth:`ArrowheadSolver.factor`), a step that fails there (not finite, or a
+        singular factorisation) taken on MUMPS's KKT system instead, as every step is where
+        the rows do not split."""
+        arrow = None
         if self.arrow is not None:
             try:
-                d = self.arrow(J, r)
-                if np.all(np.isfinite(d)):
-                    return d
+                arrow = self.arrow.factor(J)
             except np.linalg.LinAlgError:
                 pass
+
+        def step(r):
+            if arrow is not None:
+                try:
+                    d = arrow.solve(r)
+                    if np.all(np.isfinite(d)):
+                        return d
+                except np.linalg.LinAlgError:
+                    pass
+            return self._on_kkt(J, r)
+        return step
+
+    def _on_kkt(self, J, r) -> np.ndarray:
         if self._kkt is None:
             self._kkt = min_norm_solver(self.sparsity, self.rows, self.cols)
         if not hasattr(J, "nonzeros"):

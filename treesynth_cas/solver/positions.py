@@ -74,6 +74,12 @@ class Positions:
         B[dest] = nz[where]
         return r[rows], B.reshape(len(rows), len(cols))
 
+    def residual_at(self, x, task) -> np.ndarray:
+        """The residual of every row at ``task`` (which stays the task of later calls)."""
+        if self.native is None:
+            return np.asarray(self.system.residual(x, task)).ravel()
+        return self.native.r(x, task)
+
     def residual(self, x) -> np.ndarray:
         """The residual of every row at the task."""
         if self.native is None:

@@ -66,6 +66,13 @@ SWEEP_STEP = 0.2       # largest step along it (unknowns are angles and O(1) lin
 FINAL_TRIES = 30
 FINAL_ITERATIONS = 200  # accepted steps per attempt (the hand's roots, where traced: 130-140)
 WALK_LENGTH = 6.0      # how far each further attempt first moves along the solution set
+# the corrector's chord steps (one Jacobian factored per point, then steps on it): at most
+# this many, each shrinking max |r| at least this much.  On one hand start's stages (task
+# seed 40, the same start) Newton's corrector (5 steps, 0.3) made 885 corrections with 94
+# failures, this one 883 with 109, in 5.5 chord steps where Newton took 3 (prototype,
+# 2026-12-17; benchmarks/bench_hand_first.py measures the whole)
+CHORD_STEPS = 10
+CHORD_CONTRACTION = 0.6
 
 
 class Stages(Positions):
@@ -151,56 +158,67 @@ class Stages(Positions):
 
         def correct(xp, t):
             task = self._task_at(k, start, t)
-            last, it = np.inf, 0
-            for it in range(5):
-                r, J = self.jacobian(xp, task, solve.nonzeros)
-                e = float(np.max(np.abs(r[rows])))
-                if e < 1e-10:
-                    return xp, it
-                if not np.isfinite(e) or (it > 0 and e > 0.3 * last):
-                    break
-                last = e
-                try:
-                    d = solve(J, r)
-                except RuntimeError:
-                    break
-                xp = xp.copy()
-                xp[cols] += d
-            return None, it
+            r, J = self.jacobian(xp, task, solve.nonzeros)
+            return self._chord(xp, r, solve.factor(J), rows, cols, task)
 
         x, t = follow(x, correct, step=0.05, max_step=0.25, min_step=1e-7, grow=1.6, fast=2,
                       max_steps=max_steps)
         return x if t >= 1.0 else None
 
+    def _chord(self, x, r, step, rows, cols, task):
+        """The corrector of the paths and walks: (root, iterations) from ``x`` (residual
+        ``r``) by chord steps, each the minimum-norm step of one Jacobian (``step``, its
+        factorisation) -- each new residual costs 0.07 ms on the hand, a step of a factored
+        Jacobian 0.6 ms, a new factorisation 5.7 ms and its Jacobian 0.7 ms, so Newton's
+        three or four factorisations per point were most of a start's stages; or (None,
+        iterations) where a step fails to shrink max |r| by CHORD_CONTRACTION.  The
+        iterations are counted in Newton's: two chord steps as one (the step control of
+        :func:`~.tracking.follow` grows the step after at most two)."""
+        last, it = np.inf, 0
+        for it in range(CHORD_STEPS):
+            e = float(np.max(np.abs(r[rows])))
+            if e < 1e-10:
+                return x, (it + 1) // 2
+            if not np.isfinite(e) or (it > 0 and e > CHORD_CONTRACTION * last):
+                break
+            last = e
+            try:
+                d = step(r)
+            except RuntimeError:
+                break
+            x = x.copy()
+            x[cols] += d
+            r = self.residual_at(x, task)
+        return None, it
+
     def walk(self, x, k: int, rng, length: float = WALK_LENGTH, step: float = 0.1):
         """A root of positions 1..k about ``length`` away from ``x`` along their solution
         set, in a random direction kept straight: each step is the previous direction
-        projected onto the tangent space (``v - A^+ A v``), then the minimum-norm corrector."""
+        projected onto the tangent space (``v - A^+ A v``), then the corrector by chord
+        steps of the Jacobian at ``x`` (factored once for both)."""
         rows, cols, solve = self.solver(k)
         v = rng.normal(size=len(cols))
         v /= np.linalg.norm(v)
         walked, h = 0.0, step
         Jx = self.jacobian(x, self.task, solve.nonzeros)[1]
+        at_x = solve.factor(Jx)
         while walked < length and h > 1e-4:
             interrupt.check()
             full = np.zeros(len(x))
             full[cols] = v
             Av = np.zeros(self.sparsity.size1())
             Av[rows] = self.times(Jx, full)[rows]
-            t = v + np.asarray(solve(Jx, Av)).ravel()
+            t = v + np.asarray(at_x(Av)).ravel()
             if not np.linalg.norm(t) > 1e-12:
                 break
             t /= np.linalg.norm(t)
             y = x.copy()
             y[cols] += h * t
-            for _ in range(6):
-                r, J = self.jacobian(y, self.task, solve.nonzeros)
-                if not np.all(np.isfinite(r[rows])) or np.max(np.abs(r[rows])) < 1e-10:
-                    break
-                y[cols] += np.asarray(solve(J, r)).ravel()
-            if np.all(np.isfinite(r[rows])) and np.max(np.abs(r[rows])) < 1e-10:
-                # J was evaluated at y: the tangent of the next step needs no new one
-                x, Jx, v, walked, h = y, J, t, walked + h, min(step, 1.5 * h)
+            y, _ = self._chord(y, self.residual_at(y, self.task), at_x, rows, cols, self.task)
+            if y is not None:
+                x, v, walked, h = y, t, walked + h, min(step, 1.5 * h)
+                Jx = self.jacobian(x, self.task, solve.nonzeros)[1]
+                at_x = solve.factor(Jx)
             else:
                 h *= 0.5
         return x
