@@ -121,3 +121,23 @@ def test_a_row_left_out_of_the_last_position_is_still_split():
     dx, ref = solve(J, r), _min_norm(A, -r[rows])
     assert np.abs(A @ dx + r[rows]).max() <= 1e-9 * max(1.0, np.abs(r).max())
     assert np.abs(dx - ref).max() <= 1e-15 * np.linalg.cond(A) * 100 * np.abs(ref).max()
+
+
+def test_a_factored_jacobian_gives_the_minimum_norm_step_of_every_right_hand_side():
+    """The chord corrector keeps one factorisation for several residuals: each solve is
+    the minimum-norm solution for its own right-hand side, as a fresh step is."""
+    from treesynth_cas.solver.arrowhead import MinNormStep
+    s = compile("3R-(4R,5R)", 9)
+    r, J, rows, cols = _stage(s, 6)
+    L = s.layout
+    A = np.asarray(J.full())[np.ix_(rows, cols)]
+    tol = 1e-15 * np.linalg.cond(A) * 100
+    for make in (ArrowheadSolver.make, MinNormStep):
+        solve = make(J.sparsity(), rows, cols, L.x_position, L.r_position)
+        factor = solve.factor(np.array(J.nonzeros()))
+        step = factor.solve if hasattr(factor, "solve") else factor
+        for rhs in (r, np.random.default_rng(1).normal(size=len(r))):
+            ref = _min_norm(A, -rhs[rows])
+            dx = step(rhs)
+            assert np.abs(dx - ref).max() <= tol * np.abs(ref).max()
+            assert np.abs(dx - solve(J, rhs)).max() <= 1e-12 * np.abs(ref).max()

@@ -246,7 +246,7 @@ def _imported(argv, env, modules) -> list:
 def test_solve_with_a_warm_cache_imports_neither_sympy_nor_networkx(tmp_path):
     """Goal 1 of issue 13 as a fact, not a timing: the Table 5 run from the cache
     derives no counts, builds no graph and parses no topology (the text is remembered:
-    no Lark)."""
+    no Lark), and its starts draw without numpy.random (12 ms to import)."""
     import os
     import sys
     env = dict(os.environ, TREESYNTH_CACHE=str(tmp_path))
@@ -254,8 +254,8 @@ def test_solve_with_a_warm_cache_imports_neither_sympy_nor_networkx(tmp_path):
     assert subprocess.run(run, env=env, capture_output=True, timeout=300).returncode == 0
     assert _imported(["solve", "--starts", "4", "--jobs", "1"], env,
                      ("sympy", "networkx", "lark", "treesynth_cas.counts",
-                      "treesynth_cas.equations", "concurrent.futures.process")) == \
-        ["treesynth_cas.equations"]
+                      "treesynth_cas.equations", "concurrent.futures.process",
+                      "numpy.random")) == ["treesynth_cas.equations"]
 
 
 def test_task_at_the_topologys_own_m_loads_the_cached_system(tmp_path):

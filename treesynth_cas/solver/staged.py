@@ -10,8 +10,9 @@ already reaches positions 1..k-1:
    (a least-squares problem over those values alone: 26 unknowns for the hand);
 2. position k's poses move from where the fitted mechanism puts them to the
    target's, along the normalised blend of the two unit dual quaternions;
-3. the root is tracked with a secant predictor and minimum-norm Gauss-Newton
-   corrector on the compiled Jacobian restricted to positions 1..k: the step along
+3. the root is tracked with a secant predictor and a minimum-norm corrector on the
+   compiled Jacobian restricted to positions 1..k, by chord steps (that Jacobian
+   factored once per path point, then steps with new residuals only): the step along
    its arrowhead (:mod:`.arrowhead`), or MUMPS on the KKT system
    (:func:`~treesynth_cas.solver.sparse.min_norm_solver`) where the rows do not split.
 
