@@ -93,9 +93,10 @@ class ArrowheadSolver:
 
     def _eliminate(self, A, B):
         """Each position's rows without its values, as operators on the right-hand side:
-        (W, Rinv, Qt, Cn, V, nq) such that with Qt b = [u; w] (u its first nq) and c =
-        Rinv u, dq_k = V_k (c_k - W_k dh), |dq_k| = |c_k - W_k dh|, and Cn dh = w are the
-        conditions its left null space puts on the structure.  By a QR factorisation of
+        (W, Rinv, Qt, Cn, V, p, null) such that with Qt b = [u; w] (u its first p, w its
+        rows ``null`` -- the rest, for the QR) and c = Rinv u, dq_k = V_k (c_k - W_k dh),
+        |dq_k| = |c_k - W_k dh|, and Cn dh = w are the conditions its left null space puts
+        on the structure.  By a QR factorisation of
         every B_k where all have full column rank (1.5 ms for the hand's 25 blocks against
         5.6 ms for their SVDs, measured 2026-12-17), by their SVDs, which drop singular
         values below RANK_TOL, where one nearly has not (V None: the QR's coordinates are

@@ -71,7 +71,8 @@ WALK_LENGTH = 6.0      # how far each further attempt first moves along the solu
 # this many, each shrinking max |r| at least this much.  On one hand start's stages (task
 # seed 40, the same start) Newton's corrector (5 steps, 0.3) made 885 corrections with 94
 # failures, this one 883 with 109, in 5.5 chord steps where Newton took 3 (prototype,
-# 2026-12-17; benchmarks/bench_hand_first.py measures the whole)
+# 2026-12-17).  As a user waits for the first hand solution on 10 new tasks (bench_hand_first
+# .py, docs/hand.md): a median of 18.0 s against 21.7 s with Newton's corrector
 CHORD_STEPS = 10
 CHORD_CONTRACTION = 0.6
 
