@@ -91,15 +91,23 @@ def draw(rows, path: Path):
                 y = [p[1] for p in low if p[0] == r["unknowns"]][0]
                 ax.annotate(f"{r['topology']}\nm = {r['m']}", (r["unknowns"], y), fontsize=7,
                             textcoords="offset points", xytext=(-78, -6))
-    for r in rows:
+    large = 0
+    for r in sorted(rows, key=lambda r: r["unknowns"]):
         y = r["cpu_seconds_per_verified_root"]["median"]
         if y is None:
             continue
-        # the large trees sit close together on the right: their names to the left
-        left = r["unknowns"] > 400
-        ax.annotate(f"{r['topology']}, m = {r['m']}", (r["unknowns"], y), fontsize=7,
-                    textcoords="offset points", xytext=(-8, 0) if left else (4, -10),
-                    ha="right" if left else "left", va="center" if left else "top")
+        name = f"{r['topology']}, m = {r['m']}"
+        if r["unknowns"] > 400:
+            # the large trees sit close together at the top right: their names stacked in
+            # the empty lower right, each with a line to its point
+            ax.annotate(name, (r["unknowns"], y), fontsize=7, xycoords="data",
+                        textcoords="axes fraction", xytext=(0.97, 0.28 + 0.07 * large),
+                        ha="right", va="center",
+                        arrowprops=dict(arrowstyle="-", lw=0.5, color="0.5", relpos=(1, 0.5)))
+            large += 1
+        else:
+            ax.annotate(name, (r["unknowns"], y), fontsize=7, textcoords="offset points",
+                        xytext=(4, -10), ha="left", va="top")
     ax.set_xlabel("unknowns (x)")
     ax.set_ylabel("CPU seconds")
     ax.set_title("Cost of a solution against the size of the tree", fontsize=10)
