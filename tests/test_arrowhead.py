@@ -134,8 +134,7 @@ def test_a_factored_jacobian_gives_the_minimum_norm_step_of_every_right_hand_sid
     tol = 1e-15 * np.linalg.cond(A) * 100
     for make in (ArrowheadSolver.make, MinNormStep):
         solve = make(J.sparsity(), rows, cols, L.x_position, L.r_position)
-        factor = solve.factor(np.array(J.nonzeros()))
-        step = factor.solve if hasattr(factor, "solve") else factor
+        step = solve.factor(np.array(J.nonzeros()))
         for rhs in (r, np.random.default_rng(1).normal(size=len(r))):
             ref = _min_norm(A, -rhs[rows])
             dx = step(rhs)

@@ -142,23 +142,23 @@ class ArrowheadSolver:
             raise np.linalg.LinAlgError("more structural conditions than unknowns")
         Qc, Rc = np.linalg.qr(C.T, mode="complete")             # C^T = [Y Z] [Rc; 0]
         Y, Z = Qc[:, :nc], Qc[:, nc:]
-        F = ArrowheadFactor()
-        F.solver, F.parts, F.Wf, F.Y, F.Z = self, parts, Wf, Y, Z
-        F.RcT = Rc[:nc].T
-        F.M = None
-        if nh > nc:                 # min |z|^2 + |W (Y y0 + Z z) - c|^2 over z
-            F.M = np.linalg.qr(np.vstack([np.eye(nh - nc), Wf @ Z]))    # full column rank
-        return F
+        # min |z|^2 + |W (Y y0 + Z z) - c|^2 over z: [I; W Z] has full column rank
+        M = np.linalg.qr(np.vstack([np.eye(nh - nc), Wf @ Z])) if nh > nc else None
+        return ArrowheadFactor(self, parts, Wf, Y, Z, Rc[:nc].T, M)
 
     def __call__(self, J, r) -> np.ndarray:
-        return self.factor(J).solve(r)
+        return self.factor(J)(r)
 
 
 class ArrowheadFactor:
-    """:meth:`ArrowheadSolver.factor` of one J: ``solve(r)``, the minimum-norm solution
+    """:meth:`ArrowheadSolver.factor` of one J: ``r -> dx``, the minimum-norm solution
     of ``J[rows, cols] dx = -r[rows]``."""
 
-    def solve(self, r) -> np.ndarray:
+    def __init__(self, solver, parts, Wf, Y, Z, RcT, M):
+        self.solver, self.parts, self.Wf, self.Y, self.Z, self.RcT, self.M = \
+            solver, parts, Wf, Y, Z, RcT, M
+
+    def __call__(self, r) -> np.ndarray:
         S = self.solver
         r = np.asarray(r, dtype=float).ravel()
         n0, K, nr, nq, nh = S.shape
@@ -222,7 +222,7 @@ class MinNormStep:
         def step(r):
             if arrow is not None:
                 try:
-                    d = arrow.solve(r)
+                    d = arrow(r)
                     if np.all(np.isfinite(d)):
                         return d
                 except np.linalg.LinAlgError:

@@ -22,12 +22,12 @@ across a branch, or a motion that only looked alike, fails there.
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from .. import dualquat as dq
-from .identity import canonical, joint_keys, merge_tolerance, normal_form
+from .identity import canonical, joint_keys, largest_sign, merge_tolerance, normal_form
 from .solutions import Solution
 from .verify import verified
 
@@ -89,8 +89,8 @@ def _motion_products(path_motions: list) -> np.ndarray:
         D = tracks[0][k]
         for T in tracks[1:]:
             D = dq.dqmul(D, T[k])
-        big = max(range(8), key=lambda i: abs(D[i]))
-        out.append([-c for c in D] if D[big] < 0 else list(D))
+        sign = largest_sign(D)
+        out.append([sign * c for c in D])
     return np.array(out)
 
 
@@ -101,14 +101,15 @@ class _Item:
     solution: object
     joints: dict
     motions: list
+    parts: dict = field(default_factory=dict)      # slot -> its joints' keys, end to end
 
     def part(self, slot: tuple) -> np.ndarray:
         """The keys of the joints of ``slot``, end to end (kept: every later solution
         compares its parts with this one's)."""
-        cache = self.__dict__.setdefault("_parts", {})
-        if slot not in cache:
-            cache[slot] = np.concatenate([self.joints[j] for j in slot]) if slot else np.zeros(0)
-        return cache[slot]
+        if slot not in self.parts:
+            self.parts[slot] = (np.concatenate([self.joints[j] for j in slot]) if slot
+                                else np.zeros(0))
+        return self.parts[slot]
 
 
 class Combiner:

@@ -18,7 +18,7 @@ from ..joints import JOINTS
 from .solutions import Solution
 
 
-def _sign(v) -> float:
+def largest_sign(v) -> float:
     """-1 if the component of ``v`` largest in size (the first such) is negative, else 1."""
     return -1.0 if v[max(range(len(v)), key=lambda i: abs(v[i]))] < 0 else 1.0
 
@@ -36,7 +36,7 @@ def joint_keys(system, x) -> dict:
         u = {name: xs[start:start + size] for name, start, size in b.structural}
         parts, on_a_line = [], set()
         for key, partner, _ in model.lines:
-            sign = _sign(u[key])
+            sign = largest_sign(u[key])
             parts += [sign * c for c in u[key]] + ([sign * c for c in u[partner]] if partner else [])
             on_a_line |= {key, partner}
         for k, v in u.items():
@@ -45,7 +45,7 @@ def joint_keys(system, x) -> dict:
         tracks = [xs[L.value_track(b.joint, i)] for i in range(b.per_position)]
         for q in (zip(*tracks) if tracks else [()] * (system.m - 1)):
             motion = [float(c) for c in model.motion(u, q, math.cos, math.sin)]
-            sign = _sign(motion)
+            sign = largest_sign(motion)
             parts += [sign * c for c in motion]
         out[b.joint] = np.array(parts)
     return out
@@ -72,7 +72,7 @@ def normal_form(system, x) -> np.ndarray:
         key = JOINTS[blk.type].model.lines[0][0]
         start, size = next((st, sz) for name, st, sz in blk.structural if name == key)
         return xs[start:start + size]
-    turn = {g[0]: _sign(first_direction(g[0])) < 0 for g in L.sign_groups}
+    turn = {g[0]: largest_sign(first_direction(g[0])) < 0 for g in L.sign_groups}
 
     def flip(where):
         xs[where] = [-v for v in xs[where]]
@@ -86,7 +86,7 @@ def normal_form(system, x) -> np.ndarray:
             if b.joint in head:
                 if not turn[head[b.joint]]:
                     continue
-            elif _sign(xs[start:start + size]) > 0:
+            elif largest_sign(xs[start:start + size]) > 0:
                 continue
             flip(slice(start, start + size))
             if partner:

@@ -82,7 +82,5 @@ class Positions:
 
     def residual(self, x) -> np.ndarray:
         """The residual of every row at the task."""
-        if self.native is None:
-            return np.asarray(self.system.residual(x, self.task)).ravel()
-        return self.native.r(x, self.task)
+        return self.residual_at(x, self.task)
 
