@@ -9,7 +9,9 @@ which varies by 2x over a day here, is the same for all three):
   and run from there with its own cache;
 * now: the same command with this checkout;
 * uncombined: this checkout with ``--no-combine`` (no solutions made of others' parts,
-  solver/combine.py): what the combinations give, apart from everything else.
+  solver/combine.py): what the combinations give, apart from everything else;
+* unpartnered: this checkout with ``--no-partners`` (no part of a root solved again with
+  the rest held, solver/partners.py): what the parts' other roots give.
 
 Both tools run with a warm cache (one untimed run each first), as a user's second
 run does, and with their bytecode compiled (each into its own PYTHONPYCACHEPREFIX,
@@ -90,11 +92,12 @@ def main(seeds=range(1, 21)):
         if not Path(where.stdout.strip()).resolve().is_relative_to(root.resolve()):
             raise SystemExit(f"{name}: imported {where.stdout.strip()}, not the code in {root}")
         subprocess.run(solve(0), env=env, cwd=cwd, check=True, capture_output=True)
-    rows = {"floor": [], "before": [], "now": [], "uncombined": []}
+    rows = {"floor": [], "before": [], "now": [], "uncombined": [], "unpartnered": []}
     for seed in seeds:
         rows["floor"].append((*timed([py, "-c", "import casadi, numpy"], envs["now"], cwd), None, None))
         for name, env, extra in (("before", envs["before"], ()), ("now", envs["now"], ()),
-                                 ("uncombined", envs["now"], ("--no-combine",))):
+                                 ("uncombined", envs["now"], ("--no-combine",)),
+                                 ("unpartnered", envs["now"], ("--no-partners",))):
             cpu, wall = timed(solve(seed, *extra), env, cwd)
             data = json.loads(out.read_text())
             rows[name].append((cpu, wall, data["search"]["cpu_seconds"], len(data["solutions"]),
@@ -111,7 +114,8 @@ def main(seeds=range(1, 21)):
             summary[name]["found_all_8_every_time"] = all(v[3] == 8 for v in r)
             summary[name]["starts"] = stats([v[4] for v in r])
     med = {k: summary[k]["process_cpu_seconds"]["median"] for k in rows}
-    solver = {k: summary[k]["solver_cpu_seconds"]["median"] for k in ("before", "now", "uncombined")}
+    solver = {k: summary[k]["solver_cpu_seconds"]["median"]
+              for k in ("before", "now", "uncombined", "unpartnered")}
     result["summary"] = summary
     result["ratios"] = {
         "process_now_over_floor": round(med["now"] / med["floor"], 2),
@@ -122,6 +126,10 @@ def main(seeds=range(1, 21)):
                                                                                 rows["now"])]),
         "solver_uncombined_over_now": round(solver["uncombined"] / solver["now"], 2),
         "process_uncombined_over_now": round(med["uncombined"] / med["now"], 2),
+        "solver_unpartnered_over_now": round(solver["unpartnered"] / solver["now"], 2),
+        "solver_unpartnered_over_now_per_seed": stats([u[2] / n[2] for u, n in zip(
+            rows["unpartnered"], rows["now"])]),
+        "process_unpartnered_over_now": round(med["unpartnered"] / med["now"], 2),
     }
     result["goals"] = {"process_over_floor_at_most": 1.5, "solver_before_over_now_at_least": 5.0}
     result["per_run"] = {k: [[round(x, 3) if isinstance(x, float) else x for x in v] for v in r]

@@ -239,9 +239,11 @@ def test_staged_roots_arrive_before_their_start_ends_and_count_once(jobs):
     t = builtin_task()
     system = compile(t.topology)
     seen = []
+    # a root known while its own start runs (another start may have ended first: with
+    # two workers one without roots can finish before the other's first root arrives)
     out = solve(system, t.poses, starts=3, jobs=jobs, seed=2, method="staged",
-                progress=lambda col: seen.append((col.done, len(col.found))))
-    assert any(done == 0 and found >= 1 for done, found in seen)
+                progress=lambda col: seen.append((len(col._early), len(col.found))))
+    assert any(running >= 1 and found >= 1 for running, found in seen)
     with ThreadPoolExecutor(1) as ex:
         ref = solve(system, t.poses, starts=3, seed=2, method="staged", executor=ex)
     assert len(ref) >= 1 and out.starts == ref.starts == 3
@@ -286,7 +288,7 @@ def test_what_the_workers_hand_over_after_ctrl_c_keeps_the_run_interrupted(monke
     t = builtin_task()
     s, _ = multistart.prepare(compile(t.topology), "oriented")
     runner = StartRunner(s, s.task_vector(t.poses), "oriented", 0,
-                         BOX_FRACTION * task_scale(t.poses))
+                         BOX_FRACTION * task_scale(t.poses), partners=False)   # a root a start
     first = next(r for r in (runner(i) for i in range(20)) if r[1])
     second = next(r for r in (runner(i) for i in range(first[0] + 1, 40))
                   if r[1] and not same_mechanism(r[1][0][3], first[1][0][3], 10.0))

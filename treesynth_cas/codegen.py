@@ -250,7 +250,12 @@ def generate(system, directory, cflags=DEFAULT_CFLAGS, cc: str = None, force: bo
             "symbol": f"{name}_lm",
             "signature": "int NAME_lm(const double *task, double *x, long long max_iter, "
                          "double tol, double gtol, const double *weights_or_NULL, double info[4], "
-                         "double *state_or_NULL)"}},
+                         "double *state_or_NULL)"},
+            "lm_part": {
+            "symbol": f"{name}_lm_part",
+            "signature": "int NAME_lm_part(const double *task, double *x, const double *free, "
+                         "long long max_iter, double tol, double gtol, const double "
+                         "*weights_or_NULL, double info[4], double *state_or_NULL)"}},
         "x_names": L.x_names,
         "task_names": L.task_names,
         "r_names": L.r_names,

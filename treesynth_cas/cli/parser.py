@@ -113,6 +113,11 @@ def build_parser() -> argparse.ArgumentParser:
                     help="do not combine solutions that move a body alike (by default the "
                          "branches below such a body are exchanged between them, and each "
                          "mechanism so made is verified like a start's)")
+    so.add_argument("--no-partners", dest="partners", action="store_false",
+                    help="do not solve a root's parts again with the rest held (by default, "
+                         "for oriented and lm, each part of two or more joints is re-solved "
+                         "from a few random draws of its joints, and its other roots are "
+                         "the start's solutions too)")
     so.add_argument("--sort", choices=["compact", "travel", "singularity", "clearance"],
                     default="compact", help="order of the solutions (default compact: the "
                     "smallest max |s0| first); another order also writes --criteria")

@@ -101,7 +101,7 @@ def cmd_rank(args) -> int:
     data["solutions"] = [data["solutions"][i] for i in ranked]
     now = {old + 1: new for new, old in enumerate(ranked, start=1)}
     for sol in data["solutions"]:           # a combination names its sources by number
-        for part in sol.get("combined") or []:
+        for part in (sol.get("combined") or []) + [sol.get("partner")]:
             if isinstance(part, dict) and part.get("solution") in now:
                 part["solution"] = now[part["solution"]]
     data.setdefault("search", {})["sort"] = args.by

@@ -35,6 +35,9 @@ def _describe_solutions(out) -> str:
         if out.sources(sol):
             how = "made of " + " and ".join(
                 f"solution {i}'s {' '.join(names)}" for names, i in out.sources(sol))
+        elif out.partner_of(sol):
+            names, i = out.partner_of(sol)
+            how = f"solution {i} with its {' '.join(names)} solved again (the rest held)"
         lines += ["", f"solution {n}: {how}; largest residual "
                       f"{sol.residual:.1e}; Jacobian condition {cond}"]
         head = "".join(f"{'d' + str(k):>9}" for k in range(2, s.m + 1))
@@ -172,7 +175,7 @@ def _solve_and_write(args, system, task, client=None):
     progress = _Progress(args.starts, sys.stderr) if sys.stderr.isatty() else None
     out = solve(system, task, starts=args.starts, time_limit=args.time_limit,
                 until_distinct=args.until_distinct, jobs=args.jobs, seed=args.seed,
-                method=args.method, progress=progress, combine=args.combine,
+                method=args.method, progress=progress, combine=args.combine, partners=args.partners,
                 checkpoint=_Checkpoint(args.output) if args.output else None, executor=client)
     if progress:
         progress.close()

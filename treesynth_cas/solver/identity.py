@@ -23,15 +23,16 @@ def largest_sign(v) -> float:
     return -1.0 if v[max(range(len(v)), key=lambda i: abs(v[i]))] < 0 else 1.0
 
 
-def joint_keys(system, x) -> dict:
-    """Per joint, the part of the canonical key that describes it (its sign-fixed lines,
-    its other unknowns, its sign-fixed motion at every position).  Worked out on plain
+def joint_keys(system, x, joints=None) -> dict:
+    """Per joint (of ``joints``, default all), the part of the canonical key that
+    describes it (its sign-fixed lines, its other unknowns, its sign-fixed motion at every
+    position); the same for x and its :func:`normal_form`.  Worked out on plain
     floats: through the catalogue's algebra numpy scalars cost several times more per
     operation (a Table 5 key 0.34 ms that way; the starts and every combination take one)."""
     L = system.layout
     xs = np.asarray(x, dtype=float).ravel().tolist()
     out = {}
-    for b in L.blocks:
+    for b in L.blocks if joints is None else [L.block(j) for j in joints]:
         model = JOINTS[b.type].model
         u = {name: xs[start:start + size] for name, start, size in b.structural}
         parts, on_a_line = [], set()
@@ -158,8 +159,10 @@ class Collector:
 
     def add(self, index, results):
         """The solutions of start ``index`` (none if it failed): (x, residual,
-        condition, canonical key) each; those it reported early (:meth:`add_early`)
-        are its first ones and are not counted again."""
+        condition, canonical key) each, and for another root of a part of one of them
+        (:mod:`.partners`) a fifth item, (the part's joints, that root's key); those
+        it reported early (:meth:`add_early`) are its first ones and are not counted
+        again."""
         self.done += 1
         self._finished.add(index)
         while self._below in self._finished:
@@ -170,20 +173,23 @@ class Collector:
             return
         if early is None:
             self.converged += 1
-        for n, (x, res, cond, key) in enumerate(results):
+        for n, item in enumerate(results):
             if early is None or n not in early:
-                self._merge(index, x, res, cond, key)
+                self._merge(index, *item)
+        self._combine()
+
+    def _combine(self):
         if self._live is not None:      # the running closure: each new one against all
             self._live.run(self.done)
             self._combined = [s for s in self._live.new if id(s) not in self._reached]
 
     def add_early(self, items):
         """Roots running starts reported before their results: ``(index, ordinal,
-        (x, residual, condition, key))`` each (a start run again after its worker died
-        reports them again: each is merged once).  The start is not done until its
+        (x, residual, condition, key[, part]))`` each (a start run again after its worker
+        died reports them again: each is merged once).  The start is not done until its
         result comes; it counts as converged from its first root.  Roots that come
         after their start's result are in that result already: dropped."""
-        for index, n, (x, res, cond, key) in items:
+        for index, n, item in items:
             if index < self._below or index in self._finished:
                 continue
             early = self._early.setdefault(index, set())
@@ -192,17 +198,35 @@ class Collector:
             if not early:
                 self.converged += 1
             early.add(n)
-            self._merge(index, x, res, cond, key)
+            self._merge(index, *item)
+        self._combine()
 
-    def _merge(self, index, x, res, cond, key):
+    def _partner(self, part):
+        """(joint names, the Solution of the root whose part gave it), or None."""
+        if part is None:
+            return None
+        names, root_key = part
+        src = next((sol for sol, k in zip(self.direct, self.keys)
+                    if same_mechanism(k, root_key, self.scale)), None)
+        return (tuple(names), src) if src is not None else None
+
+    def _merge(self, index, x, res, cond, key, part=None):
         for n, (sol, k) in enumerate(zip(self.direct, self.keys)):
             if same_mechanism(k, key, self.scale):
-                sol.hits += 1
-                if index < sol.first_start:     # keep the description of the earliest start
+                if part is None:
+                    sol.hits += 1
+                elif sol.hits or index >= sol.first_start:
+                    return                  # a part solved again: no start's arrival
+                # the description of the earliest start that reached it, else of the
+                # earliest whose part gave it: the same whatever order results came in
+                if index < sol.first_start or (part is None and sol.hits == 1):
                     sol.x, sol.residual, sol.jacobian_condition, sol.first_start = x, res, cond, index
+                    sol.partner = self._partner(part)
                     self.keys[n] = key
                 return
-        self.direct.append(Solution(x, res, cond, 1, index, self.approximate))
+        sol = Solution(x, res, cond, 0 if part is not None else 1, index, self.approximate)
+        sol.partner = self._partner(part)
+        self.direct.append(sol)
         self.keys.append(key)
         self.first_found_after.append(self.done)
         if self._live is not None:

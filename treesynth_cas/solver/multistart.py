@@ -42,11 +42,11 @@ class _Enough(Exception):
 
 
 def _runner(executor, system, graph, task, method, seed, scale, starts, jobs, deadline,
-            event, chunk, early=None):
+            event, chunk, early=None, partners=True):
     """The executor of a run's starts (see :mod:`.executors`); its ``name`` is recorded."""
     indices = range(starts)
     if executor is None:
-        init = (system, task, method, seed, scale, graph)
+        init = (system, task, method, seed, scale, graph, partners)
         if jobs == 1:
             return executors.Serial(run_forked, indices, init_forked, init, on_early=early)
         return executors.ProcessPool(run_forked, indices, jobs, deadline, init_forked, init,
@@ -57,7 +57,7 @@ def _runner(executor, system, graph, task, method, seed, scale, starts, jobs, de
         raise ValueError("method ipopt runs only in this process or its process pool: it "
                          "needs the CasADi graph, which does not travel to other workers")
     payload = portable(system)
-    spec = RunSpec.make(payload["key"], task, method, seed, scale)
+    spec = RunSpec.make(payload["key"], task, method, seed, scale, partners)
     if type(executor).__module__.startswith("distributed"):
         from .executors.cluster import DaskRunner
         return DaskRunner(executor, payload, spec, indices, deadline, event, max_chunk=chunk)
@@ -80,7 +80,7 @@ CHECKPOINT_SECONDS = 1.0
 def solve(system, poses, starts: int = 256, time_limit: float = None,
           until_distinct: int = None, jobs: int = None, seed: int = 0, method: str = "auto",
           chunk: int = None, progress=None, checkpoint=None, executor=None,
-          combine: bool = True) -> Solutions:
+          combine: bool = True, partners: bool = True) -> Solutions:
     """Multistart solution of ``system`` for a task (a :class:`~treesynth_cas.task.Task`
     or poses per end-effector).
 
@@ -108,6 +108,8 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
     ``combine``: solutions that move a body alike also give the mechanisms made of the
     parts of both (:mod:`.combine`), each verified like a start's root and reported
     with ``hits`` 0; a function of what the starts found, so the same wherever they ran.
+    ``partners``: after each root, its parts solved again with the rest held
+    (:mod:`.partners`), their other roots reported by the same start.
     """
     poses = getattr(poses, "poses", poses)
     method = default_method(system) if method == "auto" else method
@@ -171,7 +173,7 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
             raise _Enough
 
     runner = _runner(executor, system, graph, task, method, seed, scale, starts, jobs,
-                     deadline, event, chunk, early)
+                     deadline, event, chunk, early, partners)
     col.workers = runner.workers
 
     with interrupt.watching(deadline):

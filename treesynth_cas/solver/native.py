@@ -109,7 +109,8 @@ STALL_STEPS, STALL_DROP = 50, 1e-6
 class CompiledLM:
     """``NAME_lm`` of the generated library (``c/lm.c``), called through ctypes; a long
     solve as calls of a few iterations each (the same iterates as one call), with
-    :func:`treesynth_cas.interrupt.check` between them."""
+    :func:`treesynth_cas.interrupt.check` between them.  With ``free`` (a mask of the
+    unknowns), ``NAME_lm_part``: the same loop on those unknowns alone, the others held."""
 
     def __init__(self, library: str, name: str):
         self._lib = ctypes.CDLL(library)
@@ -117,21 +118,31 @@ class CompiledLM:
         self.fn.argtypes = [_DBL, _DBL, ctypes.c_longlong, ctypes.c_double, ctypes.c_double,
                             _DBL, _DBL, _DBL]
         self.fn.restype = ctypes.c_int
+        self.part = getattr(self._lib, f"{name}_lm_part")
+        self.part.argtypes = [_DBL, _DBL, _DBL, ctypes.c_longlong, ctypes.c_double,
+                              ctypes.c_double, _DBL, _DBL, _DBL]
+        self.part.restype = ctypes.c_int
 
     def __call__(self, task: np.ndarray, x0: np.ndarray, max_iter: int, tol: float,
-                 weights: np.ndarray = None, gtol: float = 0.0):
+                 weights: np.ndarray = None, gtol: float = 0.0, free: np.ndarray = None):
         from .. import interrupt
         x = np.ascontiguousarray(x0, dtype=float).copy()
         info = np.zeros(4)
-        state = np.zeros(2 + len(x) + STALL_STEPS)
+        n = len(x) if free is None else int(np.count_nonzero(free))
+        state = np.zeros(2 + n + STALL_STEPS)
         w = None if weights is None else np.ascontiguousarray(weights, dtype=float)
-        per_call = max(1, CALL_WORK // len(x) ** 2)
+        mask = None if free is None else np.ascontiguousarray(free, dtype=float)
+        per_call = max(1, CALL_WORK // max(n, 1) ** 2)
         evaluations = np.zeros(2)          # residuals and Jacobians over all calls
         while True:
             todo = min(per_call, max_iter - int(state[1]))
-            status = self.fn(task.ctypes.data_as(_DBL), x.ctypes.data_as(_DBL), todo, tol, gtol,
-                             None if w is None else w.ctypes.data_as(_DBL),
-                             info.ctypes.data_as(_DBL), state.ctypes.data_as(_DBL))
+            common = (todo, tol, gtol, None if w is None else w.ctypes.data_as(_DBL),
+                      info.ctypes.data_as(_DBL), state.ctypes.data_as(_DBL))
+            if mask is None:
+                status = self.fn(task.ctypes.data_as(_DBL), x.ctypes.data_as(_DBL), *common)
+            else:
+                status = self.part(task.ctypes.data_as(_DBL), x.ctypes.data_as(_DBL),
+                                   mask.ctypes.data_as(_DBL), *common)
             evaluations += info[2:]
             if status != 1 or int(state[1]) >= max_iter:
                 info[2:] = evaluations

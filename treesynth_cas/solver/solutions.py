@@ -29,6 +29,9 @@ class Solution:
     # from) for each run of joints; None for a start's own root
     combined: list = None
     made_at: int = 0                  # starts done when a combination was first made
+    # another root of a part of a start's root (:mod:`.partners`): (the part's joint
+    # names, that root's Solution); it counts no hit until a start reaches it itself
+    partner: tuple = None
 
     def offset(self, system) -> float:
         return largest_offset(system, self.x)
@@ -65,6 +68,15 @@ class Solutions:
         number = {id(s): n for n, s in enumerate(self.solutions, start=1)}
         return [(names, number[id(src)]) for names, src in sol.combined]
 
+    def partner_of(self, sol):
+        """(joint names, number of the solution whose part they solve again) for a
+        part's other root that no start reached itself, else None."""
+        if sol.partner is None or sol.hits:
+            return None
+        number = {id(s): n for n, s in enumerate(self.solutions, start=1)}
+        names, src = sol.partner
+        return (names, number[id(src)]) if id(src) in number else None
+
     def to_dict(self) -> dict:
         from ..task import solutions_dict, task_dict
         s = self.system
@@ -74,6 +86,9 @@ class Solutions:
             if self.sources(sol):                 # which joints of which solution (1 = first)
                 out["combined"] = [{"joints": list(names), "solution": n}
                                    for names, n in self.sources(sol)]
+            if self.partner_of(sol):              # a part of that solution solved again
+                names, n = self.partner_of(sol)
+                out["partner"] = {"joints": list(names), "solution": n}
             out["joints"] = s.mechanism(sol.x)
             return out
         out = solutions_dict(str(s.topology), s.m, [entry(sol) for sol in self.solutions])

@@ -21,7 +21,7 @@ import numpy as np
 
 from .. import interrupt
 from .executors.base import listening, report_early
-from .identity import canonical, normal_form
+from .identity import canonical, normal_form, same_mechanism
 from .methods import local_method
 from .problem import Problem
 from .starts import initial_point
@@ -29,19 +29,28 @@ from .verify import verified
 
 
 class StartRunner:
-    """Start ``i`` -> (i, [(x, residual, condition, key), ...]) for one system and task."""
+    """Start ``i`` -> (i, [(x, residual, condition, key), ...]) for one system and task:
+    the local method's verified roots, then the other roots of their parts
+    (:mod:`.partners`, ``partners``), each told apart from the start's others and
+    carrying a fifth item, (the part's joint names, the key of the root it came from)."""
 
-    def __init__(self, system, task, method: str, seed: int, scale: float, graph=None):
+    def __init__(self, system, task, method: str, seed: int, scale: float, graph=None,
+                 partners: bool = True):
         os.environ.setdefault("OMP_NUM_THREADS", "1")
         self.system, self.seed, self.scale = system, seed, scale
         self.problem = Problem(system, task, graph)
         self.method = local_method(method)
+        self.partners = None
+        if partners:
+            from . import partners as _partners
+            if _partners.applicable(self.problem, method):
+                self.partners = _partners.PartSolver(self.problem, seed, scale)
 
     def candidates(self, x0, on_root=None) -> list:
-        """Every verified solution one start gives: (x, residual, condition).  A method
-        that reports its roots as it finds them (``Problem.report``) has each verified
-        at once and handed to ``on_root(verified)``; they come first in the list, in the
-        order reported."""
+        """Every verified solution one start gives: (x, residual, condition), each also
+        handed to ``on_root(verified)`` as it is known.  A method that reports its roots
+        as it finds them (``Problem.report``) has each verified at once; they come first,
+        in the order reported."""
         reported, seen = [], []
 
         def report(x, r):
@@ -60,22 +69,41 @@ class StartRunner:
                 found = []
             finally:
                 self.problem.on_root = None
-            rest = (verified(self.problem, x, r) for x, r in found
-                    if not any(x is y for y in seen))
-            return reported + [v for v in rest if v is not None]
+            rest = []
+            for x, r in found:
+                if not any(x is y for y in seen):
+                    v = verified(self.problem, x, r)
+                    if v is not None:
+                        rest.append(v)
+                        if on_root is not None:
+                            on_root(v)
+            return reported + rest
 
     def _solution(self, v):
         x = normal_form(self.system, v[0])
         return x, v[1], v[2], canonical(self.system, x)
 
     def __call__(self, i: int):
-        on_root, done = None, {}
-        if listening():
-            def on_root(v):
-                done[id(v)] = self._solution(v)
-                report_early((i, len(done) - 1, done[id(v)]))
+        out, early = [], listening()
+
+        def keep(v, part=None):
+            sol = self._solution(v) + ((part,) if part is not None else ())
+            if any(same_mechanism(sol[3], o[3], self.scale) for o in out):
+                return
+            out.append(sol)
+            if early:
+                report_early((i, len(out) - 1, sol))
+
         x0 = initial_point(self.system, self.seed, i, self.scale)
-        return i, [done.get(id(v)) or self._solution(v) for v in self.candidates(x0, on_root)]
+        self.candidates(x0, keep)
+        if self.partners is not None:
+            with np.errstate(all="ignore"):
+                for n, (x, _, _, key) in enumerate(list(out)):
+                    for names, y, r in self.partners(i, n, x, key):
+                        v = verified(self.problem, y, r)
+                        if v is not None:
+                            keep(v, (names, key))
+        return i, out
 
 
 # -- the process pool: the runner built by each forked worker's initializer -------------
@@ -83,8 +111,8 @@ class StartRunner:
 _FORKED = {}
 
 
-def init_forked(system, task, method, seed, scale, graph=None):
-    _FORKED["runner"] = StartRunner(system, task, method, seed, scale, graph)
+def init_forked(system, task, method, seed, scale, graph=None, partners=True):
+    _FORKED["runner"] = StartRunner(system, task, method, seed, scale, graph, partners)
 
 
 def run_forked(i: int):
@@ -102,13 +130,15 @@ class RunSpec:
     method: str
     seed: int
     scale: float
+    partners: bool = True    # parts solved again (partners.py)
 
     @staticmethod
-    def make(payload_key: str, task, method: str, seed: int, scale: float) -> "RunSpec":
+    def make(payload_key: str, task, method: str, seed: int, scale: float,
+             partners: bool = True) -> "RunSpec":
         h = hashlib.sha256(payload_key.encode())
         h.update(np.ascontiguousarray(task, dtype=float).tobytes())
-        h.update(f"{method}/{seed}/{scale!r}".encode())
-        return RunSpec(h.hexdigest(), np.array(task, dtype=float), method, seed, scale)
+        h.update(f"{method}/{seed}/{scale!r}/{partners}".encode())
+        return RunSpec(h.hexdigest(), np.array(task, dtype=float), method, seed, scale, partners)
 
 
 _RUNNERS, _NOTES, _LOCK = {}, {}, threading.Lock()
@@ -132,7 +162,7 @@ def _runner(payload, spec: RunSpec):
     runner = getattr(per_thread, "runner", None)
     if runner is None:
         runner = per_thread.runner = StartRunner(system, spec.task, spec.method, spec.seed,
-                                                 spec.scale)
+                                                 spec.scale, partners=spec.partners)
     return runner, _NOTES[spec.key]
 
 

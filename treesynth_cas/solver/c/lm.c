@@ -27,6 +27,11 @@
  *   loop from one call to the next (state[0] = 0 on the first call): a caller runs a
  *   long solve as calls of a few iterations each, the same iterates as one call, and
  *   can stop between them (Ctrl-C, a deadline).
+ *   status = TS_NAME_lm_part(task, x, free, max_iter, tol, gtol, weights, info, state)
+ *   the same on the unknowns with free[c] != 0 alone, the others held where x has them
+ *   (a part of a mechanism solved again with the rest of it fixed, solver/partners.py):
+ *   its normal matrix and factorisation have the free unknowns' size; state needs
+ *   2 + (free count) + STALL_STEPS numbers.
  *   status 0: max |r| <= tol; 1: iterations exhausted; 2: stalled (damping diverged, the
  *   cost no longer falls: STALL_STEPS, or gtol);
  *   3: evaluation failed; 4: out of memory.
@@ -61,8 +66,9 @@ typedef struct {
 #else
 #define TS_LOOP
 #endif
-TS_LOOP int ts_lm_loop(const ts_system_t *sys, const double *task, double *x, casadi_int max_iter,
-                       double tol, double gtol, const double *wt, double *info, double *state);
+TS_LOOP int ts_lm_loop(const ts_system_t *sys, const double *task, double *x, const double *free_,
+                       casadi_int max_iter, double tol, double gtol, const double *wt,
+                       double *info, double *state);
 
 #ifndef TS_BIND_ONLY
 #if defined(__GNUC__) && !defined(__clang__)
@@ -140,6 +146,8 @@ typedef struct {
                              J^T J) in it: column j's first nonzero row */
   int *runptr, *run;      /* row i of the Cholesky factor U is nonzero (structurally) on
                              the runs [run[2r], run[2r + 1]), r = runptr[i] .. runptr[i+1]-1 */
+  int *col;               /* the unknown of x each of the n columns is (n < x's size when
+                             some are held: ts_lm_loop's free) */
 } rows_t;
 
 /* The unknowns ordered by how many others they share a row with, fewest first: the
@@ -285,10 +293,24 @@ static void cholesky_solve(const double *U, const rows_t *R, double *b) {
   }
 }
 
-static int rows_alloc(rows_t *R, const casadi_int *sp) {
-  int m = (int)sp[0], n = (int)sp[1];
-  const casadi_int *colind = sp + 2, *row = sp + 3 + n;
-  int nnz = (int)colind[n];
+/* The rows of J on the free columns of the sparsity sp (free NULL: all of them). */
+static int rows_alloc(rows_t *R, const casadi_int *sp, const double *free_) {
+  int m = (int)sp[0], nx = (int)sp[1];
+  const casadi_int *colind0 = sp + 2, *row0 = sp + 3 + nx;
+  /* the free columns' part of the CSC pattern, and where each of its nonzeros is in J's */
+  casadi_int *colind = malloc(((size_t)nx + 1) * sizeof *colind);
+  casadi_int *row = malloc(((size_t)colind0[nx] + 1) * sizeof *row);
+  int *emap = malloc(((size_t)colind0[nx] + 1) * sizeof(int));
+  R->col = malloc(((size_t)nx + 1) * sizeof(int));
+  if (!colind || !row || !emap || !R->col) { free(colind); free(row); free(emap); return 0; }
+  int n = 0, nnz = 0;
+  colind[0] = 0;
+  for (int c = 0; c < nx; c++) {
+    if (free_ && free_[c] == 0) continue;
+    for (casadi_int e = colind0[c]; e < colind0[c + 1]; e++) { row[nnz] = row0[e]; emap[nnz++] = (int)e; }
+    R->col[n++] = c;
+    colind[n] = nnz;
+  }
   R->m = m; R->n = n; R->nnz = nnz;
   R->rowptr = calloc((size_t)m + 1, sizeof(int));
   R->pc = malloc(((size_t)nnz + 1) * sizeof(int));
@@ -307,11 +329,11 @@ static int rows_alloc(rows_t *R, const casadi_int *sp) {
       for (casadi_int e = colind[c]; e < colind[c + 1]; e++) {
         int k = (int)row[e], at = R->rowptr[k] + fill[k]++;
         R->pc[at] = p;
-        R->src[at] = (int)e;
+        R->src[at] = emap[e];
       }
     }
   }
-  free(fill); free(inv);
+  free(fill); free(inv); free(colind); free(row); free(emap);
   return ok && symbolic(R);
 }
 
@@ -328,7 +350,7 @@ static int rows_weighted(rows_t *R, const double *wt) {
 static void rows_free(rows_t *R) {
   free(R->act);
   free(R->rowptr); free(R->pc); free(R->src); free(R->pos); free(R->first);
-  free(R->runptr); free(R->run);
+  free(R->runptr); free(R->run); free(R->col);
 }
 
 /* out = J v (out has m entries) */
@@ -374,17 +396,21 @@ static double scaled_norm(const double *v, const double *D, int n) {
   return sqrt(s);
 }
 
-TS_LOOP int ts_lm_loop(const ts_system_t *sys, const double *task, double *x, casadi_int max_iter,
-                       double tol, double gtol, const double *wt, double *info, double *state) {
+TS_LOOP int ts_lm_loop(const ts_system_t *sys, const double *task, double *x, const double *free_,
+                       casadi_int max_iter, double tol, double gtol, const double *wt,
+                       double *info, double *state) {
   const casadi_int *sp = sys->jacobian_sparsity_out(1);
   casadi_int a, r, i, w, a2, r2, i2, w2;
   sys->jacobian_work(&a, &r, &i, &w);
   sys->residual_work(&a2, &r2, &i2, &w2);
   work_t wk = {0};
   rows_t R = {0};
-  int m = (int)sp[0], n = (int)sp[1], nnz = (int)sp[2 + n];
-  double *buf = malloc(sizeof(double) * (4 * (size_t)m + 2 * (size_t)nnz + 2 * (size_t)n * n + 6 * (size_t)n));
-  if (!buf || !rows_alloc(&R, sp) || !rows_weighted(&R, wt) ||
+  int m = (int)sp[0], nx = (int)sp[1], nnz = (int)sp[2 + nx];
+  int ok_rows = rows_alloc(&R, sp, free_);
+  int n = R.n;              /* the free unknowns; x has nx */
+  double *buf = malloc(sizeof(double) * (4 * (size_t)m + 2 * (size_t)nnz + 2 * (size_t)n * n +
+                                         5 * (size_t)n + (size_t)nx));
+  if (!buf || !ok_rows || !rows_weighted(&R, wt) ||
       !work_alloc(&wk, a > a2 ? a : a2, r > r2 ? r : r2, i > i2 ? i : i2, w > w2 ? w : w2)) {
     free(buf); rows_free(&R); work_free(&wk);
     return 4;
@@ -392,6 +418,7 @@ TS_LOOP int ts_lm_loop(const ts_system_t *sys, const double *task, double *x, ca
   double *res = buf, *rn = res + m, *rh = rn + m, *lin = rh + m, *Jnz = lin + m,
          *Jr = Jnz + nnz, *A = Jr + nnz, *M = A + (size_t)n * n, *g = M + (size_t)n * n, *D = g + n,
          *v = D + n, *acc = v + n, *dx = acc + n, *xn = dx + n;
+  memcpy(xn, x, nx * sizeof *x);       /* the held unknowns, which no step moves */
   long nres = 0, njac = 0, it = 0, it0 = 0;
   double past[STALL_STEPS];
   int status = 4;
@@ -466,7 +493,7 @@ TS_LOOP int ts_lm_loop(const ts_system_t *sys, const double *task, double *x, ca
         for (int p = 0; p < n; p++) v[p] = -g[p];
         cholesky_solve(M, &R, v);
         /* r'' along v from r(x + h v): the acceleration solves the same system */
-        for (int c = 0; c < n; c++) xn[c] = x[c] + GEO_H * v[R.pos[c]];
+        for (int c = 0; c < n; c++) xn[R.col[c]] = x[R.col[c]] + GEO_H * v[R.pos[c]];
         EVAL_RES(xn, rh);
         jmul(&R, Jr, v, lin);
         for (int k = 0; k < m; k++) rh[k] = -2.0 / GEO_H * ((rh[k] - res[k]) / GEO_H - lin[k]);
@@ -474,7 +501,7 @@ TS_LOOP int ts_lm_loop(const ts_system_t *sys, const double *task, double *x, ca
         cholesky_solve(M, &R, acc);
         int bend = 2 * scaled_norm(acc, D, n) <= GEO_ALPHA * scaled_norm(v, D, n);
         for (int p = 0; p < n; p++) dx[p] = v[p] + (bend ? 0.5 * acc[p] : 0.0);
-        for (int c = 0; c < n; c++) xn[c] = x[c] + dx[R.pos[c]];
+        for (int c = 0; c < n; c++) xn[R.col[c]] = x[R.col[c]] + dx[R.pos[c]];
         EVAL_RES(xn, rn);
         cn = 0;
         for (int k = 0; k < m; k++) cn += rn[k] * rn[k];
@@ -491,7 +518,7 @@ TS_LOOP int ts_lm_loop(const ts_system_t *sys, const double *task, double *x, ca
         lam *= f > 1.0 / 3 ? f : 1.0 / 3;
         if (lam < 1e-15) lam = 1e-15;
         nu = 2;
-        memcpy(x, xn, n * sizeof *x);
+        memcpy(x, xn, nx * sizeof *x);
         cost = cn;
         EVAL_JAC(x);
         err = maxabs(res, m);
@@ -534,6 +561,13 @@ int F(_lm)(const double *task, double *x, casadi_int max_iter, double tol, doubl
            const double *wt, double *info, double *state) {
   static const ts_system_t sys = {F(_jacobian), F(_jacobian_work), F(_jacobian_sparsity_out),
                                   F(_residual), F(_residual_work)};
-  return ts_lm_loop(&sys, task, x, max_iter, tol, gtol, wt, info, state);
+  return ts_lm_loop(&sys, task, x, NULL, max_iter, tol, gtol, wt, info, state);
+}
+
+int F(_lm_part)(const double *task, double *x, const double *free_, casadi_int max_iter, double tol,
+                double gtol, const double *wt, double *info, double *state) {
+  static const ts_system_t sys = {F(_jacobian), F(_jacobian_work), F(_jacobian_sparsity_out),
+                                  F(_residual), F(_residual_work)};
+  return ts_lm_loop(&sys, task, x, free_, max_iter, tol, gtol, wt, info, state);
 }
 #endif
