@@ -246,7 +246,9 @@ def _imported(argv, env, modules) -> list:
 def test_solve_with_a_warm_cache_imports_neither_sympy_nor_networkx(tmp_path):
     """Goal 1 of issue 13 as a fact, not a timing: the Table 5 run from the cache
     derives no counts, builds no graph and parses no topology (the text is remembered:
-    no Lark), and its starts draw without numpy.random (12 ms to import)."""
+    no Lark), its starts draw without numpy.random (12 ms to import), and it runs on the
+    compiled library through ctypes alone: no CasADi (its import is 30 ms or more, the
+    floor the process was measured against)."""
     import os
     import sys
     env = dict(os.environ, TREESYNTH_CACHE=str(tmp_path))
@@ -255,7 +257,8 @@ def test_solve_with_a_warm_cache_imports_neither_sympy_nor_networkx(tmp_path):
     assert _imported(["solve", "--starts", "4", "--jobs", "1"], env,
                      ("sympy", "networkx", "lark", "treesynth_cas.counts",
                       "treesynth_cas.equations", "concurrent.futures.process",
-                      "numpy.random")) == ["treesynth_cas.equations"]
+                      "numpy.random", "casadi", "treesynth_cas.equations.kernels")) == \
+        ["treesynth_cas.equations"]
 
 
 def test_task_at_the_topologys_own_m_loads_the_cached_system(tmp_path):

@@ -149,7 +149,8 @@ def test_mechanism_round_trip(small_hand):
 def test_kernels_shared_by_path_type():
     s = compile("3R-(4R,4R,5R,5R,5R)")
     assert s.shape == (832, 832) and s.gauge == 0
-    from treesynth_cas.equations import _kernels, _layout
+    from treesynth_cas.equations import _layout
+    from treesynth_cas.equations.kernels import _kernels
     ks = _kernels(s.topology, _layout(s.topology, 27))
     assert len({id(k.jac) for k in ks}) == 2       # 3R+4R and 3R+5R paths
 

@@ -37,8 +37,6 @@ import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
-import casadi as ca
-
 from . import __version__
 from .cbuild import LM_SOURCE, BuildError, build, compiler_command  # noqa: F401 (API)
 from .files import cache_root, write_json
@@ -48,6 +46,33 @@ MANIFEST_FORMAT = "treesynth-manifest/1"
 # Table 5 Jacobian 4x slower (51 us a call against 12 us, and compiles no faster);
 # c/lm.c asks for -O3 itself (a pragma: 1.12x faster than at -O1, docs/speed.md)
 DEFAULT_CFLAGS = ("-O1",)
+
+
+_CASADI_VERSION = []
+
+
+def casadi_version() -> str:
+    """CasADi's version, from its installed metadata (the ``casadi-X.Y.Z.dist-info``
+    folder beside the package) without importing it -- a warm solve runs on the compiled
+    library and ctypes alone, and ``import casadi`` was 30 ms of it -- else from the
+    module.  Every hash and manifest takes it from here, so the two never mix."""
+    if not _CASADI_VERSION:
+        import importlib.util
+        found = []
+        spec = importlib.util.find_spec("casadi")
+        if spec is not None and spec.origin:
+            site = Path(spec.origin).resolve().parent.parent
+            try:
+                found = [p.name[len("casadi-"):-len(".dist-info")] for p in site.iterdir()
+                         if p.name.startswith("casadi-") and p.name.endswith(".dist-info")]
+            except OSError:
+                found = []
+        if len(found) == 1:
+            _CASADI_VERSION.append(found[0])
+        else:
+            import casadi
+            _CASADI_VERSION.append(casadi.__version__)
+    return _CASADI_VERSION[0]
 
 
 def cache_dir(system) -> Path:
@@ -74,7 +99,7 @@ def _functions_info(system) -> dict:
 
 def content_hash(system, command: list) -> str:
     """What determines the generated files: versions, topology, m, compiler command."""
-    key = {"treesynth": __version__, "casadi": ca.__version__, "name": system.name,
+    key = {"treesynth": __version__, "casadi": casadi_version(), "name": system.name,
            "topology": str(system.topology), "m": system.m, "command": command,
            "lm.c": hashlib.sha256(LM_SOURCE.read_bytes()).hexdigest(),
            "graph": hashlib.sha256(system.residual.serialize().encode()).hexdigest()}
@@ -94,7 +119,7 @@ def source_hash(name: str, topology: str, m: int, command: list) -> str:
     """A key for a cache entry that needs no graph: versions, topology, m, compiler
     command and the package sources the equations are built from."""
     here = Path(__file__).resolve().parent
-    h = hashlib.sha256(json.dumps({"treesynth": __version__, "casadi": ca.__version__,
+    h = hashlib.sha256(json.dumps({"treesynth": __version__, "casadi": casadi_version(),
                                    "name": name, "topology": topology, "m": m,
                                    "command": command}, sort_keys=True).encode())
     for rel in _SOURCES:
@@ -195,6 +220,7 @@ class Build:
 
 def generate(system, directory, cflags=DEFAULT_CFLAGS, cc: str = None, force: bool = False) -> Build:
     """Write C, header, shared library, serialized Functions and manifest for ``system``."""
+    import casadi as ca
     d = Path(directory)
     name = system.name
     command = compiler_command(name, tuple(cflags), cc)
@@ -241,7 +267,7 @@ def generate(system, directory, cflags=DEFAULT_CFLAGS, cc: str = None, force: bo
         "compiler": {"command": command, "cflags": list(cflags)},
         "hash": digest,
         "source_hash": sources,
-        "versions": {"treesynth_cas": __version__, "casadi": ca.__version__},
+        "versions": {"treesynth_cas": __version__, "casadi": casadi_version()},
         "files": files,
         "sha256": {key: _sha256(d / f) for key, f in files.items()},
         "c_bytes": (d / files["c"]).stat().st_size,
@@ -292,16 +318,30 @@ def load(directory, prefer: str = "so"):
     if (layout.x_names, layout.task_names, layout.r_names) != names:
         raise ValueError(f"{mpath}: its layout does not match this version of treesynth_cas; "
                          "regenerate it with `treesynth compile`")
+    so = str((d / man["files"]["so"]).resolve())
     try:
         if prefer == "so":
-            so = str((d / man["files"]["so"]).resolve())
-            fns = [ca.external(man["functions"][k]["symbol"], so)
-                   for k in ("residual", "jacobian", "fk")]
+            import ctypes
+            ctypes.CDLL(so)     # it loads here (the solvers call it through ctypes)
+            symbols = [man["functions"][k]["symbol"] for k in ("residual", "jacobian", "fk")]
+            J = man["functions"]["jacobian"]["outputs"][1]
+            shape = (int(J["rows"]), int(J["cols"]))
+
+            def functions():
+                import casadi as ca
+                try:
+                    return [ca.external(sym, so) for sym in symbols]
+                except RuntimeError as err:
+                    raise ValueError(f"{d}: cannot load the compiled functions "
+                                     f"({str(err)[:300]})") from None
+            system = DesignSystem(t, man["m"], layout, counts=None, name=man["name"],
+                                  functions=functions, shape=shape)
         else:
+            import casadi as ca
             fns = ca.FileDeserializer(str(d / man["files"]["casadi"])).unpack()
-    except (RuntimeError, KeyError, TypeError) as err:
+            system = DesignSystem(t, man["m"], layout, *fns, counts=None, name=man["name"])
+    except (RuntimeError, KeyError, TypeError, IndexError, OSError) as err:
         raise ValueError(f"{d}: cannot load the compiled functions ({str(err)[:300]})") from None
-    system = DesignSystem(t, man["m"], layout, *fns, counts=None, name=man["name"])
     system.manifest = man
     system.library = str((d / man["files"]["so"]).resolve())
     return system
@@ -398,6 +438,7 @@ def _manifest_layout(man: dict):
 
 def _serialized(path: Path, man: dict):
     from .equations import DesignSystem
+    import casadi as ca
     t, layout = _manifest_layout(man)
     fns = ca.FileDeserializer(str(path)).unpack()
     system = DesignSystem(t, man["m"], layout, *fns, counts=None, name=man["name"]).expand()

@@ -19,13 +19,11 @@ from __future__ import annotations
 
 import hashlib
 
-import casadi as ca
 import numpy as np
 
 from ..normalize import position_pairs, slides
 from ..topology import Topology
 from ..topology import parse as parse_topology
-from .kernels import _RowAssembler, _constraints, _kernels
 from .layout import _layout, gauge_of
 from .system import DesignSystem
 
@@ -58,7 +56,9 @@ def compile(topology, positions: int = None, name: str = None,
     between joint axes (:func:`as_plan`), whose rows join the system (Eq. 29's c) and
     whose counts set m.
     """
+    import casadi as ca         # here: a system loaded from the cache needs none of it
     from ..counts import fmt, tree_counts
+    from .kernels import _RowAssembler, _constraints, _kernels
 
     t = parse_topology(topology) if isinstance(topology, str) else topology
     plan = as_plan(constraints, t)

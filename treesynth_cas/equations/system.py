@@ -17,23 +17,45 @@ class DesignSystem:
 
     ``residual(x, task) -> r``, ``jacobian(x, task) -> (r, J)`` and
     ``fk(x) -> poses`` are CasADi Functions with named inputs and outputs;
-    ``layout`` names every scalar of x, task and r.
+    ``layout`` names every scalar of x, task and r.  A system loaded from the cache
+    (:func:`~treesynth_cas.codegen.load`) makes its Functions when first asked for
+    (``functions``: a callable giving the three, ``shape`` the Jacobian's): a solve that
+    runs on the compiled library through ctypes never imports CasADi.
     """
 
-    def __init__(self, topology: Topology, m: int, layout: Layout, residual, jacobian, fk,
-                 counts=None, name: str = None):
+    def __init__(self, topology: Topology, m: int, layout: Layout, residual=None, jacobian=None,
+                 fk=None, counts=None, name: str = None, functions=None, shape=None):
         self.name = name
         self.topology = topology
         self.m = m
         self.layout = layout
-        self.residual = residual
-        self.jacobian = jacobian
-        self.fk = fk
+        self._fns = (residual, jacobian, fk) if functions is None else None
+        self._make = functions
+        self._shape = tuple(shape) if shape is not None else None
         self.counts = counts
+
+    def _functions(self) -> tuple:
+        if self._fns is None:
+            self._fns = tuple(self._make())
+        return self._fns
+
+    @property
+    def residual(self):
+        return self._functions()[0]
+
+    @property
+    def jacobian(self):
+        return self._functions()[1]
+
+    @property
+    def fk(self):
+        return self._functions()[2]
 
     @property
     def shape(self) -> tuple:
-        return self.jacobian.sparsity_out(1).shape
+        if self._shape is None:
+            self._shape = tuple(self.jacobian.sparsity_out(1).shape)
+        return self._shape
 
     @property
     def square(self) -> bool:

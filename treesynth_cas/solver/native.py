@@ -46,6 +46,31 @@ class _Function:
             raise RuntimeError(f"the compiled {self.fn.__name__} failed")
 
 
+def jacobian_pattern(system):
+    """(shape, rows, cols) of the Jacobian's nonzeros in CasADi's column-major order: read
+    from the compiled library's ``NAME_jacobian_sparsity_out`` when the system has one (no
+    CasADi Function is made for it), else from the Function.  Kept on the system."""
+    got = getattr(system, "_pattern", None)
+    if got is not None:
+        return got
+    library = getattr(system, "library", None)
+    if library:
+        fn = getattr(ctypes.CDLL(library), f"{system.name}_jacobian_sparsity_out")
+        fn.restype, fn.argtypes = ctypes.POINTER(_INT), [_INT]
+        sp = fn(1)
+        m, n = int(sp[0]), int(sp[1])
+        colind = np.array(sp[2:3 + n], dtype=np.intp)
+        rows = np.array(sp[3 + n:3 + n + int(colind[-1])], dtype=np.intp)
+        cols = np.repeat(np.arange(n, dtype=np.intp), np.diff(colind))
+        got = ((m, n), rows, cols)
+    else:
+        sp = system.jacobian.sparsity_out(1)
+        rows, cols = (np.asarray(v, dtype=np.intp) for v in sp.get_triplet())
+        got = (tuple(sp.shape), rows, cols)
+    system._pattern = got
+    return got
+
+
 class NativeSystem:
     """Residual and Jacobian of a loaded system at one task, in numpy arrays.
 
@@ -57,9 +82,7 @@ class NativeSystem:
         self._lib = ctypes.CDLL(system.library)
         name = system.name
         self.task = np.ascontiguousarray(task, dtype=float).copy()
-        sp = system.jacobian.sparsity_out(1)
-        self.shape = sp.shape
-        rows, cols = (np.asarray(v, dtype=np.intp) for v in sp.get_triplet())
+        self.shape, rows, cols = jacobian_pattern(system)
         self.flat = np.ravel_multi_index((rows, cols), self.shape)
         self.nnz = len(self.flat)
         self._x = np.zeros(self.shape[1])

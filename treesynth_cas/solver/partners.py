@@ -73,10 +73,10 @@ def _row_joints(system) -> list:
         for _, start, size in b.structural:
             joint_of.update({c: b.joint for c in range(start, start + size)})
         joint_of.update({c: b.joint for c in L.value_indices(b.joint)})
-    sp = system.jacobian.sparsity_out(1)
-    rows, cols = sp.get_triplet()
-    out = [set() for _ in range(sp.size1())]
-    for k, c in zip(rows, cols):
+    from .native import jacobian_pattern
+    (m, _), rows, cols = jacobian_pattern(system)
+    out = [set() for _ in range(m)]
+    for k, c in zip(rows.tolist(), cols.tolist()):
         if c in joint_of:
             out[k].add(joint_of[c])
     return out

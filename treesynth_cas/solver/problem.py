@@ -108,7 +108,7 @@ def prepare(system, method: str = "oriented"):
     from ..codegen import BuildError, cache_dir, generate, load
     from .methods import check_method
     check_method(method)
-    graph = system if hasattr(system.residual, "expand") and system.counts is not None else None
+    graph = system if system.counts is not None and hasattr(system.residual, "expand") else None
     if method == "ipopt" or getattr(system, "library", None) is not None:
         return system, graph
     where = cache_dir(system)
