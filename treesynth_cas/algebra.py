@@ -12,13 +12,13 @@ Everything is sympy ``Rational``; ranks are exact.
 from __future__ import annotations
 
 import random
-from dataclasses import dataclass
 from fractions import Fraction
 from functools import lru_cache
 
 import sympy as sp
 
 from .joints import JOINTS
+from .records import record
 
 _PLACEMENTS_PER_JOINT = 4  # se(3) has dimension 6; a joint's screws span at most that
 
@@ -77,7 +77,7 @@ def _intersection_dim(basis, other) -> int:
     return len(basis) + len(other) - _dim(list(basis) + list(other))
 
 
-@dataclass(frozen=True)
+@record(frozen=True)
 class LocusSpace:
     """``dim L``, ``dim(L n so(3))`` and ``dim(L n R3)`` of a chain (Section 4, 6.3)."""
 
@@ -116,7 +116,7 @@ def locus_space(letters: frozenset) -> LocusSpace:
     return LocusSpace(len(L), _intersection_dim(L, _SO3), _intersection_dim(L, _R3))
 
 
-@dataclass(frozen=True)
+@record(frozen=True)
 class ScrewSurface:
     """``dim $`` and ``dim($ n R3)`` of one generic placement of a chain (Eq. 23)."""
 

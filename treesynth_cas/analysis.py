@@ -5,8 +5,6 @@ the counts themselves are :mod:`treesynth_cas.counts`."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import sympy as sp
 
 from .algebra import _R3, ScrewSurface, _intersection_dim, locus_space, screw_surface
@@ -14,11 +12,12 @@ from .counts import (Counts, _path_letters, chain_counts, counts_from, edge_vect
                      in_Qplus, path_plan, per_edge_counts, tree_counts, tree_ranks)
 from .joints import JOINTS
 from .ranks import rank_at
+from .records import field, record
 from .topology import Topology, format_chain, format_topology
 from .topology import parse as parse_topology
 
 
-@dataclass(frozen=True)
+@record(frozen=True)
 class EdgeReport:
     name: str
     chain: str
@@ -109,7 +108,7 @@ def edge_report(name: str, letters: str, joints=None, plan=None) -> EdgeReport:
 
 # -- subgraphs and solvability (Sections 8.2-8.3) ---------------------------------------
 
-@dataclass(frozen=True)
+@record(frozen=True)
 class SubgraphReport:
     root: str
     end_effectors: tuple
@@ -142,7 +141,7 @@ class SubgraphReport:
                              "mT": fmt(self.per_edge.mT)}}
 
 
-@dataclass
+@record
 class Analysis:
     """Everything Sections 4-8 say about one topology."""
 

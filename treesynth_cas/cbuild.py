@@ -17,12 +17,9 @@ from __future__ import annotations
 import hashlib
 import os
 import shlex
-import shutil
-import subprocess
-import tempfile
 from pathlib import Path
 
-from .files import cache_root
+from .files import cache_root, temporary_file
 
 # the solver's C loop, built into every generated library beside the residual and
 # Jacobian it calls (read here as data: nothing of the solver is imported)
@@ -33,8 +30,18 @@ class BuildError(RuntimeError):
     """The C compiler failed or is missing; the message has its command and output."""
 
 
+def _which(program: str):
+    """The first executable ``program`` on PATH, as shutil's ``which`` finds it (a warm
+    solve asks for the compiler command, to find its cache entry, and imports no shutil)."""
+    for folder in os.get_exec_path():
+        path = os.path.join(folder, program)
+        if os.path.isfile(path) and os.access(path, os.X_OK):
+            return path
+    return None
+
+
 def _cc_words(cc: str = None) -> list:
-    cc = cc or os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc") or "cc"
+    cc = cc or os.environ.get("CC") or _which("cc") or _which("gcc") or "cc"
     try:
         words = shlex.split(cc)          # CC="gcc -O0", as make reads it
     except ValueError as err:
@@ -55,7 +62,8 @@ def compiler_command(name: str, cflags=("-O1",), cc: str = None) -> list:
     return _library_line(name, cflags, cc)
 
 
-def _run(command: list, cwd) -> subprocess.CompletedProcess:
+def _run(command: list, cwd):
+    import subprocess       # only where something is built
     try:
         return subprocess.run(command, cwd=cwd, capture_output=True, text=True)
     except FileNotFoundError:
@@ -72,7 +80,7 @@ def engine_object(cflags=("-O1",), cc: str = None, fresh: bool = False):
         return target
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=".lm-", suffix=".o", dir=target.parent)
+        fd, tmp = temporary_file(target.parent, ".lm-", ".o")
         os.close(fd)
     except OSError:
         return None

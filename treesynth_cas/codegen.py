@@ -30,16 +30,14 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import shutil
-import tempfile
 import time
 import zlib
-from dataclasses import dataclass
 from pathlib import Path
 
 from . import __version__
 from .cbuild import LM_SOURCE, BuildError, build, compiler_command  # noqa: F401 (API)
 from .files import cache_root, write_json
+from .records import record
 
 MANIFEST_FORMAT = "treesynth-manifest/1"
 # -O1, by measurement: GCC 12 at -O2 makes the generated straight-line code of the
@@ -211,7 +209,7 @@ def _read_manifest(mpath: Path) -> dict:
     return man if isinstance(man, dict) else {}
 
 
-@dataclass
+@record
 class Build:
     directory: Path
     manifest: dict
@@ -220,6 +218,9 @@ class Build:
 
 def generate(system, directory, cflags=DEFAULT_CFLAGS, cc: str = None, force: bool = False) -> Build:
     """Write C, header, shared library, serialized Functions and manifest for ``system``."""
+    import shutil
+    import tempfile
+
     import casadi as ca
     d = Path(directory)
     name = system.name
@@ -371,6 +372,8 @@ def from_portable(payload: dict, root=None):
     ``root`` (default the cache) on first use, loaded from there after; ``note`` is
     None, or says that there is no working C compiler here and the system runs on
     CasADi's SX virtual machine instead."""
+    import shutil
+    import tempfile
     if not isinstance(payload, dict) or payload.get("format") != PORTABLE_FORMAT:
         raise ValueError("not a treesynth portable system")
     man = payload["manifest"]

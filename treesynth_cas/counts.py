@@ -23,7 +23,6 @@ Two sets of counts are kept for every tree:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from functools import lru_cache
 
 import sympy as sp
@@ -32,6 +31,7 @@ from .algebra import locus_space
 from .joints import JOINTS
 from .parse import Branch
 from .ranks import RankCounts, rank_counts
+from .records import record
 from .topology import Topology, format_chain, format_topology
 from .topology import parse as parse_topology
 
@@ -63,7 +63,7 @@ def fmt(x) -> str:
     return "inf" if x == INF else str(sp.nsimplify(x))
 
 
-@dataclass(frozen=True)
+@record(frozen=True)
 class Counts:
     """The counts of one rooted tree or chain (Table 2 columns, Eqs. 28-34, 40-43)."""
 

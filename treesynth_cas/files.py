@@ -23,7 +23,6 @@ import json
 import math
 import os
 import stat
-import tempfile
 from pathlib import Path
 
 from . import interrupt
@@ -160,13 +159,28 @@ def output_target(path) -> Path:
     return target
 
 
+def temporary_file(directory, prefix: str, suffix: str = "") -> tuple:
+    """(descriptor, path) of a new private file in ``directory``, as tempfile's
+    ``mkstemp`` makes one -- created here and now (``O_EXCL``), so never a file someone
+    else made -- without importing tempfile (1 ms, and 4 more for the shutil, bz2 and
+    lzma it brings where nothing else did: a solve through the Python API)."""
+    flags = os.O_RDWR | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0)
+    for _ in range(100):
+        name = os.path.join(directory, f"{prefix}{os.getpid()}-{os.urandom(6).hex()}{suffix}")
+        try:
+            return os.open(name, flags, 0o600), name
+        except FileExistsError:
+            continue
+    raise FileExistsError(f"{directory}: no new temporary file name after 100 tries")
+
+
 def check_writable(path) -> Path:
     """Fail now, not after a long run, if ``path`` cannot be written: make its folder and
     a temporary file in it.  Returns the target (see :func:`output_target`)."""
     target = output_target(path)
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent)
+        fd, tmp = temporary_file(target.parent, f".{target.name}.")
         os.close(fd)
         os.unlink(tmp)
     except OSError as err:
@@ -196,7 +210,7 @@ def write_bytes(path, data: bytes, durable: bool = True) -> None:
     try:
         with interrupt.deferred():
             target.parent.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent)
+            fd, tmp = temporary_file(target.parent, f".{target.name}.")
             try:
                 mode = stat.S_IMODE(os.stat(target).st_mode)
             except FileNotFoundError:

@@ -23,16 +23,16 @@ Degenerate pairs are handled without dividing by a vanishing cross product:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from . import dualquat as dq
+from .records import field, record
 
 TOL = 1e-9
 
 
-@dataclass(frozen=True)
+@record(frozen=True)
 class Axis:
     """One joint axis: the joint, the label of its primitive(s) (``R3``, ``C1``,
     ``T2.R1``, ``S1.R3``, ``E1.P2``), the primitive kinds on the line, and the
@@ -45,7 +45,7 @@ class Axis:
     point: np.ndarray
 
 
-@dataclass(frozen=True)
+@record(frozen=True)
 class CommonNormal:
     """The common normal from axis ``a`` to axis ``b``."""
 
@@ -60,7 +60,7 @@ class CommonNormal:
     intersecting: bool
 
 
-@dataclass
+@record
 class PathGeometry:
     """The axes of the path root -> ``end_effector``, the normals between consecutive
     ones, each inner axis' offset, and the line from the last axis to the tip."""

@@ -16,13 +16,13 @@ see docs in README.md and ``tests/test_counts.py``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
 from . import dualquat as dq
+from .records import field, record
 
 
-@dataclass(frozen=True)
+@record(frozen=True)
 class Screw:
     """One primitive screw of a placed joint: kind, line ``(s, s0)``, pitch (H only)."""
 
@@ -400,7 +400,7 @@ class PlanarModel(Model):
         return {"n": n}, values
 
 
-@dataclass(frozen=True)
+@record(frozen=True)
 class JointType:
     """One joint type of the catalogue (Table 2)."""
 

@@ -16,11 +16,11 @@ every error still comes from the parser.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
 from .joints import JOINTS, LETTERS
+from .records import record
 
 
 # Bounds (README, "Interruptions, bad input and bounds"): a longer text, more joints or
@@ -55,7 +55,7 @@ class TopologyError(ValueError):
                          f"  {' ' * before}^")
 
 
-@dataclass(frozen=True)
+@record(frozen=True)
 class Branch:
     """A serial chain of joint letters followed by the branches that fork from its end.
 

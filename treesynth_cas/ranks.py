@@ -30,7 +30,6 @@ displacement with scalar part ``w`` the row ``w dx - x dw`` is ``w^2 d(x/w)``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from fractions import Fraction
 
 import numpy as np
@@ -38,6 +37,7 @@ import numpy as np
 from . import dualquat as dq
 from . import interrupt
 from .joints import JOINTS
+from .records import record
 
 PRIME = 2 ** 31 - 1
 
@@ -360,7 +360,7 @@ def _eliminate_joint_columns(J: np.ndarray, n_c: int):
     return used.sum(axis=1), [M[k][~used[k]][:, :n_c] for k in range(K)]
 
 
-@dataclass(frozen=True)
+@record(frozen=True)
 class RankCounts:
     """Rank-derived counts of a rooted tree (Section 6.2, 6.3)."""
 

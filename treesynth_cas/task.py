@@ -12,13 +12,13 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from . import dualquat as dq
 from .files import FileError, read_json, write_json  # noqa: F401  (the task files' I/O)
+from .records import record
 
 
 def task_scale(poses: dict) -> float:
@@ -123,7 +123,7 @@ def pose_to_dq(pose, where: str) -> np.ndarray:
     return np.concatenate([r, d - study * r])
 
 
-@dataclass
+@record
 class Task:
     """Absolute poses per end-effector (unit dual quaternions), m of each."""
 

@@ -12,17 +12,17 @@ names end-effectors in the task files (DESIGN.md section 1).
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass
 
 import numpy as np
 
 from . import dualquat as dq
 from .parse import Branch, parse_branches
+from .records import record
 
 BASE = "base"
 
 
-@dataclass(frozen=True)
+@record(frozen=True)
 class Joint:
     """A joint of the tree: ``origin`` is ``(name, reversed)`` of the joint it
     stands for in the tree this one was re-rooted or cut from."""
@@ -33,7 +33,7 @@ class Joint:
     origin: tuple = None
 
 
-@dataclass(frozen=True)
+@record(frozen=True)
 class Edge:
     name: str
     tail: str
@@ -45,7 +45,7 @@ class Edge:
         return format_chain(j.type for j in self.joints)
 
 
-@dataclass(frozen=True)
+@record(frozen=True)
 class EndEffector:
     """A leaf; ``origin`` names the end-effector (or ``base``) it stands for."""
 
@@ -295,7 +295,7 @@ class Topology:
         }
 
 
-@dataclass(frozen=True)
+@record(frozen=True)
 class LabelledMatrix:
     rows: list
     columns: list
@@ -313,7 +313,7 @@ class LabelledMatrix:
         return "\n".join(lines)
 
 
-@dataclass(frozen=True)
+@record(frozen=True)
 class Rerooting:
     """A tree re-rooted at an end-effector, with the maps back to the original.
 
@@ -348,7 +348,7 @@ class Rerooting:
         return out
 
 
-@dataclass(frozen=True)
+@record(frozen=True)
 class Subgraph:
     """A proper subgraph (Eqs. 44-45): the end-effectors kept, the edges E_i and
     vertices B_i (with the root) in the parent's names, and the contracted tree.

@@ -39,8 +39,10 @@ def _loaded(topology: str, m, plan=None):
 def _plan(topology: str, given=None, task=None):
     """The design constraints of a command: the task file's, then each ``--constraint``
     (one the task file already states is taken once); None when there are none."""
-    from .. import constraints as cons
     items = list(task.constraints or []) if task is not None else []
+    if not items and not given:
+        return None             # (and the constraints' modules stay unimported)
+    from .. import constraints as cons
     try:
         for i, text in enumerate(given or []):
             c = cons.parse(text, f"--constraint {i + 1}")

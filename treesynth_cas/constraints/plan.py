@@ -4,10 +4,10 @@ groups (parallel axes, common points) that the rows and placements use."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 from .. import dualquat as dq
 from ..joints import JOINTS
+from ..records import field, record
 from .spec import KINDS, TOL, Constraint, _at
 
 def _unit(v) -> tuple:
@@ -15,7 +15,7 @@ def _unit(v) -> tuple:
     return tuple(c / n for c in v)
 
 
-@dataclass
+@record
 class Plan:
     """Constraints checked against a topology and reduced to what the rows and the
     placements use.  ``items``: the constraints as written after normalisation (an

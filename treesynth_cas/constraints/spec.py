@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
-@dataclass(frozen=True)
+from ..records import field, record
+
+@record(frozen=True)
 class Kind:
     low: int                 # joints, at least
     high: int                # joints, at most (None: any number)
@@ -32,7 +33,7 @@ class ConstraintError(ValueError):
     """A constraint that cannot be used; the message names it and where it came from."""
 
 
-@dataclass(frozen=True)
+@record(frozen=True)
 class Constraint:
     kind: str
     joints: tuple

@@ -5,7 +5,6 @@ Jacobian from the kernels' outputs."""
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
@@ -13,6 +12,7 @@ import numpy as np
 from .. import dualquat as dq
 from ..joints import JOINTS
 from ..normalize import position_rows as position_gauge_rows
+from ..records import record
 from ..topology import Topology
 from .layout import Block, Layout, _structural_rows, _unknowns, unit_lines
 
@@ -31,7 +31,7 @@ def _chain_motion(blocks, u, q, cos, sin, sqrt=None):
     return D
 
 
-@dataclass
+@record
 class _Kernel:
     """One end-effector's design equations at one position, in SX, on its path only."""
 

@@ -4,18 +4,16 @@ the gauge-removing rows)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
-
 from .. import dualquat as dq
 from ..joints import JOINTS
 from ..normalize import names as gauge_names
 from ..normalize import position_names as position_gauge_names
 from ..normalize import rows as gauge_rows
+from ..records import field, record
 from ..topology import Topology
 
 
-@dataclass(frozen=True)
+@record(frozen=True)
 class Block:
     """Where one joint's numbers sit in x."""
 
@@ -26,7 +24,7 @@ class Block:
     q_offset: int            # row of its first value inside one position's column
 
 
-@dataclass
+@record
 class Layout:
     """Names of every scalar of x, task and r (DESIGN.md section 3, manifest)."""
 

@@ -18,18 +18,17 @@ its frame is the task's pose k.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
 from .. import dualquat as dq
+from ..records import field, record
 
 
 class ExportError(ValueError):
     """A mechanism that the asked format cannot describe (named), or a bad request."""
 
 
-@dataclass
+@record
 class Body:
     name: str
     parent: str            # a body's name, or "base"
@@ -41,7 +40,7 @@ class Body:
     children: list = field(default_factory=list)
 
 
-@dataclass
+@record
 class Tip:
     name: str              # E1 ..
     parent: str

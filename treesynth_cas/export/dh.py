@@ -21,12 +21,12 @@ Eq. 35 written in link frames).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
 from .. import dualquat as dq
 from ..geometry import perpendicular, joint_axes, path_geometry
+from ..records import record
 
 
 def _rot_x(a):
@@ -55,7 +55,7 @@ def matrix_of(P) -> np.ndarray:
                      [0.0, 0.0, 0.0, 1.0]])
 
 
-@dataclass
+@record
 class DHRow:
     """Row i: the joint axis it moves about, a_{i-1}, alpha_{i-1}, and d_i, theta_i in
     the reference configuration; which of theta and d vary (``kinds``: R, P, H, RP) and
@@ -78,7 +78,7 @@ class DHRow:
         return _rot_x(self.alpha) @ _trans(x=self.a) @ _rot_z(th) @ _trans(z=d)
 
 
-@dataclass
+@record
 class DHChain:
     end_effector: str
     base: np.ndarray

@@ -22,17 +22,17 @@ across a branch, or a motion that only looked alike, fails there.
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from .. import dualquat as dq
+from ..records import field, record
 from .identity import canonical, joint_keys, largest_sign, merge_tolerance, normal_form
 from .solutions import Solution
 from .verify import verified
 
 
-@dataclass(frozen=True)
+@record(frozen=True)
 class Body:
     """A body of the tree: the joints from the root to it, and the branches below it
     (each a tuple of joint names: what closes its loops through this body alone)."""
@@ -94,7 +94,7 @@ def _motion_products(path_motions: list) -> np.ndarray:
     return np.array(out)
 
 
-@dataclass
+@record
 class _Item:
     """A solution as the closure sees it: its joints' keys and its bodies' motions."""
 

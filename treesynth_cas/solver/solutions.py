@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
+
+from ..records import field, record
 
 
 def largest_offset(system, x) -> float:
@@ -17,7 +17,7 @@ def largest_offset(system, x) -> float:
     return best
 
 
-@dataclass
+@record
 class Solution:
     x: np.ndarray
     residual: float
@@ -37,7 +37,7 @@ class Solution:
         return largest_offset(system, self.x)
 
 
-@dataclass
+@record
 class Solutions:
     """What a multistart run found, with its statistics."""
 

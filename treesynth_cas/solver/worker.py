@@ -15,11 +15,11 @@ import hashlib
 import os
 import threading
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
 from .. import interrupt
+from ..records import record
 from .executors.base import listening, report_early
 from .identity import canonical, normal_form, same_mechanism
 from .methods import local_method
@@ -121,7 +121,7 @@ def run_forked(i: int):
 
 # -- executors that share nothing with this process -------------------------------------
 
-@dataclass(frozen=True)
+@record(frozen=True)
 class RunSpec:
     """What a start needs besides the system: small, sent with every chunk."""
 
