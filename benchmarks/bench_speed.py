@@ -1,7 +1,8 @@
 """The Table 5 run as a user runs it, against the code before issue 13, in one run (issue 13).
 
 For each seed, one after the other in this script (so that the machine's speed,
-which varies by 2x over a day here, is the same for all three):
+which varies by 2x over a day here, is the same for all), in an order that turns with
+the seed:
 
 * floor: ``python -c "import casadi, numpy"``;
 * before: ``treesynth solve --until-distinct 8 --jobs 1 --seed S -o F`` of commit
@@ -93,11 +94,17 @@ def main(seeds=range(1, 21)):
             raise SystemExit(f"{name}: imported {where.stdout.strip()}, not the code in {root}")
         subprocess.run(solve(0), env=env, cwd=cwd, check=True, capture_output=True)
     rows = {"floor": [], "before": [], "now": [], "uncombined": [], "unpartnered": []}
-    for seed in seeds:
-        rows["floor"].append((*timed([py, "-c", "import casadi, numpy"], envs["now"], cwd), None, None))
-        for name, env, extra in (("before", envs["before"], ()), ("now", envs["now"], ()),
-                                 ("uncombined", envs["now"], ("--no-combine",)),
-                                 ("unpartnered", envs["now"], ("--no-partners",))):
+    runs = [("floor", envs["now"], None), ("before", envs["before"], ()), ("now", envs["now"], ()),
+            ("uncombined", envs["now"], ("--no-combine",)),
+            ("unpartnered", envs["now"], ("--no-partners",))]
+    for n, seed in enumerate(seeds):
+        # the order turns with the seed: a process run just after another one is not
+        # always the same one (the machine's caches and clock favour some places)
+        for name, env, extra in runs[n % len(runs):] + runs[:n % len(runs)]:
+            if extra is None:
+                rows[name].append((*timed([py, "-c", "import casadi, numpy"], env, cwd), None,
+                                   None))
+                continue
             cpu, wall = timed(solve(seed, *extra), env, cwd)
             data = json.loads(out.read_text())
             rows[name].append((cpu, wall, data["search"]["cpu_seconds"], len(data["solutions"]),

@@ -42,6 +42,22 @@ def _state(pid: int):
         return None
 
 
+def _wait_cpu(pid: int, seconds: float, timeout: float = 120.0) -> None:
+    """Until process ``pid`` has used ``seconds`` of CPU (Linux: /proc), or has ended:
+    a measure of how far it got that a loaded machine does not stretch, as it does a
+    sleep's."""
+    tick = os.sysconf("SC_CLK_TCK")
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        try:
+            fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            return
+        if fields[0] in "ZX" or (int(fields[11]) + int(fields[12])) / tick >= seconds:
+            return              # (a zombie: it has ended)
+        time.sleep(0.02)
+
+
 def _start(tmp_path, *args, wait_for_file=True):
     out = tmp_path / "sols.json"
     proc = subprocess.Popen([sys.executable, "-m", "treesynth_cas.cli", "solve", *args,
@@ -195,13 +211,16 @@ def test_a_storm_of_ctrl_c_leaves_a_whole_file(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["sols.json"]     # no temporary left
 
 
-@pytest.mark.parametrize("argv,sig", [(["analyze", HAND], signal.SIGINT),
-                                      (["compile", HAND, "-o", "gen"], signal.SIGTERM)])
-def test_other_commands_stop_cleanly(argv, sig, tmp_path):
+@pytest.mark.parametrize("argv,sig,cpu", [(["analyze", HAND], signal.SIGINT, 1.2),
+                                          (["compile", HAND, "-o", "gen"], signal.SIGTERM, 0.9)])
+def test_other_commands_stop_cleanly(argv, sig, cpu, tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "treesynth_cas.cli", *argv], cwd=tmp_path,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
-    time.sleep(2.5)             # past the imports: deriving counts, generating or compiling C
+    # past the imports (0.5 and 0.65 CPU-s), into the work (the hand's analysis takes
+    # 3.6 CPU-s, generating its C at least 1): a fixed sleep of 2.5 s raced with a
+    # loaded machine, or with a command done by then
+    _wait_cpu(proc.pid, cpu)
     assert proc.poll() is None, proc.communicate()
     os.killpg(proc.pid, sig)
     stdout, stderr = proc.communicate(timeout=60)

@@ -17,7 +17,7 @@ from .. import interrupt
 from ..files import FileError, TreesynthWarning
 from ..parse import TopologyError
 from .common import UsageError, _stdout_to_null
-from .parser import build_parser
+from .parser import COMMANDS, build_parser
 
 
 def _os_error(err: OSError) -> str:
@@ -52,7 +52,9 @@ def _interrupted(command: str, signum: int) -> int:
 def _main(argv) -> int:
     command = "treesynth"
     try:
-        args = build_parser().parse_args(argv)
+        words = sys.argv[1:] if argv is None else list(argv)
+        only = words[0] if words and words[0] in COMMANDS else None
+        args = build_parser(only).parse_args(words)
         command = f"treesynth {args.command}"
 
         def show(message, category, filename, lineno, file=None, line=None):

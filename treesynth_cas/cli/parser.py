@@ -12,7 +12,10 @@ from .common import EXAMPLE_TOPOLOGY, _nonempty, _Parser, _positive, _whole
 CON_HELP = ('a design constraint between joint axes, repeatable: the kind, the joints, then any numbers: "parallel R4 R5 R6", "perpendicular R1 R2", "intersect R1 R2", "concurrent R1 R2 R3", "direction R1 0 0 1", "through R2 0.5 0 0", "line R1 PX PY PZ VX VY VZ", "distance R3 R4 0.04", "angle R1 R2 30" (degrees)')
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(only: str = None) -> argparse.ArgumentParser:
+    """The parser of every command, or of ``only`` that one (a run names its command
+    first: building the ten commands' parsers took 8 ms of a warm ``treesynth solve``,
+    most of it argparse's gettext lookups; docs/speed.md)."""
     from .. import __version__
     from ..parse import MAX_JOINTS
     from ..task import MAX_POSITIONS
@@ -26,7 +29,23 @@ def build_parser() -> argparse.ArgumentParser:
                f"Bounds: {MAX_JOINTS} joints, {MAX_POSITIONS} positions.")
     p.add_argument("--version", action="version", version=f"treesynth_cas {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name, add in COMMANDS.items():
+        if only is None or name == only:
+            add(sub)
+    return p
 
+
+def _positions():
+    from ..task import MAX_POSITIONS
+    return _whole(2, MAX_POSITIONS, "positions")
+
+
+# the argument types several commands share
+_TYPES = {"positions": _positions, "seed": lambda: _whole(0, 2 ** 63 - 1, "a seed"),
+          "output": lambda: _nonempty("the output name")}
+
+
+def _parse(sub) -> None:
     sp = sub.add_parser("parse", help="parse a topology and show its rooted tree and matrices")
     sp.add_argument("topology", nargs="?", default=EXAMPLE_TOPOLOGY,
                     help=f"topology text, e.g. 'RR-(RR,R,R)' (default: the paper's hand "
@@ -36,6 +55,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--json", action="store_true", help="print a JSON object instead of text")
     sp.set_defaults(func=design.cmd_parse)
 
+
+def _draw(sub) -> None:
     sd = sub.add_parser("draw", help="draw the contracted rooted tree (Fig. 4) as .png, .svg "
                                      "or .pdf (needs the [plot] extra)")
     sd.add_argument("topology")
@@ -45,6 +66,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="picture to write: .png, .svg or .pdf")
     sd.set_defaults(func=design.cmd_draw)
 
+
+def _analyze(sub) -> None:
     sa = sub.add_parser("analyze", help="counts, edge conditions and solvability (Sections 4-8)")
     sa.add_argument("topology", nargs="?", default=EXAMPLE_TOPOLOGY,
                     help=f"topology text (default: {EXAMPLE_TOPOLOGY})")
@@ -53,10 +76,11 @@ def build_parser() -> argparse.ArgumentParser:
                     help=CON_HELP)
     sa.set_defaults(func=design.cmd_analyze)
 
-    positions = _whole(2, MAX_POSITIONS, "positions")
-    seed = _whole(0, 2 ** 63 - 1, "a seed")
-    output = _nonempty("the output name")
 
+def _task(sub) -> None:
+    positions = _TYPES["positions"]()
+    seed = _TYPES["seed"]()
+    output = _TYPES["output"]()
     st = sub.add_parser("task", help="a random feasible task: a random mechanism's poses")
     st.add_argument("topology")
     st.add_argument("-m", type=positions, help="positions (default: the derived m)")
@@ -68,6 +92,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help=CON_HELP + "; written into the task file")
     st.set_defaults(func=design.cmd_task)
 
+
+def _compile(sub) -> None:
+    positions = _TYPES["positions"]()
+    output = _TYPES["output"]()
     sc = sub.add_parser("compile", help="generate and build C for the design equations")
     sc.add_argument("topology")
     sc.add_argument("-m", type=positions, help="positions (default: the derived m)")
@@ -78,6 +106,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help=CON_HELP + "; recorded in the manifest")
     sc.set_defaults(func=design.cmd_compile)
 
+
+def _solve(sub) -> None:
+    seed = _TYPES["seed"]()
+    output = _TYPES["output"]()
     so = sub.add_parser("solve", help="find every mechanism that reaches a task exactly "
                                       "(default: the paper's Table 5 task)")
     so.add_argument("topology", nargs="?", help="topology (default: the task file's)")
@@ -129,6 +161,8 @@ def build_parser() -> argparse.ArgumentParser:
                          "the run, rewritten as solutions are found)")
     so.set_defaults(func=solve_command.cmd_solve)
 
+
+def _export(sub) -> None:
     se = sub.add_parser("export", help="a solution as URDF, MJCF or Denavit-Hartenberg tables")
     se.add_argument("solutions", help="solutions file (it carries its task; else --task)")
     se.add_argument("--solution", type=_whole(1, 10 ** 6, "a solution number"), default=1,
@@ -141,6 +175,8 @@ def build_parser() -> argparse.ArgumentParser:
     se.add_argument("-o", "--output", type=_nonempty("the output name"), required=True)
     se.set_defaults(func=results.cmd_export)
 
+
+def _plot(sub) -> None:
     sl = sub.add_parser("plot", help="a solution in 3D at every task position, and its motion "
                                      "(needs the [plot] extra)")
     sl.add_argument("solutions", help="solutions file (it carries its task; else --task)")
@@ -155,6 +191,8 @@ def build_parser() -> argparse.ArgumentParser:
                     default=12, help="frames of the motion between two positions (default 12)")
     sl.set_defaults(func=results.cmd_plot)
 
+
+def _rank(sub) -> None:
     sr = sub.add_parser("rank", help="order a solutions file by a criterion and print them all")
     sr.add_argument("solutions", help="solutions file (it carries its task; else --task)")
     sr.add_argument("--by", choices=["compact", "travel", "singularity", "clearance"],
@@ -164,9 +202,16 @@ def build_parser() -> argparse.ArgumentParser:
                     help="write the ordered file here (default: rewrite SOLUTIONS in place)")
     sr.set_defaults(func=results.cmd_rank)
 
+
+def _check(sub) -> None:
     ck = sub.add_parser("check", help="verify a solutions file against a task")
     ck.add_argument("topology")
     ck.add_argument("task")
     ck.add_argument("solutions")
     ck.set_defaults(func=results.cmd_check)
-    return p
+
+
+# each command's parser, in the order `treesynth --help` lists them
+COMMANDS = {"parse": _parse, "draw": _draw, "analyze": _analyze, "task": _task,
+            "compile": _compile, "solve": _solve, "export": _export, "plot": _plot,
+            "rank": _rank, "check": _check}
