@@ -14,12 +14,11 @@ that one-step command instead: the result is the same library, only slower to ma
 
 from __future__ import annotations
 
-import hashlib
 import os
 import shlex
 from pathlib import Path
 
-from .files import cache_root, temporary_file
+from .files import cache_root, sha256, temporary_file
 
 # the solver's C loop, built into every generated library beside the residual and
 # Jacobian it calls (read here as data: nothing of the solver is imported)
@@ -74,7 +73,7 @@ def engine_object(cflags=("-O1",), cc: str = None, fresh: bool = False):
     """The loop compiled once for this compiler command (``-DTS_ENGINE``), from the cache;
     None where it cannot be made (the caller then builds in one step)."""
     words = [*_cc_words(cc), *cflags, "-fPIC", "-c", "-DTS_ENGINE"]
-    key = hashlib.sha256(repr(words).encode() + b"\0" + LM_SOURCE.read_bytes()).hexdigest()
+    key = sha256(repr(words).encode() + b"\0" + LM_SOURCE.read_bytes()).hexdigest()
     target = cache_root() / "engine" / f"lm-{key[:20]}.o"
     if target.exists() and not fresh:
         return target

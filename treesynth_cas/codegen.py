@@ -27,7 +27,6 @@ when it has no C compiler, and says so.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import time
@@ -36,7 +35,7 @@ from pathlib import Path
 
 from . import __version__
 from .cbuild import LM_SOURCE, BuildError, build, compiler_command  # noqa: F401 (API)
-from .files import cache_root, write_json
+from .files import cache_root, sha256, write_json
 from .records import record
 
 MANIFEST_FORMAT = "treesynth-manifest/1"
@@ -99,9 +98,9 @@ def content_hash(system, command: list) -> str:
     """What determines the generated files: versions, topology, m, compiler command."""
     key = {"treesynth": __version__, "casadi": casadi_version(), "name": system.name,
            "topology": str(system.topology), "m": system.m, "command": command,
-           "lm.c": hashlib.sha256(LM_SOURCE.read_bytes()).hexdigest(),
-           "graph": hashlib.sha256(system.residual.serialize().encode()).hexdigest()}
-    return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()
+           "lm.c": sha256(LM_SOURCE.read_bytes()).hexdigest(),
+           "graph": sha256(system.residual.serialize().encode()).hexdigest()}
+    return sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()
 
 
 # what the generated files are made from: a cached system whose manifest records the
@@ -117,7 +116,7 @@ def source_hash(name: str, topology: str, m: int, command: list) -> str:
     """A key for a cache entry that needs no graph: versions, topology, m, compiler
     command and the package sources the equations are built from."""
     here = Path(__file__).resolve().parent
-    h = hashlib.sha256(json.dumps({"treesynth": __version__, "casadi": casadi_version(),
+    h = sha256(json.dumps({"treesynth": __version__, "casadi": casadi_version(),
                                    "name": name, "topology": topology, "m": m,
                                    "command": command}, sort_keys=True).encode())
     for rel in _SOURCES:
@@ -174,18 +173,20 @@ def _own_m(t, plan=None):
 
 
 def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
+    h = sha256()
     with open(path, "rb") as f:
         for block in iter(lambda: f.read(1 << 20), b""):
             h.update(block)
     return h.hexdigest()
 
 
-def damaged(directory, manifest: dict) -> str | None:
+def damaged(directory, manifest: dict, keys=None) -> str | None:
     """Why a generated directory cannot be used as its manifest describes it (a file
-    missing, or its content not the one the manifest recorded), or None.  A truncated
+    missing, or its content not the one the manifest recorded), or None; ``keys``: only
+    those files (``"so"``, ``"c"``, ...), checked where they are read.  A truncated
     shared library would crash the process that loads it (SIGBUS), so it is checked
-    before every load."""
+    before every load; the serialized Functions (0.7 MB of Table 5's 1 MB) and the C
+    sources are checked when a load or :func:`portable` reads them."""
     d = Path(directory)
     files, sums = manifest.get("files"), manifest.get("sha256")
     if not isinstance(files, dict) or not isinstance(sums, dict):
@@ -193,6 +194,10 @@ def damaged(directory, manifest: dict) -> str | None:
     for key, name in files.items():
         if not isinstance(name, str) or os.sep in name or name.startswith("."):
             return f"the manifest names an odd file {name!r}"
+    for key in files if keys is None else keys:
+        name = files.get(key)
+        if name is None:
+            return f"the manifest lists no {key} file"
         path = d / name
         if not path.is_file():
             return f"{name} is missing"
@@ -308,7 +313,7 @@ def load(directory, prefer: str = "so"):
     man = _read_manifest(mpath)
     if man.get("format") != MANIFEST_FORMAT:
         raise ValueError(f"{mpath}: not a treesynth manifest")
-    why = damaged(d, man)
+    why = damaged(d, man, ("so",) if prefer == "so" else ("casadi",))
     if why:
         raise ValueError(f"{d}: damaged: {why}; regenerate it with `treesynth compile --force`")
     try:
@@ -362,6 +367,9 @@ def portable(system) -> dict:
     if not man or not getattr(system, "library", None):
         raise ValueError("only a system loaded from a generated directory can travel")
     d = Path(system.library).parent
+    why = damaged(d, man, _PORTABLE_FILES)
+    if why:
+        raise ValueError(f"{d}: damaged: {why}; regenerate it with `treesynth compile --force`")
     return {"format": PORTABLE_FORMAT, "manifest": man, "key": man["hash"],
             "files": {k: zlib.compress((d / man["files"][k]).read_bytes(), 1)
                       for k in _PORTABLE_FILES}}

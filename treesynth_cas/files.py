@@ -159,6 +159,25 @@ def output_target(path) -> Path:
     return target
 
 
+def sha256(data: bytes = b""):
+    """A SHA-256 hash object, as ``hashlib.sha256`` gives, from CPython's own
+    implementation where it has one: ``import hashlib`` loads OpenSSL's libcrypto, 3 ms of
+    a warm ``treesynth solve``, which hashes only its sources and the cached library."""
+    if not _SHA256:
+        try:
+            from _sha2 import sha256 as impl            # CPython 3.12 and later
+        except ImportError:
+            try:
+                from _sha256 import sha256 as impl      # CPython 3.11
+            except ImportError:
+                from hashlib import sha256 as impl
+        _SHA256.append(impl)
+    return _SHA256[0](data)
+
+
+_SHA256 = []
+
+
 def temporary_file(directory, prefix: str, suffix: str = "") -> tuple:
     """(descriptor, path) of a new private file in ``directory``, as tempfile's
     ``mkstemp`` makes one -- created here and now (``O_EXCL``), so never a file someone

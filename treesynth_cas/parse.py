@@ -88,13 +88,11 @@ def _parser():
     """The LALR parser, its tables kept in the cache folder: building them takes
     75 ms, loading them 2 ms (docs/speed.md); a missing, stale or
     unreadable table file is built again."""
-    import hashlib
-
     import lark
 
-    from .files import cache_root, write_bytes
+    from .files import cache_root, sha256, write_bytes
     text = _grammar_text()
-    key = hashlib.sha256(f"{lark.__version__}\n{text}".encode()).hexdigest()[:16]
+    key = sha256(f"{lark.__version__}\n{text}".encode()).hexdigest()[:16]
     path = cache_root() / f"parser-{key}.lark"
     try:
         with open(path, "rb") as f:
@@ -251,14 +249,13 @@ MEMO_ENTRIES = 256      # texts remembered; the oldest go first
 
 @lru_cache(maxsize=1)
 def _memo_key() -> str:
-    import hashlib
-
     from . import __version__
+    from .files import sha256
     here = Path(__file__).resolve().parent
-    h = hashlib.sha256(__version__.encode())
+    h = sha256(__version__.encode())
     for part in (_grammar_text().encode(), (here / "parse.py").read_bytes(),
                  (here / "joints.py").read_bytes()):
-        h.update(hashlib.sha256(part).digest())
+        h.update(sha256(part).digest())
     return h.hexdigest()[:16]
 
 

@@ -17,10 +17,9 @@ MX; the Jacobian is CasADi's exact sparse Jacobian of that graph.
 
 from __future__ import annotations
 
-import hashlib
-
 import numpy as np
 
+from ..files import sha256
 from ..normalize import position_pairs, slides
 from ..topology import Topology
 from ..topology import parse as parse_topology
@@ -221,8 +220,8 @@ def c_name(topology, m: int, plan=None) -> str:
     text = format_topology(topology) if isinstance(topology, Topology) else topology
     enc = text.replace("-(", "o").replace("(", "o").replace(",", "c").replace(")", "x")
     if len(enc) > C_NAME_CHARS:
-        enc = enc[:C_NAME_CHARS - 17] + "_" + hashlib.sha256(text.encode()).hexdigest()[:16]
+        enc = enc[:C_NAME_CHARS - 17] + "_" + sha256(text.encode()).hexdigest()[:16]
     if plan:
         # constraints change the equations: their own name (and cache entry)
-        return f"treesynth_{enc}_m{m}_c" + hashlib.sha256(plan.key.encode()).hexdigest()[:10]
+        return f"treesynth_{enc}_m{m}_c" + sha256(plan.key.encode()).hexdigest()[:10]
     return f"treesynth_{enc}_m{m}"

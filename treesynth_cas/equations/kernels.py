@@ -4,12 +4,12 @@ Jacobian from the kernels' outputs."""
 
 from __future__ import annotations
 
-import hashlib
 
 import casadi as ca
 import numpy as np
 
 from .. import dualquat as dq
+from ..files import sha256
 from ..joints import JOINTS
 from ..normalize import position_rows as position_gauge_rows
 from ..records import record
@@ -72,7 +72,7 @@ def _kernels(t: Topology, L: Layout, normalize: bool = False) -> list:
         P = L.projections[i] if L.projections else None
         signature = "".join(b.type for b in local) + f"_{nrow}"
         if P is not None:
-            signature += "_L" + hashlib.sha256(repr(P).encode()).hexdigest()[:8]
+            signature += "_L" + sha256(repr(P).encode()).hexdigest()[:8]
         if signature not in shared:
             shared[signature] = _path_functions(local, nrow, signature, normalize, P)
         out.append(_Kernel(ee.name, u_index, q_rows, nrow, *shared[signature]))

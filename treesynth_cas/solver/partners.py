@@ -42,7 +42,15 @@ TOL = 1e-9           # the loop's stopping residual, as the local methods'
 def parts(system) -> list:
     """(joint names, mask of their unknowns) of every part tried, smallest first: the
     parts of at least two joints and at most half the unknowns that are exactly
-    determined once the rest is held (:func:`conditions` equal to their unknowns)."""
+    determined once the rest is held (:func:`conditions` equal to their unknowns).
+    Kept on the system (a run builds one runner per process)."""
+    got = getattr(system, "_parts", None)
+    if got is None:
+        got = system._parts = _parts(system)
+    return got
+
+
+def _parts(system) -> list:
     L = system.layout
     order = [b.joint for b in L.blocks]
     support = _row_joints(system)

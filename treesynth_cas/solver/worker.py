@@ -11,7 +11,6 @@ that travel with the work, remembered per process by the spec's key.
 
 from __future__ import annotations
 
-import hashlib
 import os
 import threading
 import time
@@ -19,6 +18,7 @@ import time
 import numpy as np
 
 from .. import interrupt
+from ..files import sha256
 from ..records import record
 from .executors.base import listening, report_early
 from .identity import canonical, normal_form, same_mechanism
@@ -135,7 +135,7 @@ class RunSpec:
     @staticmethod
     def make(payload_key: str, task, method: str, seed: int, scale: float,
              partners: bool = True) -> "RunSpec":
-        h = hashlib.sha256(payload_key.encode())
+        h = sha256(payload_key.encode())
         h.update(np.ascontiguousarray(task, dtype=float).tobytes())
         h.update(f"{method}/{seed}/{scale!r}/{partners}".encode())
         return RunSpec(h.hexdigest(), np.array(task, dtype=float), method, seed, scale, partners)
