@@ -8,6 +8,7 @@ writes what it found, and the exit status is 128 + the signal.
 
 from __future__ import annotations
 
+import gc
 import json
 import signal
 import sys
@@ -16,6 +17,7 @@ import warnings
 from .. import interrupt
 from ..files import FileError, TreesynthWarning
 from ..parse import TopologyError
+from . import common
 from .common import UsageError, _stdout_to_null
 from .parser import COMMANDS, build_parser
 
@@ -93,6 +95,12 @@ def console() -> None:
     nothing left to stop and must not turn a clean exit into a traceback."""
     for s in interrupt.SIGNALS:
         signal.signal(s, signal.SIG_IGN)
+    # what the imports made lives as long as the process: out of the collector's way, so
+    # that neither its collections during the run nor its last one at exit walk it again
+    # (numpy's objects among them): 10 % of a warm Table 5 solve's CPU (docs/speed.md).
+    # Only here, in a process of its own: main() called from a program freezes nothing
+    common.FREEZE = True
+    gc.freeze()
     sys.exit(main())
 
 

@@ -11,6 +11,7 @@ from ..files import FileError, check_writable
 
 
 EXAMPLE_TOPOLOGY = "3R-(4R,4R,5R,5R,5R)"
+FREEZE = False          # the command runs as the process (console): gc.freeze() is its own
 
 
 class UsageError(Exception):

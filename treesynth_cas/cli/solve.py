@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import os
 import signal
 import sys
@@ -11,6 +12,7 @@ from pathlib import Path
 
 from .. import interrupt
 from ..files import FileError, TreesynthWarning, write_json
+from . import common
 from .common import (UsageError, _fmt_vec, _load_task, _plan, _stdout_to_null, _system_for,
                      _writable)
 
@@ -125,6 +127,8 @@ def cmd_solve(args) -> int:
     try:
         system = _system_for(task, task.topology, args.method,
                              _plan(task.topology, args.constraint, task))
+        if common.FREEZE:
+            gc.freeze()         # the system and the solver's modules too (see console)
         # from here on a signal stops the run, and the results are written and shown
         # whatever arrives meanwhile: the run takes its signals itself, a later one is noted
         with interrupt.deferred(swallow=True) as late:
