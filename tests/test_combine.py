@@ -128,15 +128,16 @@ def test_what_only_looks_alike_is_refused(table5):
 def test_a_run_with_combinations_is_the_same_on_one_process_and_two():
     t = builtin_task()
     s = compile(t.topology)
-    one = solve(s, t.poses, starts=9, jobs=1, seed=1)
-    two = solve(s, t.poses, starts=9, jobs=2, seed=1)
+    # the combinations alone (a root's parts solved again would give most of them first)
+    one = solve(s, t.poses, starts=9, jobs=1, seed=1, partners=False)
+    two = solve(s, t.poses, starts=9, jobs=2, seed=1, partners=False)
     assert any(sol.combined for sol in one.solutions)
     assert [(x.first_start, x.hits) for x in one.solutions] == \
         [(x.first_start, x.hits) for x in two.solutions]
     assert np.array_equal(np.array([x.x for x in one.solutions]),
                           np.array([x.x for x in two.solutions]))
     assert sum(x.hits for x in one.solutions) == one.converged
-    without = solve(s, t.poses, starts=9, jobs=1, seed=1, combine=False)
+    without = solve(s, t.poses, starts=9, jobs=1, seed=1, combine=False, partners=False)
     assert len(without) < len(one)
     assert all(_in(one.solutions, s, x) for x in without.solutions)
     for sol in one.solutions:
@@ -145,7 +146,8 @@ def test_a_run_with_combinations_is_the_same_on_one_process_and_two():
 
 def test_the_cli_says_what_a_combination_is_made_of(tmp_path, capsys):
     out = tmp_path / "s.json"
-    assert main(["solve", "--starts", "9", "--seed", "1", "--jobs", "1", "-o", str(out)]) == 0
+    assert main(["solve", "--starts", "9", "--seed", "1", "--jobs", "1", "--no-partners", "-o",
+                 str(out)]) == 0
     text = capsys.readouterr().out
     data = json.loads(out.read_text())
     made = [(n, sol["combined"]) for n, sol in enumerate(data["solutions"], start=1)
@@ -159,7 +161,7 @@ def test_the_cli_says_what_a_combination_is_made_of(tmp_path, capsys):
         line = next(ln for ln in text.splitlines() if ln.startswith(f"solution {n}:"))
         assert "made of solution" in line and "'s R" in line
     assert main(["solve", "--starts", "9", "--seed", "1", "--jobs", "1", "--no-combine",
-                 "-o", str(out)]) == 0
+                 "--no-partners", "-o", str(out)]) == 0
     assert not any("combined" in sol for sol in json.loads(out.read_text())["solutions"])
 
 
@@ -179,11 +181,14 @@ def test_what_a_run_shows_as_it_goes_is_what_it_returns():
     assert sum(x.hits for x in out.solutions) == out.converged
 
 
-def test_rank_keeps_the_numbers_a_combination_names(tmp_path, capsys):
+@pytest.mark.parametrize("key, extra", [("combined", ["--no-partners"]), ("partner", [])])
+def test_rank_keeps_the_numbers_a_combination_names(key, extra, tmp_path, capsys):
     """`treesynth rank` reorders a file: each combination still names the solutions
-    whose joints it took (the same joints, by their screws)."""
+    whose joints it took, and each part's other root the solution whose part it solved
+    again (the same joints, or all the others, by their screws)."""
     path = tmp_path / "s.json"
-    assert main(["solve", "--starts", "9", "--seed", "1", "--jobs", "1", "-o", str(path)]) == 0
+    assert main(["solve", "--starts", "9", "--seed", "1", "--jobs", "1", "-o", str(path),
+                 *extra]) == 0
     before = json.loads(path.read_text())["solutions"]
     assert main(["rank", str(path), "--by", "clearance"]) == 0
     after = json.loads(path.read_text())["solutions"]
@@ -192,9 +197,11 @@ def test_rank_keeps_the_numbers_a_combination_names(tmp_path, capsys):
         return {j["name"]: np.concatenate([np.ravel(sc[k]) for sc in j["screws"]
                                            for k in ("s", "s0", "values") if k in sc])
                 for j in sol["joints"]}
-    made = [sol for sol in after if "combined" in sol]
-    assert made and len(made) == sum("combined" in sol for sol in before)
+    made = [sol for sol in after if key in sol]
+    assert made and len(made) == sum(key in sol for sol in before)
     for sol in made:
-        for part in sol["combined"]:
+        for part in sol["combined"] if key == "combined" else [sol["partner"]]:
             src = joints(after[part["solution"] - 1])
-            assert all(np.abs(src[j] - joints(sol)[j]).max() < 1e-9 for j in part["joints"])
+            same = part["joints"] if key == "combined" else \
+                [j for j in joints(sol) if j not in part["joints"]]
+            assert all(np.abs(src[j] - joints(sol)[j]).max() < 1e-9 for j in same)

@@ -85,7 +85,7 @@ def test_a_finger_solved_again_is_its_bennett_partner():
     runner = StartRunner(s, task, "oriented", 0, scale, partners=False)
     i, sols = next(r for r in (runner(i) for i in range(30)) if r[1])
     x, _, _, key = sols[0]
-    found = PartSolver(runner.problem, 0, scale)(i, 0, x, key)
+    found = PartSolver(runner.problem, 0, scale)(x, key)
     finger = [y for names, y, _ in found if names == ("R3", "R4")]
     assert finger, "no other root of the finger in PART_TRIES tries"
     y = finger[0]
@@ -160,3 +160,22 @@ def test_parts_are_not_tried_on_a_tree_with_design_constraints():
     s, _ = prepare(compile("RR-(RR,R,R)"), "oriented")
     assert applicable(Problem(s, s.task_vector(poses)), "oriented")
     assert not applicable(Problem(s, s.task_vector(poses)), "staged")
+
+
+@needs_cc
+def test_a_start_gives_the_same_whatever_the_process_met_before():
+    """A process keeps what a mechanism's parts gave (their draws depend on the seed and
+    the mechanism, not the start): a start that reaches a root met before gives the same
+    solutions as the same start in a fresh process, to rounding."""
+    t = builtin_task()
+    s, _ = prepare(compile(t.topology), "oriented")
+    task, scale = s.task_vector(t.poses), BOX_FRACTION * task_scale(t.poses)
+    busy = StartRunner(s, task, "oriented", 5, scale)
+    results = [busy(i) for i in range(12)]
+    assert len(busy._partner_memo) < sum(len(r) for _, r in results)   # roots met again
+    for i, got in results[6:]:
+        _, fresh = StartRunner(s, task, "oriented", 5, scale)(i)
+        assert len(got) == len(fresh)
+        for a, b in zip(got, fresh):
+            np.testing.assert_allclose(a[0], b[0], atol=1e-9)
+            assert (len(a) == 5) == (len(b) == 5)

@@ -14,8 +14,10 @@ conditions as unknowns, :func:`conditions`: an overdetermined part's root is
 generically its only one), has at least two joints (one joint between two held bodies
 is fixed by their relative motions) and at most half the unknowns (a larger one costs
 about what a new start does).  Each try draws the part's joints from its
-own stream -- ``treesynth-part/<seed>/<start>/<root>/<part>/<try>``, so that a start's
-results still depend only on (seed, start) -- and runs the C loop of
+own stream -- ``treesynth-part/<seed>/<mechanism>/<part>/<try>``, named by the root's
+canonical key (:meth:`PartSolver.name`), so that a start's results still depend only on
+(seed, start) and a process that meets a root again gives what its parts gave the first
+time without solving them again (``StartRunner``) -- and runs the C loop of
 :mod:`.native` on the part's unknowns alone, rotation rows first as ``oriented``
 does; at most PART_TRIES tries a part, stopping at its first new root.  Systems with
 design constraints are left out (their parts' joints are coupled by the constraints'
@@ -27,6 +29,7 @@ from __future__ import annotations
 import numpy as np
 
 from .combine import bodies
+from ..files import sha256
 from .identity import joint_keys, merge_tolerance
 from .lm import MAX_ITER, _gtol
 from .starts import StartStream
@@ -127,9 +130,9 @@ def applicable(problem, method: str) -> bool:
 
 
 class PartSolver:
-    """The other roots of a root's parts, for one problem: ``(start, root, x, key) ->
-    [(part's joint names, x, r), ...]``, each converged and told apart from ``key``
-    (to be verified)."""
+    """The other roots of a root's parts, for one problem: ``(x, key) -> [(part's joint
+    names, x, r), ...]``, each converged and told apart from ``key`` (to be verified);
+    its draws depend on the seed and the mechanism alone (:meth:`name`)."""
 
     def __init__(self, problem, seed: int, scale: float):
         from ..joints import JOINTS
@@ -160,12 +163,21 @@ class PartSolver:
                     y[L.q_index(j, k, i)] = v[i]
         return y
 
-    def __call__(self, start: int, root: int, x, key) -> list:
+    def name(self, key) -> str:
+        """The name of the mechanism of canonical ``key`` in the parts' streams: its key on a
+        grid of the merge tolerance, hashed -- the same for every start that reaches it
+        (but for a key within rounding of a grid line), so that what its parts give does
+        not depend on which start got there, and a process can keep it."""
+        grid = np.round(np.asarray(key, dtype=float) / self.same).astype(np.int64)
+        return sha256(grid.tobytes()).hexdigest()[:20]
+
+    def __call__(self, x, key) -> list:
         P = self.problem
         out = []
+        name = self.name(key)
         for n, (slot, mask) in enumerate(self.parts):
             for t in range(PART_TRIES):
-                stream = StartStream(f"treesynth-part/{self.seed}/{start}/{root}/{n}/{t}")
+                stream = StartStream(f"treesynth-part/{self.seed}/{name}/{n}/{t}")
                 y = self._draw(x, slot, stream)
                 if ROTATION_FIRST:
                     status, y, _ = P.clm(P.task, y, MAX_ITER, TOL, P.rotation_weights, 0.0, mask)

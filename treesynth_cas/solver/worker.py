@@ -28,6 +28,9 @@ from .starts import initial_point
 from .verify import verified
 
 
+PARTNERS_KEPT = 4096      # mechanisms whose parts' roots a process keeps
+
+
 class StartRunner:
     """Start ``i`` -> (i, [(x, residual, condition, key), ...]) for one system and task:
     the local method's verified roots, then the other roots of their parts
@@ -40,7 +43,7 @@ class StartRunner:
         self.system, self.seed, self.scale = system, seed, scale
         self.problem = Problem(system, task, graph)
         self.method = local_method(method)
-        self.partners = None
+        self.partners, self._partner_memo = None, {}
         if partners:
             from . import partners as _partners
             if _partners.applicable(self.problem, method):
@@ -86,8 +89,8 @@ class StartRunner:
     def __call__(self, i: int):
         out, early = [], listening()
 
-        def keep(v, part=None):
-            sol = self._solution(v) + ((part,) if part is not None else ())
+        def keep(v, part=None, sol=None):
+            sol = (sol or self._solution(v)) + ((part,) if part is not None else ())
             if any(same_mechanism(sol[3], o[3], self.scale) for o in out):
                 return
             out.append(sol)
@@ -98,12 +101,28 @@ class StartRunner:
         self.candidates(x0, keep)
         if self.partners is not None:
             with np.errstate(all="ignore"):
-                for n, (x, _, _, key) in enumerate(list(out)):
-                    for names, y, r in self.partners(i, n, x, key):
-                        v = verified(self.problem, y, r)
-                        if v is not None:
-                            keep(v, (names, key))
+                for x, _, _, key in list(out):
+                    for names, sol in self._partners_of(x, key):
+                        keep(None, (names, key), sol)
         return i, out
+
+    def _partners_of(self, x, key) -> list:
+        """The verified other roots of a root's parts in normal form, [(part's joints,
+        (x, residual, condition, key)), ...]: solved the first time this process meets the mechanism, kept
+        for the starts that reach it again (a 256-start Table 5 run meets its 8 mechanisms
+        about 250 times; the draws depend on the mechanism alone, so a start's result is
+        the same either way, to rounding)."""
+        name = self.partners.name(key)
+        if name not in self._partner_memo:
+            if len(self._partner_memo) >= PARTNERS_KEPT:
+                self._partner_memo.pop(next(iter(self._partner_memo)))
+            found = []
+            for names, y, r in self.partners(x, key):
+                v = verified(self.problem, y, r)
+                if v is not None:
+                    found.append((names, self._solution(v)))
+            self._partner_memo[name] = found
+        return self._partner_memo[name]
 
 
 # -- the process pool: the runner built by each forked worker's initializer -------------
