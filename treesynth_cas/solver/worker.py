@@ -108,10 +108,10 @@ class StartRunner:
 
     def _partners_of(self, x, key) -> list:
         """The verified other roots of a root's parts in normal form, [(part's joints,
-        (x, residual, condition, key)), ...]: solved the first time this process meets the mechanism, kept
-        for the starts that reach it again (a 256-start Table 5 run meets its 8 mechanisms
-        about 250 times; the draws depend on the mechanism alone, so a start's result is
-        the same either way, to rounding)."""
+        (x, residual, condition, key)), ...]: solved the first time this process meets
+        the mechanism, kept for the starts that reach it again (a 256-start Table 5 run
+        meets its 8 mechanisms about 250 times; the draws depend on the mechanism alone,
+        so a start's result is the same either way, to rounding)."""
         name = self.partners.name(key)
         if name not in self._partner_memo:
             if len(self._partner_memo) >= PARTNERS_KEPT:
