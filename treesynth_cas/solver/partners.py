@@ -28,17 +28,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from .combine import bodies
 from ..files import sha256
+from .combine import bodies
 from .identity import joint_keys, merge_tolerance
 from .lm import MAX_ITER, _gtol
 from .starts import StartStream
 
 # Tries a part gets for each root before it is given up on: chosen on random tasks of
-# RR-(RR,R,R) and R-(RR,RR,R) (seeds 201-208, never measured on; docs/speed.md,
-# "Parts solved again"): a try lands on the other root of an RR dyad half of the time.
+# RR-(RR,R,R) and R-(RR,RR,R) (seeds 201-208, never measured on; 3, 4 and 6 gave about the
+# same there, 2 less; docs/speed.md): a try lands on the other root of an RR dyad half of
+# the time.  (Without the rotation rows first the same CPU on those tasks: kept, as oriented.)
 PART_TRIES = 4
-ROTATION_FIRST = True
 TOL = 1e-9           # the loop's stopping residual, as the local methods'
 
 
@@ -179,10 +179,9 @@ class PartSolver:
             for t in range(PART_TRIES):
                 stream = StartStream(f"treesynth-part/{self.seed}/{name}/{n}/{t}")
                 y = self._draw(x, slot, stream)
-                if ROTATION_FIRST:
-                    status, y, _ = P.clm(P.task, y, MAX_ITER, TOL, P.rotation_weights, 0.0, mask)
-                    if status == 3:
-                        continue
+                status, y, _ = P.clm(P.task, y, MAX_ITER, TOL, P.rotation_weights, 0.0, mask)
+                if status == 3:
+                    continue
                 status, y, _ = P.clm(P.task, y, MAX_ITER, TOL, None, _gtol(P), mask)
                 r = P.r(y)
                 if not np.max(np.abs(r)) <= TOL:
