@@ -86,7 +86,14 @@ def _kept(before: dict, after: dict) -> bool:
 
 def _finish(proc, timeout=60):
     t0 = time.monotonic()
-    stdout, stderr = proc.communicate(timeout=timeout)
+    try:
+        stdout, stderr = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        # it did not stop: fail, and leave no run of 100000 starts behind on the machine
+        # (one that did once kept both cores busy for the rest of the suite)
+        os.killpg(proc.pid, signal.SIGKILL)
+        stdout, stderr = proc.communicate()
+        pytest.fail(f"still running {timeout} s after the signal: {stderr[-2000:]}")
     return stdout, stderr, time.monotonic() - t0
 
 
