@@ -85,3 +85,17 @@ def line_distance_angle(s1, m1, s2, m2):
     angle = np.arccos(np.clip(abs(s1 @ s2), 0, 1))
     dist = abs(s1 @ m2 + s2 @ m1) / np.linalg.norm(c)
     return dist, angle
+
+
+def assert_bennett(a1, b1, a2, b2, ratio: bool = True):
+    """The loop a1-b1-b2-a2 of four lines (each (s, s0)) is a Bennett linkage: opposite
+    links of equal length and twist, and (``ratio``) Bennett's sin(twist) / length alike."""
+    import pytest
+    l1, t1 = line_distance_angle(*a1, *b1)
+    l3, t3 = line_distance_angle(*a2, *b2)
+    l2, t2 = line_distance_angle(*b1, *b2)
+    l4, t4 = line_distance_angle(*a1, *a2)
+    assert l1 == pytest.approx(l3, rel=1e-6) and t1 == pytest.approx(t3, rel=1e-6)
+    assert l2 == pytest.approx(l4, rel=1e-6) and t2 == pytest.approx(t4, rel=1e-6)
+    if ratio:
+        assert np.sin(t1) / l1 == pytest.approx(np.sin(t2) / l2, rel=1e-5)

@@ -63,13 +63,7 @@ def test_rr_through_three_poses_has_two_solutions_forming_a_bennett_linkage(seed
     (a1, b1), (a2, b2) = [[(sol.x[6 * j:6 * j + 3], sol.x[6 * j + 3:6 * j + 6]) for j in (0, 1)]
                           for sol in out.solutions]
     # fixed axes a1, a2; moving axes b1, b2 (reference position); the loop a1-b1-b2-a2
-    l1, t1 = helpers.line_distance_angle(*a1, *b1)
-    l3, t3 = helpers.line_distance_angle(*a2, *b2)
-    l2, t2 = helpers.line_distance_angle(*b1, *b2)
-    l4, t4 = helpers.line_distance_angle(*a1, *a2)
-    assert l1 == pytest.approx(l3, rel=1e-6) and t1 == pytest.approx(t3, rel=1e-6)
-    assert l2 == pytest.approx(l4, rel=1e-6) and t2 == pytest.approx(t4, rel=1e-6)
-    assert np.sin(t1) / l1 == pytest.approx(np.sin(t2) / l2, rel=1e-5)   # Bennett's ratio
+    helpers.assert_bennett(a1, b1, a2, b2)
 
 
 @pytest.mark.parametrize("text", ["RR-(R,R)", "CC", "R-(RR,RR,R)", "RR-(RR,R,R)"])

@@ -94,13 +94,8 @@ def test_a_finger_solved_again_is_its_bennett_partner():
     def line(v, joint):
         at = {name: (start, size) for name, start, size in L.block(joint).structural}
         return [v[at[k][0]:at[k][0] + 3] for k in ("s", "s0")]
-    a1, b1, a2, b2 = line(x, "R3"), line(x, "R4"), line(y, "R3"), line(y, "R4")
-    l1, t1 = helpers.line_distance_angle(*a1, *b1)
-    l3, t3 = helpers.line_distance_angle(*a2, *b2)
-    l2, t2 = helpers.line_distance_angle(*b1, *b2)
-    l4, t4 = helpers.line_distance_angle(*a1, *a2)
-    assert l1 == pytest.approx(l3, rel=1e-6) and t1 == pytest.approx(t3, rel=1e-6)
-    assert l2 == pytest.approx(l4, rel=1e-6) and t2 == pytest.approx(t4, rel=1e-6)
+    helpers.assert_bennett(line(x, "R3"), line(x, "R4"), line(y, "R3"), line(y, "R4"),
+                           ratio=False)
     # the rest of the mechanism is the root's, bit for bit
     held = np.ones(L.n_x, dtype=bool)
     for _, start, size in L.block("R3").structural + L.block("R4").structural:
