@@ -44,8 +44,7 @@ def test_a_part_is_tried_where_its_own_chain_takes_the_trees_m(topology):
     chains = [tuple(j.name for j in e.joints) for e in s.topology.edges if len(e.joints) >= 2]
     for chain in chains:
         exact = _chain_m(chain, s.topology) == s.m
-        n = sum(size for j in chain for _, _, size in s.layout.block(j).structural) + \
-            sum(len(s.layout.value_indices(j)) for j in chain)
+        n = sum(len(s.layout.columns(j)) for j in chain)
         below = None if chain in [tuple(j.name for j in e.joints) for e in s.topology.edges
                                   if e.tail != s.topology.root] else \
             {j.name for j in s.topology.joints if j.name not in chain}
@@ -98,9 +97,7 @@ def test_a_finger_solved_again_is_its_bennett_partner():
                            ratio=False)
     # the rest of the mechanism is the root's, bit for bit
     held = np.ones(L.n_x, dtype=bool)
-    for _, start, size in L.block("R3").structural + L.block("R4").structural:
-        held[start:start + size] = False
-    held[L.value_indices("R3") + L.value_indices("R4")] = False
+    held[L.columns("R3") + L.columns("R4")] = False
     assert np.array_equal(x[held], y[held])
 
 

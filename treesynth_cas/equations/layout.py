@@ -88,6 +88,12 @@ class Layout:
         return [self.q_index(joint, k, i) for k in range(2, self.m + 1)
                 for i in range(b.per_position)]
 
+    def columns(self, joint: str) -> list:
+        """Every index in x that belongs to ``joint``: its structural unknowns, then its
+        values at every position."""
+        return [start + i for _, start, size in self.block(joint).structural
+                for i in range(size)] + self.value_indices(joint)
+
     def block(self, joint: str) -> Block:
         # a dict built on first use: x_vector, joints_of and the normal form ask for
         # every joint's block at every position of every start

@@ -173,11 +173,8 @@ class Combiner:
         for name in self.order:
             if combo[name] is base:
                 continue
-            src = combo[name].solution.x
-            for _, start, size in L.block(name).structural:
-                x[start:start + size] = src[start:start + size]
-            at = L.value_indices(name)
-            x[at] = src[at]
+            at = L.columns(name)
+            x[at] = combo[name].solution.x[at]
         tag = x.tobytes()
         if tag not in self._checked:
             self._made_at[tag] = done

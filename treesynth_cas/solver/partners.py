@@ -67,9 +67,7 @@ def _parts(system) -> list:
             seen.add(slot)
             mask = np.zeros(L.n_x)
             for j in slot:
-                for _, start, size in L.block(j).structural:
-                    mask[start:start + size] = 1
-                mask[L.value_indices(j)] = 1
+                mask[L.columns(j)] = 1
             n = int(mask.sum())
             if n <= L.n_x // 2 and conditions(system, slot, through, support) == n:
                 out.append((slot, mask))
@@ -79,11 +77,7 @@ def _parts(system) -> list:
 def _row_joints(system) -> list:
     """The joints each row of r involves (from the Jacobian's sparsity)."""
     L = system.layout
-    joint_of = {}
-    for b in L.blocks:
-        for _, start, size in b.structural:
-            joint_of.update({c: b.joint for c in range(start, start + size)})
-        joint_of.update({c: b.joint for c in L.value_indices(b.joint)})
+    joint_of = {c: b.joint for b in L.blocks for c in L.columns(b.joint)}
     from .native import jacobian_pattern
     (m, _), rows, cols = jacobian_pattern(system)
     out = [set() for _ in range(m)]
