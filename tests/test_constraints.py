@@ -497,9 +497,12 @@ def test_what_moves_nothing_is_named(capsys, tmp_path):
     assert s.shape[1] - s.shape[0] == 6
     assert s.layout.undetermined == [["R3", 2], ["R4", 2], ["R5", 2]]
     assert compile("SS", normalization=[]).layout.undetermined == [["S1.q", 6], ["S2.q", 6]]
+    # (solve takes the finger through its carrier, tests/test_carrier.py; with R3 at a given
+    # distance from R2 the run is no longer free, and the tree is solved as it stands)
     task = tmp_path / "finger.json"
+    finger.append("distance R2 R3 0.5")
     argv = ["task", "5R", "-o", str(task)] + [a for c in finger for a in ("--constraint", c)]
     assert _run(argv, capsys)[0] == 0
     code, out = _run(["solve", str(task), "--starts", "2", "--jobs", "1"], capsys)
     assert code == 0
-    assert "moving nothing: R3 (2), R4 (2), R5 (2) -- fix structural ones with constraints" in out.err
+    assert "moving nothing: R3 (1), R4 (2), R5 (2) -- fix structural ones with constraints" in out.err

@@ -132,7 +132,25 @@ def cmd_analyze(args) -> int:
         if isinstance(err, TopologyError):
             raise
         raise UsageError(str(err)) from None
-    print(json.dumps(a.to_dict(), indent=2) if args.json else _describe_analysis(a))
+    car = None
+    if plan:
+        from ..constraints.carrier import carrier
+        car = carrier(topo.parse(args.topology), plan)
+    if args.json:
+        data = a.to_dict()
+        if car:
+            data["carrier"] = car.to_dict()
+        print(json.dumps(data, indent=2))
+        return 0
+    print(_describe_analysis(a))
+    if car:
+        print("\nruns whose axes' places move no end-effector (each reaches every motion of "
+              "one pair): " + "; ".join(f"{' '.join(r.joints)} "
+                                        f"({'parallel: planar' if r.kind == 'planar' else 'concurrent: spherical'})"
+                                        for r in car.runs)
+              + f"\n  `treesynth solve` solves the carrier {car.topology}"
+              + (f" ({', '.join(c.text for c in car.constraints)})" if car.constraints else "")
+              + " and places those axes for each root (docs/constraints.md)")
     return 0
 
 

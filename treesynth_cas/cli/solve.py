@@ -11,10 +11,11 @@ import warnings
 from pathlib import Path
 
 from .. import interrupt
+from .. import topology as topo
 from ..files import FileError, TreesynthWarning, write_json
 from . import common
-from .common import (UsageError, _fmt_vec, _load_task, _plan, _stdout_to_null, _system_for,
-                     _writable)
+from .common import (UsageError, _fmt_vec, _load_task, _loaded, _plan, _stdout_to_null,
+                     _system_for, _writable)
 
 
 def _describe_solutions(out) -> str:
@@ -31,6 +32,15 @@ def _describe_solutions(out) -> str:
               "clearance": "ordered by the clearance between links along the motion, the "
                            "largest first"}[getattr(out, "sort", "compact")]
              + ("; APPROXIMATE (least squares)" if out.approximate else "")]
+    if out.carrier:
+        runs = out.carrier["runs"]
+        lines.append(
+            f"solved through the carrier {out.carrier['topology']} ("
+            + ", ".join(f"{' '.join(r['joints'])} as {r['as']}" for r in runs)
+            + f"; its Jacobian's condition below): each solution stands for a "
+            f"{sum(r['free'] for r in runs)}-parameter family, the places of "
+            + " and ".join(" ".join(r["joints"]) for r in runs)
+            + "'s axes chosen as docs/constraints.md says")
     for n, sol in enumerate(out.solutions, start=1):
         cond = (f"{sol.jacobian_condition:.1e}" if sol.jacobian_condition is not None else "n/a")
         how = f"reached from {sol.hits} start(s)"
@@ -125,14 +135,15 @@ def cmd_solve(args) -> int:
         task = builtin_task()
     client, cluster = _cluster(args)
     try:
-        system = _system_for(task, task.topology, args.method,
-                             _plan(task.topology, args.constraint, task))
+        plan = _plan(task.topology, args.constraint, task)
+        carried = _carrier(task, plan, args.method)
+        system = carried[0] if carried else _system_for(task, task.topology, args.method, plan)
         if common.FREEZE:
             gc.freeze()         # the system and the solver's modules too (see console)
         # from here on a signal stops the run, and the results are written and shown
         # whatever arrives meanwhile: the run takes its signals itself, a later one is noted
         with interrupt.deferred(swallow=True) as late:
-            status, out, wrote = _solve_and_write(args, system, task, client)
+            status, out, wrote = _solve_and_write(args, system, task, client, carried)
     finally:
         if client is not None:
             with interrupt.deferred(swallow=True):
@@ -174,13 +185,43 @@ def _cluster(args):
     return client, cluster
 
 
-def _solve_and_write(args, system, task, client=None):
+def _carrier(task, plan, method):
+    """(the tree's system, the carrier's, the carrier) where the tree has runs whose axes'
+    places move nothing (:mod:`treesynth_cas.constraints.carrier`) and the task is at
+    the carrier's m; else None."""
+    if plan is None:
+        return None
+    from ..constraints import resolve
+    from ..constraints.carrier import carrier
+    car = carrier(topo.parse(task.topology), plan)
+    if car is None:
+        return None
+    carrier_system = _system_for(task, car.topology, method,
+                                 resolve(car.constraints, topo.parse(car.topology)))
+    if not carrier_system.exact:
+        return None
+    runs = "; ".join(f"{' '.join(r.joints)} ({'parallel' if r.kind == 'planar' else 'concurrent'}"
+                     f", as {r.carrier})" for r in car.runs)
+    rows, cols = carrier_system.shape
+    print(f"note: where the axes of {runs} lie moves no end-effector of {task.topology}: "
+          f"solving its carrier {car.topology} ({rows} x {cols}), then placing those axes for "
+          "each of its roots (docs/constraints.md)", file=sys.stderr)
+    return _loaded(task.topology, task.m, plan), carrier_system, car
+
+
+def _solve_and_write(args, system, task, client=None, carried=None):
     from ..solver import solve
     progress = _Progress(args.starts, sys.stderr) if sys.stderr.isatty() else None
-    out = solve(system, task, starts=args.starts, time_limit=args.time_limit,
-                until_distinct=args.until_distinct, jobs=args.jobs, seed=args.seed,
-                method=args.method, progress=progress, combine=args.combine, partners=args.partners,
-                checkpoint=_Checkpoint(args.output) if args.output else None, executor=client)
+    options = dict(starts=args.starts, time_limit=args.time_limit,
+                   until_distinct=args.until_distinct, jobs=args.jobs, seed=args.seed,
+                   method=args.method, progress=progress, combine=args.combine,
+                   partners=args.partners,
+                   checkpoint=_Checkpoint(args.output) if args.output else None, executor=client)
+    if carried:
+        from ..solver.carrier import solve_carried
+        out = solve_carried(system, carried[1], carried[2], task, **options)
+    else:
+        out = solve(system, task, **options)
     if progress:
         progress.close()
     status, wrote = 0, None

@@ -56,6 +56,8 @@ class Solutions:
     poses: dict = None                            # the task it solved (written with it)
     executor: str = "serial"                      # where the starts ran
     workers: int = 1                              # on how many workers (at the end)
+    # solved through a carrier (:mod:`.carrier`): what it was and how its roots were placed
+    carrier: dict = None
 
     def __len__(self):
         return len(self.solutions)
@@ -97,6 +99,8 @@ class Solutions:
                          "stopped": self.stopped, "approximate": self.approximate,
                          "executor": self.executor, "workers": self.workers,
                          "notes": self.notes}
+        if self.carrier:
+            out["carrier"] = self.carrier
         if self.poses is not None:      # what was solved: the file is enough to use the results
             info = {"constraints": s.constraints} if getattr(s, "constraints", None) else {}
             out["task"] = task_dict(str(s.topology), self.poses, **info)

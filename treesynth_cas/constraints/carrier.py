@@ -1,0 +1,300 @@
+"""Runs of revolutes whose axes' places move nothing, solved as the pair they make.
+
+Three parallel revolutes in a row (a planar 3R) reach every planar motion near their
+reference, wherever their axes lie in the plane; three concurrent revolutes (a spherical
+wrist) every rotation about their point, whatever their directions.  A tree with such a
+run leaves 6 structural parameters of it undetermined at its m (``layout.undetermined``:
+``R5 (2), R6 (2), R7 (2)``): its equations are wider than their rows and its roots are
+not isolated, so a multistart on them meets a reach it cannot see (docs/constraints.md).
+
+The *carrier* of the tree replaces each run by the joint of the same motions -- a planar
+pair E whose normal is the run's direction, a spherical pair S at the run's point -- and
+carries every other constraint over (``perpendicular R4 R5`` becomes ``perpendicular R4
+E5``).  Its counts are the tree's (the lost 6 per run moved nothing) and its equations
+square.  Each root of the carrier is a 6-per-run family of the tree's solutions, all
+within reach once the axes are placed for it; :func:`lift` places them:
+
+- a planar run: the first axis meets the joint before it where that is a line
+  perpendicular to the run (a finger's flexion axis meeting its abduction axis), at the
+  point of that line nearest the fingertip; the last axis where the distance from the
+  first, over the positions, varies least (so the chain is never stretched or folded
+  flat); two equal links, the longest reach needed taken at 90 % of full stretch.  Each
+  position's joint values by the two-link inverse kinematics, the elbow on its reference
+  side.
+- a spherical run: three lines through the point along the base frame's x, y and z, the
+  pair's own axes, with its values.
+
+The tree's own equations then verify every lifted mechanism (the constraints included).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..records import record
+from .spec import KINDS, Constraint, ConstraintError
+
+FREE = 6        # structural parameters of a run that move nothing (two per line in a plane;
+                # two per direction through a point), checked by tests/test_carrier.py
+STRETCH = 0.9   # the longest reach a lifted planar run needs, as a share of its full stretch
+
+
+@record(frozen=True)
+class Run:
+    """Three revolutes of one edge, base to tip, and the carrier's joint for them."""
+
+    kind: str           # "planar" (parallel axes) | "spherical" (concurrent axes)
+    joints: tuple
+    carrier: str        # the carrier's joint name (E5, S1)
+    before: str = None  # the tree's joint just before the run on its edge, if any
+    tip: str = None     # an end-effector below the run
+
+
+@record
+class Carrier:
+    """A tree with its runs replaced: the carrier's topology text and constraints, the
+    runs, and the carrier's joint for each joint of the tree that is kept."""
+
+    tree: str
+    topology: str
+    constraints: list
+    runs: tuple
+    names: dict
+
+    def describe(self) -> str:
+        parts = [f"{' '.join(r.joints)} ({'parallel' if r.kind == 'planar' else 'concurrent'})"
+                 f" as {r.carrier}" for r in self.runs]
+        return f"{self.topology}: " + ", ".join(parts)
+
+    def tree_names(self, carrier_names) -> list:
+        """The tree's joints for some of the carrier's (a run's joint: its three)."""
+        back = {v: (k,) for k, v in self.names.items()}
+        back.update({r.carrier: r.joints for r in self.runs})
+        return [t for c in carrier_names for t in back[c]]
+
+    def to_dict(self) -> dict:
+        return {"topology": self.topology,
+                "constraints": [c.to_dict() for c in self.constraints],
+                "runs": [{"kind": r.kind, "joints": list(r.joints), "as": r.carrier,
+                          "free": FREE} for r in self.runs],
+                "placement": "planar runs: the first axis meets the joint before it nearest "
+                             "the tip, the last where its distance from the first varies "
+                             f"least, two equal links, {STRETCH:.0%} of full stretch at most; "
+                             "spherical runs: axes along x, y, z"}
+
+
+def carrier(topology, plan) -> Carrier | None:
+    """The carrier of a tree under a :class:`~treesynth_cas.constraints.Plan`, or None
+    where no run of three parallel or concurrent revolutes has its axes' places free."""
+    if not plan:
+        return None
+    from ..parse import Branch
+    from ..topology import Topology
+    in_line = {j for c in plan.items if KINDS[c.kind].axis == "line" and c.kind != "concurrent"
+               for j in c.joints}
+    runs, chains = [], {}
+    for edge in topology.edges:
+        letters, names, i = [], [j.name for j in edge.joints], 0
+        while i < len(names):
+            run = _run_at(plan, edge.joints, i, in_line)
+            if run:
+                tip = next(e for e in topology.end_effectors
+                           if names[i] in [j.name for j in e.joints])
+                path = [j.name for j in tip.joints]
+                at = path.index(names[i])
+                before, tip = (path[at - 1] if at else None), tip.name
+                runs.append((run, tuple(names[i:i + 3]), before, tip))
+                letters.append("E" if run == "planar" else "S")
+                i += 3
+            else:
+                letters.append(edge.joints[i].type)
+                i += 1
+        chains[edge.name] = tuple(letters)
+    if not runs:
+        return None
+
+    def rebuilt(branch, edges):
+        chain = chains[next(edges).name] if branch.chain else ()
+        return Branch(chain, tuple(rebuilt(c, edges) for c in branch.children), (), branch.leaf)
+    edges = iter(topology.edges)
+    carried = Topology(rebuilt(topology.shape, edges))
+    # the carrier's joints in the order of the tree's, a run's three as one
+    names, out_runs, k = {}, [], 0
+    starts = {r[1][0]: r for r in runs}
+    inside = {j for r in runs for j in r[1]}
+    for j in topology.joints:
+        if j.name in starts:
+            kind, joints, before, tip = starts[j.name]
+            out_runs.append(Run(kind, joints, carried.joints[k].name, before, tip))
+            k += 1
+        elif j.name not in inside:
+            names[j.name] = carried.joints[k].name
+            k += 1
+    as_carrier = dict(names)
+    as_carrier.update({j: r.carrier for r in out_runs for j in r.joints})
+    kept = []
+    for c in plan.items:
+        joints = tuple(dict.fromkeys(as_carrier[j] for j in c.joints))
+        if c.kind in ("parallel", "concurrent") and len(joints) < 2:
+            continue                        # the run itself
+        kept.append(Constraint(c.kind, joints, c.point, c.vector, c.value, c.where))
+    try:
+        from .plan import resolve
+        resolve(kept, carried)
+    except ConstraintError:
+        return None
+    return Carrier(str(topology), str(carried), kept, tuple(out_runs), names)
+
+
+def _run_at(plan, joints, i, in_line):
+    """"planar" or "spherical" where joints[i:i + 3] is such a run, else None."""
+    three = joints[i:i + 3]
+    if len(three) < 3 or any(j.type != "R" for j in three):
+        return None
+    names = [j.name for j in three]
+    group = plan.group_of(names[0])
+    if group is not None and all(j in group[0] for j in names) and not in_line & set(names):
+        if not any(plan.point_of(j) for j in names):
+            around = [joints[k].name for k in (i - 1, i + 3) if 0 <= k < len(joints)]
+            if not set(around) & set(group[0]):                # four in a row: redundant
+                return "planar"
+        return None
+    point = plan.point_of(names[0])
+    if point is not None and set(point[0]) == set(names) and point[1] is None:
+        others = [c for c in plan.items if set(c.joints) & set(names) and c.kind != "concurrent"]
+        if not others:
+            return "spherical"
+    return None
+
+
+# -- the lift: a carrier's mechanism -> the tree's ------------------------------------------
+
+def lift(carrier: Carrier, joints: list, poses: dict) -> list:
+    """The tree's mechanism (solutions-format joints, in the tree's order) made from a
+    root of its carrier (``joints``: the carrier's, same format) for a task's ``poses``
+    (the tree's end-effectors'): see the module's docstring for the placement."""
+    by_name = {j["name"]: j for j in joints}
+    lifted = {}
+    for run in carrier.runs:
+        screws = by_name[run.carrier]["screws"]
+        if run.kind == "spherical":
+            new = [[sc] for sc in screws]           # already three lines through the point
+        else:
+            before = by_name[carrier.names[run.before]] if run.before in carrier.names else None
+            tip = _translation(poses[run.tip][0])
+            new = [[sc] for sc in _planar_lines(screws, before, tip)]
+        for name, sc in zip(run.joints, new):
+            lifted[name] = {"name": name, "type": "R", "screws": sc}
+    out = []
+    for name in _tree_joint_names(carrier):
+        if name in lifted:
+            out.append(lifted[name])
+        else:
+            j = dict(by_name[carrier.names[name]])
+            j["name"] = name
+            out.append(j)
+    return out
+
+
+def _tree_joint_names(carrier: Carrier) -> list:
+    from ..topology import parse
+    return [j.name for j in parse(carrier.tree).joints]
+
+
+def _translation(pose) -> np.ndarray:
+    from .. import dualquat as dq
+    return np.array(dq.translation([float(c) for c in pose]), dtype=float)
+
+
+def _planar_lines(screws, before, tip) -> list:
+    """Three R screws along E's normal making, position by position, the motions of
+    E's screws (slide a, slide b, then the rotation about n through the origin)."""
+    pa, pb, rot = screws
+    n = np.asarray(rot["s"], float)
+    n = n / np.linalg.norm(n)
+    e1 = np.asarray(pa["s"], float)
+    e1 = e1 - n * (n @ e1)
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(n, e1)                             # e1 x e2 = n: angles about n
+    a, b = np.asarray(pa["s"], float), np.asarray(pb["s"], float)
+    flat = lambda v: np.array([v @ e1, v @ e2])      # noqa: E731
+    phi = [0.0] + [float(t) for t in rot["values"]]
+    moves = [np.zeros(2)] + [flat(da * a + db * b) for da, db in zip(pa["values"], pb["values"])]
+    T = flat(tip)
+    P1 = _first_axis(before, n, flat, T)
+    P3 = _last_axis(P1, T, phi, moves)
+    q = [_rot2(f) @ P3 + t for f, t in zip(phi, moves)]
+    d = np.array([np.linalg.norm(qk - P1) for qk in q])
+    ell = max(d.max() / (2 * STRETCH), 1e-9)
+    mid, half = (P1 + P3) / 2, np.linalg.norm(P3 - P1) / 2
+    u = P3 - P1
+    perp = np.array([-u[1], u[0]]) / max(np.linalg.norm(u), 1e-300)
+    P2 = mid + perp * math.sqrt(max(ell * ell - half * half, 0.0))
+    u, v = P2 - P1, P3 - P2
+    alpha = _angle(u, v)
+    values = [[], [], []]
+    for f, qk, dk in zip(phi[1:], q[1:], d[1:]):
+        c = (dk * dk - ell * ell - ell * ell) / (2 * ell * ell)
+        t2 = math.copysign(math.acos(min(1.0, max(-1.0, c))), alpha) - alpha
+        w = u + _rot2(t2) @ v
+        t1 = math.atan2(*(qk - P1)[::-1]) - math.atan2(w[1], w[0])
+        t1, t2 = _wrap(t1), _wrap(t2)
+        for i, t in enumerate((t1, t2, _wrap(f - t1 - t2))):
+            values[i].append(t)
+    out = []
+    for P, vals in zip((P1, P2, P3), values):
+        p = P[0] * e1 + P[1] * e2
+        out.append({"kind": "R", "s": [float(c) for c in n],
+                    "s0": [float(c) for c in np.cross(p, n)], "values": vals})
+    return out
+
+
+def _first_axis(before, n, flat, T) -> np.ndarray:
+    """Where the run's first axis crosses the plane: on the line before it, where that
+    is a line perpendicular to n (the axes then meet), at its point nearest the tip;
+    else the point of that line (or the origin) nearest the tip."""
+    if before is None or before["type"] not in ("R", "H", "C"):
+        return T * 0
+    sc = before["screws"][0]
+    s, s0 = np.asarray(sc["s"], float), np.asarray(sc["s0"], float)
+    s = s / np.linalg.norm(s)
+    s0 = s0 / np.linalg.norm(np.asarray(sc["s"], float))
+    foot = np.cross(s, s0)                          # the line's point nearest the origin
+    d2 = flat(s)
+    if np.linalg.norm(d2) < 1e-9:                   # along n: it crosses the plane once
+        return flat(foot)
+    d2 = d2 / np.linalg.norm(d2)
+    F = flat(foot)
+    return F + d2 * ((T - F) @ d2)
+
+
+def _last_axis(P1, T, phi, moves) -> np.ndarray:
+    """The last axis's point: the candidate about P1 (radii 0.3 to 1.2 the distance to
+    the tip, 72 directions) whose distance from P1 varies least over the positions."""
+    L = max(np.linalg.norm(T - P1), 1e-3)
+    R = np.array([_rot2(f) for f in phi])
+    M = np.array(moves)
+    best, score = None, -1.0
+    for r in np.linspace(0.3, 1.2, 10):
+        for beta in np.linspace(0, 2 * math.pi, 72, endpoint=False):
+            P = P1 + r * L * np.array([math.cos(beta), math.sin(beta)])
+            d = np.linalg.norm(R @ P + M - P1, axis=1)
+            s = d.min() / d.max()
+            if s > score + 1e-12:
+                best, score = P, s
+    return best
+
+
+def _rot2(f) -> np.ndarray:
+    c, s = math.cos(f), math.sin(f)
+    return np.array([[c, -s], [s, c]])
+
+
+def _angle(u, v) -> float:
+    return math.atan2(u[0] * v[1] - u[1] * v[0], u @ v)
+
+
+def _wrap(t) -> float:
+    return (t + math.pi) % (2 * math.pi) - math.pi
