@@ -252,3 +252,26 @@ def test_solve_goes_through_the_carrier_and_writes_the_trees_mechanisms(capsys, 
         assert [j["name"] for j in sol["joints"]] == ["R1", "R2", "R3", "R4", "R5"]
         assert sol["residual"] <= 1e-10
         _reaches_by_matrices(sol["joints"], data["task"]["end_effectors"], "5R")
+
+
+def test_the_shortest_reach_is_the_smallest_enclosing_circle_for_slides():
+    """Motions that only slide, by (0, 0), (2, 0), (1, 1.5): the farthest the last axis is
+    carried from the first is least when they sit at the centre of the smallest circle
+    round the three points, whose radius (an acute triangle's circumradius) is
+    abc / (4 area) = 13/12."""
+    from treesynth_cas.constraints.carrier import _shortest_reach
+    moves = [np.zeros(2), np.array([2.0, 0.0]), np.array([1.0, 1.5])]
+    P1, P3 = _shortest_reach(None, [0.0, 0.0, 0.0], moves)
+    reach = max(np.linalg.norm(P3 + t - P1) for t in moves)
+    assert 13 / 12 <= reach + 1e-9 and reach <= 13 / 12 * 1.02
+
+
+def test_the_python_api_goes_through_the_carrier_too():
+    import treesynth_cas as ts
+    tree = ts.compile("5R", constraints=FINGER)
+    _, poses = feasible_task(tree, seed=7)
+    out = ts.solve(tree, poses, starts=16, seed=0, jobs=1)
+    assert out.carrier["topology"] == "RRE" and out.system is tree and out.solutions
+    assert all(helpers.reaches(tree, poses, sol) for sol in out.solutions)
+    wide = ts.solve(tree, poses, starts=2, seed=0, jobs=1, carrier=False)
+    assert wide.carrier is None

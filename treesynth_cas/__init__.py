@@ -51,9 +51,18 @@ def load(directory, prefer="so"):
     return _load(directory, prefer)
 
 
-def solve(system, task, **options):
-    """Multistart synthesis of a compiled system for a task: see :mod:`treesynth_cas.solver`."""
+def solve(system, task, carrier=True, **options):
+    """Multistart synthesis of a compiled system for a task: see :mod:`treesynth_cas.solver`.
+    A tree whose runs' axes' places move nothing (three parallel or three concurrent
+    revolutes that its constraints tie and nothing places) is solved through its carrier
+    and its solutions placed back on it (:mod:`treesynth_cas.solver.carrier`), as
+    ``treesynth solve`` does; ``carrier=False`` solves its own wide system."""
     from .solver import solve as _solve
+    if carrier:
+        from .solver.carrier import carrier_for, solve_carried
+        found = carrier_for(system)
+        if found:
+            return solve_carried(system, found[1], found[0], task, **options)
     return _solve(system, task, **options)
 
 

@@ -14,13 +14,13 @@ E5``).  Its counts are the tree's (the lost 6 per run moved nothing) and its equ
 square.  Each root of the carrier is a 6-per-run family of the tree's solutions, all
 within reach once the axes are placed for it; :func:`lift` places them:
 
-- a planar run: the first axis meets the joint before it where that is a line
-  perpendicular to the run (a finger's flexion axis meeting its abduction axis), at the
-  point of that line nearest the fingertip; the last axis where the distance from the
-  first, over the positions, varies least (so the chain is never stretched or folded
-  flat); two equal links, the longest reach needed taken at 90 % of full stretch.  Each
-  position's joint values by the two-link inverse kinematics, the elbow on its reference
-  side.
+- a planar run: two equal links, as short as reaching every position allows, the farthest
+  position at STRETCH = 90 % of full stretch; the first axis meets the joint before it
+  where that is a line perpendicular to the run (a finger's flexion axis meeting its
+  abduction axis).  The first and last axes' places are those that carry the last least
+  far from the first over the positions (a convex problem: :func:`_shortest_reach`); the
+  middle axis on one side of the two at the reference.  Each position's joint values by
+  the two-link inverse kinematics, the elbow on its reference side.
 - a spherical run: three lines through the point along the base frame's x, y and z, the
   pair's own axes, with its values.
 
@@ -49,7 +49,6 @@ class Run:
     joints: tuple
     carrier: str        # the carrier's joint name (E5, S1)
     before: str = None  # the tree's joint just before the run on its edge, if any
-    tip: str = None     # an end-effector below the run
 
 
 @record
@@ -79,10 +78,10 @@ class Carrier:
                 "constraints": [c.to_dict() for c in self.constraints],
                 "runs": [{"kind": r.kind, "joints": list(r.joints), "as": r.carrier,
                           "free": FREE} for r in self.runs],
-                "placement": "planar runs: the first axis meets the joint before it nearest "
-                             "the tip, the last where its distance from the first varies "
-                             f"least, two equal links, {STRETCH:.0%} of full stretch at most; "
-                             "spherical runs: axes along x, y, z"}
+                "placement": "planar runs: two equal links, as short as reaching every "
+                             f"position allows, {STRETCH:.0%} of full stretch at the farthest, "
+                             "the first axis meeting the joint before it where that is a "
+                             "perpendicular line; spherical runs: axes along x, y, z"}
 
 
 def carrier(topology, plan) -> Carrier | None:
@@ -104,8 +103,7 @@ def carrier(topology, plan) -> Carrier | None:
                            if names[i] in [j.name for j in e.joints])
                 path = [j.name for j in tip.joints]
                 at = path.index(names[i])
-                before, tip = (path[at - 1] if at else None), tip.name
-                runs.append((run, tuple(names[i:i + 3]), before, tip))
+                runs.append((run, tuple(names[i:i + 3]), path[at - 1] if at else None))
                 letters.append("E" if run == "planar" else "S")
                 i += 3
             else:
@@ -126,8 +124,8 @@ def carrier(topology, plan) -> Carrier | None:
     inside = {j for r in runs for j in r[1]}
     for j in topology.joints:
         if j.name in starts:
-            kind, joints, before, tip = starts[j.name]
-            out_runs.append(Run(kind, joints, carried.joints[k].name, before, tip))
+            kind, joints, before = starts[j.name]
+            out_runs.append(Run(kind, joints, carried.joints[k].name, before))
             k += 1
         elif j.name not in inside:
             names[j.name] = carried.joints[k].name
@@ -171,10 +169,11 @@ def _run_at(plan, joints, i, in_line):
 
 # -- the lift: a carrier's mechanism -> the tree's ------------------------------------------
 
-def lift(carrier: Carrier, joints: list, poses: dict) -> list:
+def lift(carrier: Carrier, joints: list, stretch: float = STRETCH) -> list:
     """The tree's mechanism (solutions-format joints, in the tree's order) made from a
-    root of its carrier (``joints``: the carrier's, same format) for a task's ``poses``
-    (the tree's end-effectors'): see the module's docstring for the placement."""
+    root of its carrier (``joints``: the carrier's, same format): see the module's
+    docstring for the placement; ``stretch``, the share of a planar run's full stretch
+    its farthest position takes."""
     by_name = {j["name"]: j for j in joints}
     lifted = {}
     for run in carrier.runs:
@@ -183,8 +182,7 @@ def lift(carrier: Carrier, joints: list, poses: dict) -> list:
             new = [[sc] for sc in screws]           # already three lines through the point
         else:
             before = by_name[carrier.names[run.before]] if run.before in carrier.names else None
-            tip = _translation(poses[run.tip][0])
-            new = [[sc] for sc in _planar_lines(screws, before, tip)]
+            new = [[sc] for sc in _planar_lines(screws, before, stretch)]
         for name, sc in zip(run.joints, new):
             lifted[name] = {"name": name, "type": "R", "screws": sc}
     out = []
@@ -203,12 +201,7 @@ def _tree_joint_names(carrier: Carrier) -> list:
     return [j.name for j in parse(carrier.tree).joints]
 
 
-def _translation(pose) -> np.ndarray:
-    from .. import dualquat as dq
-    return np.array(dq.translation([float(c) for c in pose]), dtype=float)
-
-
-def _planar_lines(screws, before, tip) -> list:
+def _planar_lines(screws, before, stretch) -> list:
     """Three R screws along E's normal making, position by position, the motions of
     E's screws (slide a, slide b, then the rotation about n through the origin)."""
     pa, pb, rot = screws
@@ -222,12 +215,10 @@ def _planar_lines(screws, before, tip) -> list:
     flat = lambda v: np.array([v @ e1, v @ e2])      # noqa: E731
     phi = [0.0] + [float(t) for t in rot["values"]]
     moves = [np.zeros(2)] + [flat(da * a + db * b) for da, db in zip(pa["values"], pb["values"])]
-    T = flat(tip)
-    P1 = _first_axis(before, n, flat, T)
-    P3 = _last_axis(P1, T, phi, moves)
+    P1, P3 = _shortest_reach(_meeting_line(before, n, flat), phi, moves)
     q = [_rot2(f) @ P3 + t for f, t in zip(phi, moves)]
     d = np.array([np.linalg.norm(qk - P1) for qk in q])
-    ell = max(d.max() / (2 * STRETCH), 1e-9)
+    ell = max(d.max() / (2 * stretch), 1e-9)
     mid, half = (P1 + P3) / 2, np.linalg.norm(P3 - P1) / 2
     u = P3 - P1
     perp = np.array([-u[1], u[0]]) / max(np.linalg.norm(u), 1e-300)
@@ -251,40 +242,72 @@ def _planar_lines(screws, before, tip) -> list:
     return out
 
 
-def _first_axis(before, n, flat, T) -> np.ndarray:
-    """Where the run's first axis crosses the plane: on the line before it, where that
-    is a line perpendicular to n (the axes then meet), at its point nearest the tip;
-    else the point of that line (or the origin) nearest the tip."""
+def _meeting_line(before, n, flat):
+    """(point, direction) in the plane of the line the run's first axis must meet -- the
+    joint before it, where that is a line perpendicular to n (a finger's flexion axis
+    meeting its abduction axis) -- or (the point where that line crosses the plane, None),
+    or None where there is no line before the run."""
     if before is None or before["type"] not in ("R", "H", "C"):
-        return T * 0
+        return None
     sc = before["screws"][0]
-    s, s0 = np.asarray(sc["s"], float), np.asarray(sc["s0"], float)
-    s = s / np.linalg.norm(s)
-    s0 = s0 / np.linalg.norm(np.asarray(sc["s"], float))
-    foot = np.cross(s, s0)                          # the line's point nearest the origin
-    d2 = flat(s)
+    s = np.asarray(sc["s"], float)
+    size = np.linalg.norm(s)
+    foot = np.cross(s / size, np.asarray(sc["s0"], float) / size)   # its point nearest 0
+    d2 = flat(s / size)
     if np.linalg.norm(d2) < 1e-9:                   # along n: it crosses the plane once
-        return flat(foot)
-    d2 = d2 / np.linalg.norm(d2)
-    F = flat(foot)
-    return F + d2 * ((T - F) @ d2)
+        return flat(foot), None
+    return flat(foot), d2 / np.linalg.norm(d2)
 
 
-def _last_axis(P1, T, phi, moves) -> np.ndarray:
-    """The last axis's point: the candidate about P1 (radii 0.3 to 1.2 the distance to
-    the tip, 72 directions) whose distance from P1 varies least over the positions."""
-    L = max(np.linalg.norm(T - P1), 1e-3)
-    R = np.array([_rot2(f) for f in phi])
-    M = np.array(moves)
-    best, score = None, -1.0
-    for r in np.linspace(0.3, 1.2, 10):
-        for beta in np.linspace(0, 2 * math.pi, 72, endpoint=False):
-            P = P1 + r * L * np.array([math.cos(beta), math.sin(beta)])
-            d = np.linalg.norm(R @ P + M - P1, axis=1)
-            s = d.min() / d.max()
-            if s > score + 1e-12:
-                best, score = P, s
-    return best
+def _shortest_reach(line, phi, moves):
+    """(P1, P3): the first axis's point (on ``line`` where there is one: see
+    :func:`_meeting_line`) and the last's, such that the farthest the last is carried
+    from the first over the positions, max_k |R_k P3 + t_k - P1|, is least -- the
+    shortest two equal links that reach every position.  That max of norms of affine
+    maps is convex; it is minimised through the smooth sum of their p-th powers
+    (Newton's method, p = 8, 32, 128: within 11^(1/128) - 1 < 2 % of the max's least
+    value at m = 11), from the least-squares point."""
+    R = [_rot2(f) for f in phi]
+    if line is None:                                 # z = (P1, P3)
+        A = np.array([np.hstack([-np.eye(2), Rk]) for Rk in R])
+        b = -np.array(moves)
+        unpack = lambda z: (z[:2], z[2:])           # noqa: E731
+    elif line[1] is None:                            # P1 fixed, z = P3
+        A = np.array(R)
+        b = line[0] - np.array(moves)
+        unpack = lambda z: (line[0], z)             # noqa: E731
+    else:                                            # z = (lambda, P3), P1 = F + lambda u
+        F, u = line
+        A = np.array([np.hstack([-u[:, None], Rk]) for Rk in R])
+        b = F - np.array(moves)
+        unpack = lambda z: (F + z[0] * u, z[1:])    # noqa: E731
+    z = np.linalg.lstsq(A.reshape(-1, A.shape[2]), b.ravel(), rcond=None)[0]
+    for p in (8, 32, 128):
+        for _ in range(60):
+            r = np.einsum("kij,j->ki", A, z) - b
+            norms = np.linalg.norm(r, axis=1)
+            top = norms.max()
+            if top == 0:
+                break
+            q = norms / top
+            w = q ** (p - 2)
+            g = np.einsum("k,kij,ki->j", w, A, r / top)
+            Ar = np.einsum("kij,ki->kj", A, r / top)
+            safe = np.where(q > 0, q, 1.0)
+            H = np.einsum("k,kij,kil->jl", w, A, A) + \
+                (p - 2) * np.einsum("k,kj,kl->jl", w / safe ** 2, Ar, Ar)
+            step = np.linalg.solve(H + 1e-14 * np.trace(H) * np.eye(len(z)), g) * top
+
+            def f(y):
+                return float(np.sum((np.linalg.norm(np.einsum("kij,j->ki", A, y) - b, axis=1)
+                                     / top) ** p))
+            t, f0 = 1.0, f(z)
+            while t > 1e-6 and f(z - t * step) > f0:
+                t /= 2
+            z = z - t * step
+            if t * np.linalg.norm(step) <= 1e-13 * (1 + np.linalg.norm(z)):
+                break
+    return unpack(z)
 
 
 def _rot2(f) -> np.ndarray:

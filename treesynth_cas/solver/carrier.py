@@ -14,6 +14,24 @@ from .solutions import Solution, Solutions
 from .verify import SOLUTION_TOL
 
 
+def carrier_for(system):
+    """(the carrier, its compiled system at the same m) of a tree system at its m whose
+    runs' axes' places move nothing (:func:`~treesynth_cas.constraints.carrier.carrier`),
+    else None.  Compiles the carrier (the command line loads it from the cache)."""
+    given = getattr(system, "constraints", None)
+    if not given or system.square or not system.exact:
+        return None
+    from ..constraints.carrier import carrier
+    from ..equations import as_plan, compile
+    from ..topology import parse
+    t = system.topology if not isinstance(system.topology, str) else parse(system.topology)
+    car = carrier(t, as_plan(given, t))
+    if car is None:
+        return None
+    other = compile(parse(car.topology), system.m, constraints=car.constraints)
+    return (car, other) if other.exact else None
+
+
 def solve_carried(system, carrier_system, carrier, poses, checkpoint=None,
                   **options) -> Solutions:
     """Solve ``system`` (the tree, at its m) for a task by solving ``carrier_system``
@@ -35,7 +53,7 @@ def lifted(out: Solutions, system, carrier, poses) -> Solutions:
     from ..constraints.carrier import lift
     made, notes = {}, list(out.notes)
     for sol in out.solutions:
-        joints = lift(carrier, out.system.mechanism(sol.x), poses)
+        joints = lift(carrier, out.system.mechanism(sol.x))
         x = system.x_from_mechanism(joints)
         residual = system.max_residual(x, task)
         if not residual <= SOLUTION_TOL:
