@@ -275,3 +275,16 @@ def test_the_python_api_goes_through_the_carrier_too():
     assert all(helpers.reaches(tree, poses, sol) for sol in out.solutions)
     wide = ts.solve(tree, poses, starts=2, seed=0, jobs=1, carrier=False)
     assert wide.carrier is None
+
+
+def test_analyze_names_the_runs_and_the_carrier(capsys):
+    flags = [a for c in FINGER for a in ("--constraint", c)]
+    code, out = _run(["analyze", "5R"] + flags, capsys)
+    assert code == 0
+    assert "R3 R4 R5 (parallel, as E3)" in out.out
+    assert "`treesynth solve` solves the carrier RRE (perpendicular R2 E3)" in out.out
+    code, out = _run(["analyze", "5R", "--json"] + flags, capsys)
+    assert json.loads(out.out)["carrier"]["topology"] == "RRE"
+    code, out = _run(["analyze", "5R", "--constraint", "parallel R3 R4 R5",
+                      "--constraint", "through R3 1 0 0"], capsys)
+    assert code == 0 and "carrier" not in out.out

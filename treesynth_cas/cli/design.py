@@ -145,9 +145,7 @@ def cmd_analyze(args) -> int:
     print(_describe_analysis(a))
     if car:
         print("\nruns whose axes' places move no end-effector (each reaches every motion of "
-              "one pair): " + "; ".join(f"{' '.join(r.joints)} "
-                                        f"({'parallel: planar' if r.kind == 'planar' else 'concurrent: spherical'})"
-                                        for r in car.runs)
+              f"the pair it is written as): {car.describe()}"
               + f"\n  `treesynth solve` solves the carrier {car.topology}"
               + (f" ({', '.join(c.text for c in car.constraints)})" if car.constraints else "")
               + " and places those axes for each root (docs/constraints.md)")

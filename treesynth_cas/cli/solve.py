@@ -200,10 +200,8 @@ def _carrier(task, plan, method):
                                  resolve(car.constraints, topo.parse(car.topology)))
     if not carrier_system.exact:
         return None
-    runs = "; ".join(f"{' '.join(r.joints)} ({'parallel' if r.kind == 'planar' else 'concurrent'}"
-                     f", as {r.carrier})" for r in car.runs)
     rows, cols = carrier_system.shape
-    print(f"note: where the axes of {runs} lie moves no end-effector of {task.topology}: "
+    print(f"note: where the axes of {car.describe()} lie moves no end-effector of {task.topology}: "
           f"solving its carrier {car.topology} ({rows} x {cols}), then placing those axes for "
           "each of its roots (docs/constraints.md)", file=sys.stderr)
     return _loaded(task.topology, task.m, plan), carrier_system, car

@@ -63,9 +63,9 @@ class Carrier:
     names: dict
 
     def describe(self) -> str:
-        parts = [f"{' '.join(r.joints)} ({'parallel' if r.kind == 'planar' else 'concurrent'})"
-                 f" as {r.carrier}" for r in self.runs]
-        return f"{self.topology}: " + ", ".join(parts)
+        """The runs as a sentence says them: ``R3 R4 R5 (parallel, as E3); ...``."""
+        return "; ".join(f"{' '.join(r.joints)} ({'parallel' if r.kind == 'planar' else 'concurrent'}"
+                         f", as {r.carrier})" for r in self.runs)
 
     def tree_names(self, carrier_names) -> list:
         """The tree's joints for some of the carrier's (a run's joint: its three)."""
