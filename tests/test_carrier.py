@@ -288,3 +288,29 @@ def test_analyze_names_the_runs_and_the_carrier(capsys):
     code, out = _run(["analyze", "5R", "--constraint", "parallel R3 R4 R5",
                       "--constraint", "through R3 1 0 0"], capsys)
     assert code == 0 and "carrier" not in out.out
+
+
+@pytest.mark.parametrize("fmt", ["urdf", "mjcf"])
+def test_a_lifted_finger_exports_and_a_robotics_library_reaches_the_task(fmt):
+    """The placed finger in URDF (yourdfpy) and MJCF (MuJoCo): their forward kinematics
+    at each position's values puts the fingertip at the task's pose."""
+    pytest.importorskip("yourdfpy" if fmt == "urdf" else "mujoco")
+    spec = importlib.util.spec_from_file_location(
+        "export_robots", Path(__file__).with_name("test_export_robots.py"))
+    robots = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(robots)
+    from treesynth_cas.export.dh import matrix_of
+    from treesynth_cas.export.mjcf import mjcf_text
+    from treesynth_cas.export.urdf import urdf_text
+    tree = compile("5R", constraints=FINGER)
+    car = carrier_of("5R", FINGER)
+    other = compile(car.topology, constraints=[c.text for c in car.constraints])
+    _, poses = feasible_task(tree, seed=8)
+    out = solve_carried(tree, other, car, poses, starts=8, seed=0, jobs=1)
+    assert out.solutions
+    joints = tree.mechanism(out.solutions[0].x)
+    text = (urdf_text if fmt == "urdf" else mjcf_text)(tree.topology, joints,
+                                                        {"E1": poses["E1"][0]})
+    fk = robots._urdf_poses if fmt == "urdf" else robots._mjcf_poses
+    for k, got in fk(text, joints, tree.m, ["E1"]):
+        assert np.allclose(got["E1"], matrix_of(poses["E1"][k - 1]), atol=1e-9), k
