@@ -218,16 +218,31 @@ def test_a_storm_of_ctrl_c_leaves_a_whole_file(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["sols.json"]     # no temporary left
 
 
+def _wait_child(pid: int, timeout: float = 120.0) -> None:
+    """Until process ``pid`` runs a child process (the C compiler), or has ended."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        try:
+            if Path(f"/proc/{pid}/task/{pid}/children").read_text().split():
+                return
+            if Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] in "ZX":
+                return
+        except OSError:
+            return
+        time.sleep(0.01)
+
+
 @pytest.mark.parametrize("argv,sig,cpu", [(["analyze", HAND], signal.SIGINT, 1.2),
-                                          (["compile", HAND, "-o", "gen"], signal.SIGTERM, 0.9)])
+                                          (["compile", HAND, "-o", "gen"], signal.SIGTERM, None)])
 def test_other_commands_stop_cleanly(argv, sig, cpu, tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "treesynth_cas.cli", *argv], cwd=tmp_path,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
-    # past the imports (0.5 and 0.65 CPU-s), into the work (the hand's analysis takes
-    # 3.6 CPU-s, generating its C at least 1): a fixed sleep of 2.5 s raced with a
-    # loaded machine, or with a command done by then
-    _wait_cpu(proc.pid, cpu)
+    # into the work: past the imports (0.5 CPU-s) of the hand's analysis (3.6 CPU-s), and
+    # the compile while its C compiler runs (about 3 s; the Python part before it can take
+    # under a CPU-second in a fast hour, so a wait for 0.9 CPU-s once met a run that was
+    # ending); a fixed sleep of 2.5 s raced with a loaded machine
+    _wait_cpu(proc.pid, cpu) if cpu else _wait_child(proc.pid)
     assert proc.poll() is None, proc.communicate()
     os.killpg(proc.pid, sig)
     stdout, stderr = proc.communicate(timeout=60)
