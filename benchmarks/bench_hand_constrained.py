@@ -12,10 +12,12 @@ from the task file (parallel: |s_A x s_B|, perpendicular: |s_A . s_B|, concurren
 distance of each axis from the point nearest all of them), and each planar run's two links
 (the distances between consecutive flexion axes).
 
-    python benchmarks/bench_hand_constrained.py [SEEDS] [JOBS] [hand|finger]   # 1,...,6  2  hand
+    python benchmarks/bench_hand_constrained.py [SEEDS] [JOBS] [hand|finger|anatomical]
 
 Writes benchmarks/results/hand_constrained.json (finger_constrained.json: the 5R finger alone,
-``5R`` with ``perpendicular R2 R3``, ``parallel R3 R4 R5``, m = 10).
+``5R`` with ``perpendicular R2 R3``, ``parallel R3 R4 R5``, m = 10; anatomical_constrained.json:
+the hand on tasks that ``anatomical_hand_task.py`` writes without the package, a palm and
+fingers of human proportions).
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from _common import CLI, HAND, children_cpu, header, ints, write_results
+from anatomical_hand_task import hand_task
 
 CONSTRAINTS = ["concurrent R1 R2 R3",
                "perpendicular R4 R5", "parallel R5 R6 R7",
@@ -41,7 +44,7 @@ CONSTRAINTS = ["concurrent R1 R2 R3",
 PATHS = [(1, 2, 3, 4, 5, 6, 7), (1, 2, 3, 8, 9, 10, 11), (1, 2, 3, 12, 13, 14, 15, 16),
          (1, 2, 3, 17, 18, 19, 20, 21), (1, 2, 3, 22, 23, 24, 25, 26)]
 # one such finger alone: a free axis, the abduction axis, three parallel flexion axes (m = 10)
-TREES = {"hand": (HAND, CONSTRAINTS, PATHS),
+TREES = {"hand": (HAND, CONSTRAINTS, PATHS), "anatomical": (HAND, CONSTRAINTS, PATHS),
          "finger": ("5R", ["perpendicular R2 R3", "parallel R3 R4 R5"], [(1, 2, 3, 4, 5)])}
 
 
@@ -105,14 +108,20 @@ def main(seeds: list, jobs: int, tree: str):
         flags = [a for c in constraints for a in ("--constraint", c)]
         for seed in seeds:
             task_file, out = run / f"hand{seed}.json", run / f"out{seed}.json"
-            subprocess.run(CLI + ["task", topology, "--seed", str(seed), "-o", str(task_file)] + flags,
-                           check=True, capture_output=True)
+            if tree == "anatomical":            # written by a script that is not the package
+                task_file.write_text(json.dumps(hand_task(seed)))
+            else:
+                subprocess.run(CLI + ["task", topology, "--seed", str(seed), "-o", str(task_file)]
+                               + flags, check=True, capture_output=True)
             c0, t0 = children_cpu(), time.perf_counter()
             p = subprocess.run(CLI + ["solve", str(task_file), "--jobs", str(jobs), "-o", str(out)],
                                capture_output=True, text=True)
             cpu, wall = children_cpu() - c0, time.perf_counter() - t0
             data = json.loads(out.read_text())
             task = json.loads(task_file.read_text())
+            task["constraints"] = [c if isinstance(c, dict) else
+                                   {"kind": c.split()[0], "joints": c.split()[1:]}
+                                   for c in task["constraints"]]
             checks = [check(s, task, paths) for s in data["solutions"]]
             links = [v for c in checks for group in c["links"] for v in group]
             search = data["search"]

@@ -156,8 +156,16 @@ def serial_300():
 
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
 def test_a_killed_worker_loses_nothing(sig, serial_300, tmp_path):
-    proc, out = _start(tmp_path, "--jobs", "2", "--starts", "300", "--seed", "3")
-    kids = _children(proc.pid)
+    # the worker is killed while it works: once both exist and one has begun (waiting for
+    # the first checkpoint, 1 s, met runs that had ended by then in a fast hour)
+    proc, out = _start(tmp_path, "--jobs", "2", "--starts", "300", "--seed", "3",
+                       wait_for_file=False)
+    t0, kids = time.monotonic(), []
+    while len(kids) < 2:
+        assert proc.poll() is None and time.monotonic() - t0 < 120, proc.communicate()
+        kids = _children(proc.pid)
+        time.sleep(0.005)
+    _wait_cpu(kids[0], 0.05)
     os.kill(kids[0], sig)
     stdout, stderr, _ = _finish(proc, timeout=180)
     assert proc.returncode == 0, stderr

@@ -196,10 +196,10 @@ def _carrier(task, plan, method):
     car = carrier(topo.parse(task.topology), plan)
     if car is None:
         return None
-    carrier_system = _system_for(task, car.topology, method,
-                                 resolve(car.constraints, topo.parse(car.topology)))
-    if not carrier_system.exact:
-        return None
+    car_plan = resolve(car.constraints, topo.parse(car.topology))
+    if not _loaded(car.topology, task.m, car_plan).exact:
+        return None             # not the tree's m: solved as it stands, in least squares
+    carrier_system = _system_for(task, car.topology, method, car_plan)
     rows, cols = carrier_system.shape
     print(f"note: where the axes of {car.describe()} lie moves no end-effector of {task.topology}: "
           f"solving its carrier {car.topology} ({rows} x {cols}), then placing those axes for "
