@@ -314,3 +314,38 @@ def test_a_lifted_finger_exports_and_a_robotics_library_reaches_the_task(fmt):
     fk = robots._urdf_poses if fmt == "urdf" else robots._mjcf_poses
     for k, got in fk(text, joints, tree.m, ["E1"]):
         assert np.allclose(got["E1"], matrix_of(poses["E1"][k - 1]), atol=1e-9), k
+
+
+def test_an_interrupted_run_through_the_carrier_keeps_the_trees_mechanisms(capsys, tmp_path):
+    """Ctrl-C during a long run: the file holds the placed mechanisms found so far (the
+    checkpoints are placed too), with the carrier entry, and the exit status says SIGINT."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    task, sols = tmp_path / "finger.json", tmp_path / "out.json"
+    argv = ["task", "5R", "--seed", "9", "-o", str(task)]
+    assert _run(argv + [a for c in FINGER for a in ("--constraint", c)], capsys)[0] == 0
+    proc = subprocess.Popen([sys.executable, "-m", "treesynth_cas.cli", "solve", str(task),
+                             "--starts", "100000", "--jobs", "2", "-o", str(sols)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    t0 = time.monotonic()
+    while not sols.exists():            # the first checkpoint
+        assert proc.poll() is None and time.monotonic() - t0 < 120, proc.communicate()
+        time.sleep(0.05)
+    checkpoint = json.loads(sols.read_text())
+    assert checkpoint["carrier"]["topology"] == "RRE" and checkpoint["topology"] == "5R"
+    os.killpg(proc.pid, signal.SIGINT)
+    try:
+        _, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130, stderr
+    data = json.loads(sols.read_text())
+    assert data["search"]["stopped"] == "interrupted" and data["carrier"]["topology"] == "RRE"
+    assert len(data["solutions"]) >= len(checkpoint["solutions"]) > 0
+    for sol in data["solutions"][:5]:
+        _reaches_by_matrices(sol["joints"], data["task"]["end_effectors"], "5R")
