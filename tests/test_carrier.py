@@ -161,7 +161,8 @@ def _reaches_by_matrices(joints, poses, topology):
 
 
 @pytest.mark.parametrize("topology, texts, seed", [("5R", FINGER, 3), ("5R", FINGER, 4),
-                                                   ("5R", WRIST, 2)])
+                                                   ("5R", WRIST, 2),
+                                                   ("R3R", ["parallel R2 R3 R4"], 1)])
 def test_solutions_through_the_carrier_reach_every_pose_and_keep_the_constraints(
         topology, texts, seed):
     car = carrier_of(topology, texts)
@@ -181,8 +182,9 @@ def test_solutions_through_the_carrier_reach_every_pose_and_keep_the_constraints
             if run.kind == "planar":
                 assert max(np.linalg.norm(np.cross(s[a], s[n])) for n in (b, c)) < 1e-12
                 if run.before:
-                    assert abs(s[run.before] @ s[a]) < 1e-10
-                    # the first flexion axis meets the abduction axis
+                    if f"perpendicular {run.before} {a}" in texts:
+                        assert abs(s[run.before] @ s[a]) < 1e-10
+                    # the first flexion axis meets the one before it (the abduction axis)
                     d, _ = helpers.line_distance_angle(s[run.before], J[run.before]["s0"],
                                                        s[a], J[a]["s0"])
                     assert d < 1e-9

@@ -16,7 +16,7 @@ within reach once the axes are placed for it; :func:`lift` places them:
 
 - a planar run: two equal links, as short as reaching every position allows, the farthest
   position at STRETCH = 90 % of full stretch; the first axis meets the joint before it
-  where that is a line perpendicular to the run (a finger's flexion axis meeting its
+  where that is a line not along the run's direction (a finger's flexion axis meeting its
   abduction axis).  The first and last axes' places are those that carry the last least
   far from the first over the positions (a convex problem: :func:`_shortest_reach`); the
   middle axis on one side of the two at the reference.  Each position's joint values by
@@ -81,7 +81,7 @@ class Carrier:
                 "placement": "planar runs: two equal links, as short as reaching every "
                              f"position allows, {STRETCH:.0%} of full stretch at the farthest, "
                              "the first axis meeting the joint before it where that is a "
-                             "perpendicular line; spherical runs: axes along x, y, z"}
+                             "line; spherical runs: axes along x, y, z"}
 
 
 def carrier(topology, plan) -> Carrier | None:
@@ -244,9 +244,10 @@ def _planar_lines(screws, before, stretch) -> list:
 
 def _meeting_line(before, n, flat):
     """(point, direction) in the plane of the line the run's first axis must meet -- the
-    joint before it, where that is a line perpendicular to n (a finger's flexion axis
-    meeting its abduction axis) -- or (the point where that line crosses the plane, None),
-    or None where there is no line before the run."""
+    joint before it, where that is a line not along n (every line along n through a point
+    of its shadow on the plane meets it: a finger's flexion axis meeting its abduction
+    axis) -- or (the point where a line along n crosses the plane, None), or None where
+    there is no line before the run."""
     if before is None or before["type"] not in ("R", "H", "C"):
         return None
     sc = before["screws"][0]
