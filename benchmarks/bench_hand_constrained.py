@@ -23,7 +23,6 @@ fingers of human proportions).
 from __future__ import annotations
 
 import json
-import math
 import subprocess
 import sys
 import tempfile
@@ -33,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from _common import CLI, HAND, children_cpu, header, ints, write_results
-from anatomical_hand_task import hand_task
+from anatomical_hand_task import hand_task, turn
 
 CONSTRAINTS = ["concurrent R1 R2 R3",
                "perpendicular R4 R5", "parallel R5 R6 R7",
@@ -49,12 +48,9 @@ TREES = {"hand": (HAND, CONSTRAINTS, PATHS), "anatomical": (HAND, CONSTRAINTS, P
 
 
 def rodrigues(s, s0, angle):
-    s = np.asarray(s, float) / np.linalg.norm(s)
-    K = np.array([[0, -s[2], s[1]], [s[2], 0, -s[0]], [-s[1], s[0], 0]])
-    R = np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
-    M = np.eye(4)
-    M[:3, :3], M[:3, 3] = R, (np.eye(3) - R) @ np.cross(s, s0)
-    return M
+    """4x4 rotation about the line (s, s0) of a solutions file (Plücker: s0 = p x s)."""
+    s, s0 = np.asarray(s, float), np.asarray(s0, float)
+    return turn(s, np.cross(s, s0) / (s @ s), angle)
 
 
 def pose_matrix(q):

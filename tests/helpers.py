@@ -5,6 +5,17 @@ import math
 import numpy as np
 
 
+def run_cli(argv, capsys):
+    """(exit status, captured output) of a ``treesynth`` command run in this process;
+    argparse's own errors (SystemExit) included."""
+    from treesynth_cas.cli import main
+    try:
+        code = main(argv)
+    except SystemExit as e:
+        code = e.code
+    return code, capsys.readouterr()
+
+
 def table6_x(system, table6):
     """x of the paper's Table 6 mechanism (its own JSON layout: s, s0, dtheta per joint)."""
     joints = {j["name"]: ({"s": j["s"], "s0": j["s0"]}, [[v] for v in j["dtheta"]])

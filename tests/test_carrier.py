@@ -224,13 +224,7 @@ def test_a_lifted_planar_run_is_within_its_reach(tmp_path):
 
 # -- the command line -----------------------------------------------------------------------
 
-def _run(argv, capsys):
-    from treesynth_cas.cli import main
-    try:
-        code = main(argv)
-    except SystemExit as e:
-        code = e.code
-    return code, capsys.readouterr()
+_run = helpers.run_cli
 
 
 def test_solve_goes_through_the_carrier_and_writes_the_trees_mechanisms(capsys, tmp_path):

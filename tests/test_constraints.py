@@ -409,13 +409,7 @@ def test_a_planar_pair_with_its_normal_given_is_solved():
 
 # -- the command line and task files -------------------------------------------------------
 
-def _run(argv, capsys):
-    from treesynth_cas.cli import main
-    try:
-        code = main(argv)
-    except SystemExit as e:
-        code = e.code
-    return code, capsys.readouterr()
+_run = helpers.run_cli
 
 
 @pytest.mark.parametrize("argv, words", [

@@ -69,12 +69,14 @@ def _load_task(path, topology=None):
         raise UsageError(str(err)) from None
 
 
-def _system_for(task, topology_text, method="auto", plan=None):
+def _system_for(task, topology_text, method="auto", plan=None, system=None):
     """The design system for a task's number of positions, with a warning when that
     is not the topology's m (least squares, approximate results).  Loaded from the
-    cache when it holds the compiled system (Ipopt needs the CasADi graph itself)."""
-    system = _loaded(topology_text, task.m, plan) if method != "ipopt" else \
-        _compile(topology_text, task.m, plan)
+    cache when it holds the compiled system (Ipopt needs the CasADi graph itself), or
+    ``system``, one already loaded."""
+    if system is None:
+        system = _loaded(topology_text, task.m, plan) if method != "ipopt" else \
+            _compile(topology_text, task.m, plan)
     try:
         system.check_task(task.poses)
     except ValueError as err:

@@ -197,9 +197,11 @@ def _carrier(task, plan, method):
     if car is None:
         return None
     car_plan = resolve(car.constraints, topo.parse(car.topology))
-    if not _loaded(car.topology, task.m, car_plan).exact:
+    loaded = _loaded(car.topology, task.m, car_plan)
+    if not loaded.exact:
         return None             # not the tree's m: solved as it stands, in least squares
-    carrier_system = _system_for(task, car.topology, method, car_plan)
+    carrier_system = _system_for(task, car.topology, method, car_plan,
+                                 system=loaded if method != "ipopt" else None)
     rows, cols = carrier_system.shape
     print(f"note: where the axes of {car.describe()} lie moves no end-effector of {task.topology}: "
           f"solving its carrier {car.topology} ({rows} x {cols}), then placing those axes for "

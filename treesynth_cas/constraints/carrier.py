@@ -33,6 +33,7 @@ import math
 
 import numpy as np
 
+from ..joints import JOINTS
 from ..records import record
 from .spec import KINDS, Constraint, ConstraintError
 
@@ -54,13 +55,15 @@ class Run:
 @record
 class Carrier:
     """A tree with its runs replaced: the carrier's topology text and constraints, the
-    runs, and the carrier's joint for each joint of the tree that is kept."""
+    runs, the carrier's joint for each joint of the tree that is kept, and the tree's
+    joints in order."""
 
     tree: str
     topology: str
     constraints: list
     runs: tuple
     names: dict
+    joints: tuple = ()
 
     def describe(self) -> str:
         """The runs as a sentence says them: ``R3 R4 R5 (parallel, as E3); ...``."""
@@ -143,7 +146,8 @@ def carrier(topology, plan) -> Carrier | None:
         resolve(kept, carried)
     except ConstraintError:
         return None
-    return Carrier(str(topology), str(carried), kept, tuple(out_runs), names)
+    return Carrier(str(topology), str(carried), kept, tuple(out_runs), names,
+                   tuple(j.name for j in topology.joints))
 
 
 def _run_at(plan, joints, i, in_line):
@@ -186,7 +190,7 @@ def lift(carrier: Carrier, joints: list, stretch: float = STRETCH) -> list:
         for name, sc in zip(run.joints, new):
             lifted[name] = {"name": name, "type": "R", "screws": sc}
     out = []
-    for name in _tree_joint_names(carrier):
+    for name in carrier.joints:
         if name in lifted:
             out.append(lifted[name])
         else:
@@ -194,11 +198,6 @@ def lift(carrier: Carrier, joints: list, stretch: float = STRETCH) -> list:
             j["name"] = name
             out.append(j)
     return out
-
-
-def _tree_joint_names(carrier: Carrier) -> list:
-    from ..topology import parse
-    return [j.name for j in parse(carrier.tree).joints]
 
 
 def _planar_lines(screws, before, stretch) -> list:
@@ -248,7 +247,7 @@ def _meeting_line(before, n, flat):
     of its shadow on the plane meets it: a finger's flexion axis meeting its abduction
     axis) -- or (the point where a line along n crosses the plane, None), or None where
     there is no line before the run."""
-    if before is None or before["type"] not in ("R", "H", "C"):
+    if before is None or JOINTS[before["type"]].axis != "line":
         return None
     sc = before["screws"][0]
     s = np.asarray(sc["s"], float)
