@@ -193,6 +193,22 @@ def _mutate_solutions(kind, doc):
         sc["kind"] = "H"
     elif kind == "not_object":
         d["solutions"][0] = [1, 2]
+    elif kind == "s_zero":
+        sc["s"] = [0, 0, 0]
+    elif kind == "s_long":
+        sc["s"] = [1e6, 0, 0]
+    elif kind.startswith("search_"):
+        d["search"] = {"search_list": [1], "search_str": "x"}[kind]
+    elif kind == "combined_str":
+        sol["combined"] = "abc"
+    elif kind == "ref_joint":
+        sol["partner"] = {"joints": ["R9"], "solution": 1}
+    elif kind.startswith("ref_"):
+        sol[kind.split("_")[1]] = {"joints": ["R1"], "solution": {
+            "ref_partner_list": [1], "ref_combined_obj": {}, "ref_partner_big": 7,
+            "ref_partner_bool": True}[kind]}
+        if kind.startswith("ref_combined"):
+            sol["combined"] = [sol["combined"]]
     return json.dumps(d, allow_nan=True)
 
 
@@ -224,6 +240,42 @@ def test_bad_solutions_files(kind, words, rr_files, capsys, tmp_path):
     code, err = _run(["check", "RR", str(task), str(p)], capsys)
     _assert_one_message(code, err, words, lines=3)
     assert str(p) in err
+
+
+# what no consumer of a solutions file may take: each gives one line, whatever reads it
+_NOT_MECHANISMS = [
+    ("s_zero", "solution 1: R1, screw 1: s = [0, 0, 0] is not a unit direction (|s| = 0"),
+    ("s_long", "solution 1: R1, screw 1: s = [1e+06, 0, 0] is not a unit direction"),
+    ("search_list", "'search' must be an object, not [1]"),
+    ("search_str", "'search' must be an object, not \\\"x\\\""),
+    ("combined_str", "solution 1: 'combined' must be a list of parts"),
+    ("ref_partner_list", "solution 1: partner: 'solution' must be a solution number from 1 to 1"),
+    ("ref_combined_obj", "solution 1: combined part 1: 'solution' must be a solution number"),
+    ("ref_partner_big", "solution 1: partner: 'solution' must be a solution number from 1 to 1"),
+    ("ref_partner_bool", "solution 1: partner: 'solution' must be a solution number"),
+    ("ref_joint", "solution 1: partner: 'joints' must be a list of the topology's joint names"),
+]
+
+
+@pytest.mark.parametrize("command", ["check", "rank", "export", "plot"])
+@pytest.mark.parametrize("kind,words", _NOT_MECHANISMS)
+def test_what_is_not_a_mechanism_is_refused_by_every_command(kind, words, command, rr_files,
+                                                             capsys, tmp_path):
+    """A joint with s = 0, or references that name no solution: one line from every
+    command that reads the file, nothing written (export wrote nan, plot and rank
+    raised)."""
+    task, mech = rr_files
+    p = tmp_path / "sols.json"
+    p.write_text(_mutate_solutions(kind, _task_doc(mech)))
+    before = p.read_bytes()
+    out = tmp_path / "out.png"
+    argv = {"check": ["check", "RR", str(task), str(p)],
+            "rank": ["rank", str(p), "--by", "travel", "--task", str(task)],
+            "export": ["export", str(p), "--task", str(task), "--format", "urdf", "-o", str(out)],
+            "plot": ["plot", str(p), "--task", str(task), "-o", str(out)]}[command]
+    code, err = _run(argv, capsys)
+    _assert_one_message(code, err, words, lines=1)
+    assert p.read_bytes() == before and not out.exists()
 
 
 def test_the_valid_solutions_file_checks(rr_files, capsys):
@@ -315,10 +367,18 @@ def _damaged(draw, doc):
     return doc
 
 
-@pytest.mark.parametrize("which", ["task", "solutions"])
-def test_random_documents_give_one_message_or_success(which, rr_files, tmp_path_factory):
+@pytest.mark.parametrize("which,command", [("task", "check"), ("solutions", "check"),
+                                           ("solutions", "rank"), ("solutions", "export")])
+def test_random_documents_give_one_message_or_success(which, command, rr_files,
+                                                      tmp_path_factory):
     task, mech = rr_files
     valid = _task_doc(task if which == "task" else mech)
+    if which == "solutions":        # with what solve writes beside the joints
+        valid["search"] = {"method": "oriented", "starts": 1, "stopped": "starts"}
+        valid["solutions"].append(copy.deepcopy(valid["solutions"][0]))
+        valid["solutions"][1]["partner"] = {"joints": ["R2"], "solution": 1}
+        valid["solutions"][0]["combined"] = [{"joints": ["R1"], "solution": 2},
+                                            {"joints": ["R2"], "solution": 2}]
     folder = tmp_path_factory.mktemp("fuzz")
 
     @given(_damaged(valid))
@@ -327,7 +387,12 @@ def test_random_documents_give_one_message_or_success(which, rr_files, tmp_path_
     def check(doc):
         p = folder / "doc.json"
         p.write_text(json.dumps(doc, allow_nan=True))
-        argv = ["check", "RR"] + ([str(p), str(mech)] if which == "task" else [str(task), str(p)])
+        argv = {"check": ["check", "RR"] + ([str(p), str(mech)] if which == "task"
+                                            else [str(task), str(p)]),
+                "rank": ["rank", str(p), "--by", "travel", "--task", str(task), "-o",
+                         str(folder / "ranked.json")],
+                "export": ["export", str(p), "--task", str(task), "--format", "mjcf", "-o",
+                           str(folder / "m.xml")]}[command]
         import contextlib
         import io
         err = io.StringIO()
@@ -340,5 +405,29 @@ def test_random_documents_give_one_message_or_success(which, rr_files, tmp_path_
         assert code in (0, 1, 2), text
         assert "Traceback" not in text
         if code == 2:
-            assert text.startswith("treesynth check: ") and len(text.strip().splitlines()) <= 3
+            assert text.startswith(f"treesynth {command}: ") and \
+                len(text.strip().splitlines()) <= 3
     check()
+
+
+@pytest.mark.parametrize("command", ["export", "rank", "plot"])
+def test_a_task_the_solutions_do_not_reach_is_said(command, rr_files, capsys, tmp_path):
+    """--task naming another task than the one solved: the command does its work on the
+    joints as they are, with one warning line giving the worst residual."""
+    task, mech = rr_files
+    other = tmp_path / "other.json"
+    assert main(["task", "RR", "--seed", "2", "-o", str(other)]) == 0
+    capsys.readouterr()
+    out = tmp_path / ("m.png" if command == "plot" else "out.json")
+    argv = {"export": ["export", str(mech), "--task", str(other), "--format", "dh", "-o", str(out)],
+            "rank": ["rank", str(mech), "--by", "travel", "--task", str(other), "-o", str(out)],
+            "plot": ["plot", str(mech), "--task", str(other), "-o", str(out)]}[command]
+    code, err = _run(argv, capsys)
+    assert code == 0 and out.exists()
+    assert re.fullmatch(r"treesynth \w+: warning: (solution 1 does not|1 of 1 solution\(s\) "
+                        r"\(1\) do not) reach the task of \S+other.json \(largest residual "
+                        r"[0-9.]+e[-+]\d+, solution 1's row \S+; verified solutions are at "
+                        r"1e-10\): the joints are used as they are\n", err), err
+    # its own task: no word
+    code, err = _run([a if a != str(other) else str(task) for a in argv], capsys)
+    assert code == 0 and err == ""

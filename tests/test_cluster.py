@@ -162,6 +162,30 @@ def test_a_scheduler_that_does_not_answer(capsys):
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1
 
 
+@pytest.mark.parametrize("content, words", [
+    (None, "no such scheduler file"),
+    ("{not json", "not valid JSON"),
+    ('{"address": 5}', "'address' must be the scheduler's address"),
+    ('{"address": ""}', "'address' must be the scheduler's address"),
+    ("fifo", "is a FIFO, not a regular file"),
+])
+def test_a_scheduler_file_that_names_no_scheduler(content, words, tmp_path):
+    """A real process: one line, exit 2, at once -- a missing file had hung (Dask waits
+    for it to appear), a FIFO would block the read."""
+    f = tmp_path / "scheduler.json"
+    if content == "fifo":
+        os.mkfifo(f)
+    elif content is not None:
+        f.write_text(content)
+    t0 = time.monotonic()
+    run = subprocess.run([sys.executable, "-m", "treesynth_cas.cli", "solve", "--starts", "4",
+                          "--scheduler-file", str(f)], capture_output=True, text=True,
+                         timeout=60, cwd=tmp_path)
+    assert run.returncode == 2 and time.monotonic() - t0 < 30, run.stderr
+    assert words in run.stderr and str(f) in run.stderr, run.stderr
+    assert "Traceback" not in run.stderr and len(run.stderr.strip().splitlines()) == 1
+
+
 def _code(argv):
     try:
         return main(argv)
@@ -261,3 +285,48 @@ def test_ctrl_c_on_a_local_cluster_keeps_what_was_found(tmp_path):
             break
         time.sleep(0.2)
     assert not ps.stdout.split(), "processes of the run outlived it"
+
+
+def test_a_scheduler_killed_mid_run_ends_it_like_a_time_limit(tmp_path):
+    """`dask scheduler` killed outright while `treesynth solve --scheduler-file` runs:
+    what was found is printed and written whole, the file says why the run stopped, one
+    line says it, exit 1 -- no traceback, no file left at its last checkpoint."""
+    sched_file = tmp_path / "scheduler.json"
+    env = dict(os.environ, DASK_DISTRIBUTED__WORKER__DAEMON="False")
+    procs = [subprocess.Popen(_dask("scheduler", "--host", "127.0.0.1", "--port", "0",
+                                    "--no-dashboard", "--scheduler-file", str(sched_file)),
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)]
+    solver = None
+    try:
+        end = time.monotonic() + 30
+        while not sched_file.exists() and time.monotonic() < end:
+            time.sleep(0.1)
+        procs.append(subprocess.Popen(
+            _dask("worker", "--scheduler-file", str(sched_file), "--nthreads", "1",
+                  "--no-dashboard", "--host", "127.0.0.1"),
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env))
+        out = tmp_path / "sols.json"
+        solver = subprocess.Popen([sys.executable, "-m", "treesynth_cas.cli", "solve",
+                                   "--scheduler-file", str(sched_file), "--starts", "1000000",
+                                   "-o", str(out)], cwd=tmp_path, stdout=subprocess.PIPE,
+                                  stderr=subprocess.PIPE, text=True)
+        t0 = time.monotonic()
+        while not out.exists():         # the first checkpoint: something was found
+            assert solver.poll() is None, solver.communicate()[1]
+            assert time.monotonic() - t0 < 120
+            time.sleep(0.05)
+        time.sleep(1.5)
+        procs[0].kill()
+        stdout, stderr = solver.communicate(timeout=90)
+    finally:
+        for p in procs[::-1] + ([solver] if solver else []):
+            if p.poll() is None:
+                p.kill()
+                p.wait(timeout=20)
+    assert solver.returncode == 1, stderr
+    assert "Traceback" not in stderr
+    assert "stopped: the Dask scheduler was lost" in stderr, stderr
+    data = json.loads(out.read_text())
+    assert data["search"]["stopped"] == "scheduler lost" and data["solutions"]
+    assert any("scheduler" in n for n in data["search"]["notes"])
+    assert f"wrote {len(data['solutions'])} solution(s) to {out}" in stdout

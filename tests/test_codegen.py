@@ -1,5 +1,6 @@
 import importlib.util
 import json
+import os
 import shutil
 import subprocess
 from pathlib import Path
@@ -123,6 +124,13 @@ def _damage(d: Path, how: str, name: str):
         m = json.loads(man.read_text())
         m["x_names"] = m["x_names"][::-1]
         man.write_text(json.dumps(m))
+    elif how == "manifest lies":        # consistent with itself, not with the library
+        m = json.loads(man.read_text())
+        m["functions"]["jacobian"]["outputs"][1]["rows"] = 4
+        man.write_text(json.dumps(m))
+    elif how == "manifest fifo":
+        man.unlink()
+        os.mkfifo(man)
     elif how == "manifest garbage":
         man.write_text("{not json")
     elif how == "hashes removed":
@@ -133,22 +141,23 @@ def _damage(d: Path, how: str, name: str):
 
 @needs_cc
 # "garbage so" and "manifest garbage" are the solver's cache test's (below)
-@pytest.mark.parametrize("how", ["truncated so", "so missing", "manifest edited", "hashes removed"])
+@pytest.mark.parametrize("how", ["truncated so", "so missing", "manifest edited", "manifest lies",
+                                 "hashes removed"])
 def test_a_damaged_build_is_found_and_rebuilt(how, tmp_path):
+    """Every file of a build, the manifest included, is checked against what was
+    written before anything is loaded: a manifest edited to lie (the Jacobian's rows)
+    is damage like a truncated library."""
     from treesynth_cas.codegen import damaged
     s = compile("RR")
     first = generate(s, tmp_path)
     _damage(tmp_path, how, s.name)
-    if how in ("truncated so", "garbage so", "so missing", "hashes removed"):
-        assert damaged(tmp_path, json.loads((tmp_path / "manifest.json").read_text()))
-        with pytest.raises(ValueError, match="damaged"):
-            load(tmp_path)             # never handed to the dynamic loader
+    why = damaged(tmp_path, json.loads((tmp_path / "manifest.json").read_text()))
+    assert why and (how not in ("manifest edited", "manifest lies")
+                    or "the manifest is not the one that was written" in why)
+    with pytest.raises(ValueError, match="damaged"):
+        load(tmp_path)             # never handed to the dynamic loader
     again = generate(s, tmp_path)
-    assert not again.skipped or how == "manifest edited"
-    if how == "manifest edited":       # the hash still matches: load finds the layout wrong
-        with pytest.raises(ValueError, match="layout does not match"):
-            load(tmp_path)
-        again = generate(s, tmp_path, force=True)
+    assert not again.skipped
     assert damaged(tmp_path, again.manifest) is None
     assert again.manifest["sha256"] == first.manifest["sha256"] or how != "truncated so"
     x = np.zeros(s.layout.n_x)
@@ -166,7 +175,7 @@ def test_solve_rebuilds_a_truncated_library(tmp_path):
     assert subprocess.run(run, env=env, capture_output=True, timeout=300).returncode == 0
     (entry,) = [p for p in (tmp_path / "cache").iterdir()      # beside the parser tables
                 if p.is_dir() and p.name != "engine"]           # and the C loop's object
-    _damage(entry, "truncated so", entry.name)
+    _damage(entry, "truncated so", entry.name.rsplit("-", 1)[0])
     res = subprocess.run(run, env=env, capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr
     assert "16 starts" in res.stdout and "warning" not in res.stderr
@@ -175,7 +184,8 @@ def test_solve_rebuilds_a_truncated_library(tmp_path):
 
 
 @needs_cc
-@pytest.mark.parametrize("how", ["manifest edited", "manifest garbage", "garbage so"])
+@pytest.mark.parametrize("how", ["manifest edited", "manifest lies", "manifest garbage",
+                                 "manifest fifo", "garbage so"])
 def test_the_solvers_cache_rebuilds_a_damaged_entry(how, tmp_path, monkeypatch):
     import warnings
     from treesynth_cas.codegen import cache_dir, damaged
@@ -278,3 +288,61 @@ def test_task_at_the_topologys_own_m_loads_the_cached_system(tmp_path):
                      ("sympy", "treesynth_cas.counts")) == []
     strip = lambda p: {k: v for k, v in json.loads(p.read_text()).items() if k != "source"}  # noqa: E731
     assert strip(warm) == strip(cold)
+
+
+def _solve_process(env, *extra, timeout=120):
+    import sys
+    return subprocess.run([sys.executable, "-m", "treesynth_cas.cli", "solve", "--until-distinct",
+                           "1", "--jobs", "1", *extra], env=env, capture_output=True, text=True,
+                          timeout=timeout, cwd=Path(env["TREESYNTH_CACHE"]).parent)   # not the checkout
+
+
+def _entries(cache: Path) -> dict:
+    """Each system entry of a cache: its manifest's modification time."""
+    return {p.name: (p / "manifest.json").stat().st_mtime_ns for p in cache.iterdir()
+            if p.is_dir() and (p / "manifest.json").is_file()}
+
+
+@needs_cc
+def test_two_versions_keep_their_entries_side_by_side(tmp_path):
+    """Two versions of the package on one machine (here a copy whose version differs,
+    as two virtual environments would be) share one cache: each builds its entry once,
+    then each run of either loads its own -- they no longer rebuild each other's."""
+    import treesynth_cas
+    other = tmp_path / "other"
+    shutil.copytree(Path(treesynth_cas.__file__).parent, other / "treesynth_cas",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    from treesynth_cas.parse import grammar_path
+    grammar = grammar_path()        # in the wheel, or at the top of the source tree
+    if not (other / "treesynth_cas" / "grammar" / grammar.name).exists():
+        (other / "grammar").mkdir()
+        shutil.copy(grammar, other / "grammar" / grammar.name)
+    init = other / "treesynth_cas" / "__init__.py"
+    init.write_text(init.read_text().replace('__version__ = "', '__version__ = "9.9.9+'))
+    cache = tmp_path / "cache"
+    envs = [dict(os.environ, TREESYNTH_CACHE=str(cache)),
+            dict(os.environ, TREESYNTH_CACHE=str(cache), PYTHONPATH=str(other))]
+    for env in envs:
+        res = _solve_process(env)
+        assert res.returncode == 0, res.stderr
+    built = _entries(cache)
+    assert len(built) == 2 and len({n.rsplit("-", 1)[0] for n in built}) == 1
+    for env in envs + envs:
+        res = _solve_process(env)
+        assert res.returncode == 0 and "1 distinct solution" in res.stdout, res.stderr
+    assert _entries(cache) == built            # nothing rebuilt
+
+
+@needs_cc
+@pytest.mark.parametrize("how", ["manifest lies", "manifest fifo"])
+def test_a_solve_over_a_lying_or_blocking_manifest(how, tmp_path):
+    """A real process: a manifest that lies is rebuilt (the run finds its solution), one
+    that is a FIFO does not block the run (it hung until killed)."""
+    env = dict(os.environ, TREESYNTH_CACHE=str(tmp_path / "cache"))
+    assert _solve_process(env).returncode == 0
+    (entry,) = _entries(tmp_path / "cache")
+    _damage(tmp_path / "cache" / entry, how, entry.rsplit("-", 1)[0])
+    res = _solve_process(env, timeout=60)
+    assert res.returncode == 0 and "1 distinct solution" in res.stdout, res.stderr
+    assert "warning" not in res.stderr
+    assert (tmp_path / "cache" / entry / "manifest.json").is_file()

@@ -5,6 +5,7 @@ depends only on the starts."""
 
 import importlib.util
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -181,11 +182,27 @@ def test_what_a_run_shows_as_it_goes_is_what_it_returns():
     assert sum(x.hits for x in out.solutions) == out.converged
 
 
+def _assert_references_hold(solutions, key):
+    """Each combination names the solutions whose joints it took, and each part's other
+    root the solution whose part it solved again (the same joints, or all the others,
+    by their screws)."""
+    def joints(sol):        # each joint's numbers: lines and values
+        return {j["name"]: np.concatenate([np.ravel(sc[k]) for sc in j["screws"]
+                                           for k in ("s", "s0", "values") if k in sc])
+                for j in sol["joints"]}
+    made = [sol for sol in solutions if key in sol]
+    for sol in made:
+        for part in sol["combined"] if key == "combined" else [sol["partner"]]:
+            src = joints(solutions[part["solution"] - 1])
+            same = part["joints"] if key == "combined" else \
+                [j for j in joints(sol) if j not in part["joints"]]
+            assert all(np.abs(src[j] - joints(sol)[j]).max() < 1e-9 for j in same)
+    return made
+
+
 @pytest.mark.parametrize("key, extra", [("combined", ["--no-partners"]), ("partner", [])])
 def test_rank_keeps_the_numbers_a_combination_names(key, extra, tmp_path, capsys):
-    """`treesynth rank` reorders a file: each combination still names the solutions
-    whose joints it took, and each part's other root the solution whose part it solved
-    again (the same joints, or all the others, by their screws)."""
+    """`treesynth rank` reorders a file: its references still hold."""
     path = tmp_path / "s.json"
     assert main(["solve", "--starts", "9", "--seed", "1", "--jobs", "1", "-o", str(path),
                  *extra]) == 0
@@ -193,15 +210,26 @@ def test_rank_keeps_the_numbers_a_combination_names(key, extra, tmp_path, capsys
     assert main(["rank", str(path), "--by", "clearance"]) == 0
     after = json.loads(path.read_text())["solutions"]
     capsys.readouterr()
-    def joints(sol):        # each joint's numbers: lines and values
-        return {j["name"]: np.concatenate([np.ravel(sc[k]) for sc in j["screws"]
-                                           for k in ("s", "s0", "values") if k in sc])
-                for j in sol["joints"]}
-    made = [sol for sol in after if key in sol]
+    made = _assert_references_hold(after, key)
     assert made and len(made) == sum(key in sol for sol in before)
-    for sol in made:
-        for part in sol["combined"] if key == "combined" else [sol["partner"]]:
-            src = joints(after[part["solution"] - 1])
-            same = part["joints"] if key == "combined" else \
-                [j for j in joints(sol) if j not in part["joints"]]
-            assert all(np.abs(src[j] - joints(sol)[j]).max() < 1e-9 for j in same)
+
+
+@pytest.mark.parametrize("sort", ["travel", "singularity", "clearance"])
+@pytest.mark.parametrize("key, extra", [("combined", ["--no-partners"]), ("partner", [])])
+def test_solve_sort_keeps_the_numbers_a_combination_names(sort, key, extra, tmp_path, capsys):
+    """`treesynth solve --sort` writes its file in the new order: each reference holds
+    there, and the file names the same solutions as the text."""
+    path = tmp_path / "s.json"
+    assert main(["solve", "--starts", "9", "--seed", "1", "--jobs", "1", "-o", str(path),
+                 "--sort", sort, *extra]) == 0
+    text = capsys.readouterr().out
+    solutions = json.loads(path.read_text())["solutions"]
+    made = _assert_references_hold(solutions, key)
+    assert made
+    for n, sol in enumerate(solutions, start=1):
+        line = next(ln for ln in text.splitlines() if ln.startswith(f"solution {n}:"))
+        if key == "combined" and key in sol:
+            assert [int(w) for w in re.findall(r"solution (\d+)'s", line)] == \
+                [p["solution"] for p in sol["combined"]]
+        elif key == "partner" and key in sol:
+            assert f"solution {sol['partner']['solution']} with its" in line

@@ -6,6 +6,7 @@ computations of their centre points."""
 import importlib.util
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +17,7 @@ from treesynth_cas import dualquat as dq
 from treesynth_cas.analysis import analyze
 from treesynth_cas.counts import tree_counts
 from treesynth_cas.equations import compile
+from treesynth_cas.files import TreesynthWarning
 from treesynth_cas.ranks import rank_counts
 from treesynth_cas.solver import solve
 from treesynth_cas.task import feasible_task
@@ -63,9 +65,6 @@ def test_constraints_are_read_from_text_and_written_back(text, kind, joints, num
     (["direction R1 0 0 1", "direction R1 1 0 0"], "--constraint 2", "contradicts"),
     (["parallel R1 R2", "perpendicular R1 R2"], "--constraint 2", "are parallel"),
     (["parallel R3 R4", "intersect R3 R4"], "--constraint 2", "parallel axes do not meet"),
-    (["direction R1 0 0 1", "direction R2 1 0 0", "perpendicular R1 R2"], "--constraint 3",
-     "follows from the directions"),
-    (["concurrent R1 R2 R3", "intersect R1 R3"], "--constraint 2", "follows from"),
     (["through R1 0 0 0", "through R1 1 0 0"], "--constraint 2", "write 'line J"),
 ])
 def test_a_bad_constraint_is_one_message_that_names_it(texts, where, says):
@@ -85,6 +84,68 @@ def test_a_constraint_needs_joints_with_the_axis_it_speaks_of(topology, text, sa
     with pytest.raises(C.ConstraintError, match=r"\(--constraint 1\)") as err:
         plan(topology, text)
     assert says in str(err.value)
+
+
+# contradictions the statements do not show by themselves: no axes satisfy the equations
+@pytest.mark.parametrize("topology, texts, culprit, partners", [
+    ("RR", ["angle R1 R2 30", "angle R1 R2 45"], 2, [1]),
+    ("RR", ["perpendicular R1 R2", "angle R1 R2 45"], 2, [1]),
+    ("RR", ["intersect R1 R2", "distance R1 R2 1"], 2, [1]),
+    ("RR", ["distance R1 R2 1", "distance R1 R2 2"], 2, [1]),
+    ("RR", ["through R1 0 0 0", "through R2 0 0 0", "distance R1 R2 1"], 3, [1, 2]),
+    ("RR", ["concurrent R1 R2", "distance R1 R2 1"], 2, [1]),
+    ("RRR", ["angle R1 R2 30", "angle R2 R3 30", "angle R1 R3 80"], 3, [1, 2]),
+    ("RRR", ["distance R1 R2 1", "parallel R2 R3", "perpendicular R1 R3", "direction R1 0 0 1",
+             "angle R1 R2 20"], 5, [3, 2]),
+    ("RR-(RR,R,R)", ["parallel R3 R4", "angle R5 R6 10", "direction R1 0 0 1",
+                     "perpendicular R5 R6"], 4, [2]),
+])
+def test_a_contradiction_is_found_by_the_equations_and_named(topology, texts, culprit, partners):
+    """The first constraint that leaves the equations without a real solution is named,
+    with the fewest earlier ones it cannot hold with (constraints on other joints aside)."""
+    with pytest.raises(C.ConstraintError) as err:
+        plan(topology, *texts)
+    msg = str(err.value)
+    assert msg.startswith(f"constraint '{texts[culprit - 1]}' (--constraint {culprit}): "
+                          "contradicts "), msg
+    named = [int(n) for n in re.findall(r"\(--constraint (\d+)\)", msg)[1:]]
+    assert sorted(named) == sorted(partners), msg
+    assert "no axes satisfy them together" in msg
+
+
+@pytest.mark.parametrize("topology, texts, implied, by", [
+    ("RRR", ["perpendicular R1 R2", "parallel R2 R3", "perpendicular R1 R3"], 3, [1, 2]),
+    ("RRR", ["parallel R1 R2", "parallel R2 R3", "parallel R1 R3"], 3, [1, 2]),
+    ("RRR", ["direction R1 0 0 1", "direction R2 0 1 0", "direction R3 1 0 0",
+             "perpendicular R2 R3"], 4, [2, 3]),
+    ("RRR", ["through R1 0 0 0", "through R2 0 0 0", "intersect R1 R2"], 3, [1, 2]),
+    ("RRR", ["concurrent R1 R2 R3", "intersect R1 R3"], 2, [1]),
+    ("RR", ["direction R1 0 0 1", "direction R2 1 0 0", "perpendicular R1 R2"], 3, [1, 2]),
+    ("RR", ["line R1 0 0 0 0 0 1", "line R2 1 0 0 0 1 0", "distance R1 R2 1"], 3, [1, 2]),
+    ("RR", ["line R1 0 0 0 0 0 1", "line R2 1 0 0 0 1 0", "angle R1 R2 90"], 3, [1, 2]),
+])
+def test_a_redundant_constraint_is_named_and_dropped(topology, texts, implied, by):
+    """A constraint that those before it already imply changes no rank: one warning that
+    names it (and, found by rank, the fewest that imply it); it is dropped, so the
+    equations stay square and the counts are those without it."""
+    with pytest.warns(TreesynthWarning) as caught:
+        p = plan(topology, *texts)
+    (w,) = [str(x.message) for x in caught]
+    assert w.startswith(f"constraint '{texts[implied - 1]}' (--constraint {implied}): follows "
+                        "from "), w
+    assert w.endswith("it is dropped")
+    if by is not None:
+        assert sorted(int(n) for n in re.findall(r"\(--constraint (\d+)\)", w)[1:]) == by, w
+    assert len(p.items) == len(texts) - 1
+    others = [t for i, t in enumerate(texts, start=1) if i != implied]
+    assert analyze(topology, p).counts.m == analyze(topology, plan(topology, *others)).counts.m
+
+
+def test_consistent_constraints_say_nothing(recwarn):
+    p = plan("RR-(RR,R,R)", "distance R1 R2 0.5", "angle R1 R2 30", "perpendicular R3 R4",
+             "through R5 1 2 3", "direction R6 0 1 0", "intersect R5 R6", "distance R3 R4 2",
+             "angle R1 R3 60")
+    assert len(p.items) == 8 and not recwarn.list
 
 
 def test_constraints_the_placements_cannot_hold_together_are_refused():
@@ -428,6 +489,71 @@ def test_a_bad_constraint_on_the_command_line_is_one_line_and_exit_2(argv, words
     assert code == 2 and words in out.err and "Traceback" not in out.err, out.err
     assert len(out.err.strip().splitlines()) == 1
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("command", [["analyze", "RR"], ["solve", "RR-(RR,R,R)", "TASK"],
+                                     ["task", "RR", "-o", "never.json"]])
+@pytest.mark.parametrize("texts, words", [
+    (["angle R1 R2 30", "angle R1 R2 45"], "'angle R1 R2 45' (--constraint 2): contradicts "
+     "'angle R1 R2 30' (--constraint 1): no axes satisfy them together"),
+    (["perpendicular R1 R2", "angle R1 R2 45"], "contradicts 'perpendicular R1 R2'"),
+    (["intersect R1 R2", "distance R1 R2 1"], "contradicts 'intersect R1 R2'"),
+    (["through R1 0 0 0", "through R2 0 0 0", "distance R1 R2 1"],
+     "'distance R1 R2 1' (--constraint 3): contradicts"),
+    (["angle R1 R2 30", "distance R1 R2 1e300"],
+     "distance R1 R2 1e300': value 1e+300 is beyond the bound of 1e+06"),
+    (["direction R1 1e200 0 0"], "vector 1e+200 is beyond the bound of 1e+06"),
+])
+def test_contradictions_and_unbounded_numbers_are_one_line_and_exit_2(
+        command, texts, words, capsys, tmp_path, monkeypatch):
+    """On every command: one line, exit 2, nothing written (a distance of 1e300 had
+    raised LinAlgError with LAPACK's lines on stdout; a direction of 1e200 overflowed)."""
+    monkeypatch.chdir(tmp_path)
+    if "TASK" in command:
+        assert _run(["task", "RR-(RR,R,R)", "-o", str(tmp_path / "t.json")], capsys)[0] == 0
+        command = [str(tmp_path / "t.json") if a == "TASK" else a for a in command]
+    before = sorted(tmp_path.iterdir())
+    argv = command + [a for t in texts for a in ("--constraint", t)]
+    code, out = _run(argv, capsys)
+    assert code == 2 and words in out.err and "Traceback" not in out.err, out.err
+    assert len(out.err.strip().splitlines()) == 1 and out.out == ""
+    assert sorted(tmp_path.iterdir()) == before
+
+
+def test_a_redundant_constraint_is_a_warning_on_the_command_line(capsys, tmp_path):
+    code, out = _run(["analyze", "RRR", "--constraint", "parallel R1 R2", "--constraint",
+                      "parallel R2 R3", "--constraint", "parallel R1 R3"], capsys)
+    assert code == 0
+    assert out.err == ("treesynth analyze: warning: constraint 'parallel R1 R3' (--constraint 3): "
+                       "follows from 'parallel R1 R2' (--constraint 1) and 'parallel R2 R3' "
+                       "(--constraint 2) (it changes no rank: the constraints before it already "
+                       "make it hold); it is dropped\n")
+    code, again = _run(["analyze", "RRR", "--constraint", "parallel R1 R2", "--constraint",
+                        "parallel R2 R3"], capsys)
+    assert again.out == out.out
+
+
+@pytest.mark.parametrize("entry, words", [
+    ({"kind": "direction", "joints": ["R1"], "vector": ["1", 0, 0]}, "vector must be a number, not \"1\""),
+    ({"kind": "direction", "joints": ["R1"], "vector": [True, 0, 0]}, "vector must be a number, not true"),
+    ({"kind": "distance", "joints": ["R1", "R2"], "value": "0.5"}, "value must be a number"),
+    ({"kind": "distance", "joints": ["R1", "R2"], "value": 2e6}, "beyond the bound of 1e+06"),
+    ({"kind": "through", "joint": "R1", "joints": ["R2"], "point": [0, 0, 0]},
+     "both 'joint' and 'joints'; give one of them"),
+])
+def test_a_task_files_constraint_numbers_are_json_numbers_within_bounds(entry, words, capsys,
+                                                                       tmp_path):
+    from treesynth_cas.constraints.spec import MAX_NUMBER
+    from treesynth_cas.task import MAX_COORDINATE
+    assert MAX_NUMBER == MAX_COORDINATE
+    task = tmp_path / "t.json"
+    assert _run(["task", "RR", "--seed", "1", "-o", str(task)], capsys)[0] == 0
+    data = json.loads(task.read_text())
+    data["constraints"] = [entry]
+    task.write_text(json.dumps(data))
+    code, out = _run(["solve", str(task), "--starts", "2"], capsys)
+    assert code == 2 and f"{task} constraints[0]: " in out.err and words in out.err, out.err
+    assert len(out.err.strip().splitlines()) == 1
 
 
 def test_a_task_file_carries_its_constraints_to_solve_and_check(capsys, tmp_path):

@@ -75,7 +75,7 @@ def engine_object(cflags=("-O1",), cc: str = None, fresh: bool = False):
     words = [*_cc_words(cc), *cflags, "-fPIC", "-c", "-DTS_ENGINE"]
     key = sha256(repr(words).encode() + b"\0" + LM_SOURCE.read_bytes()).hexdigest()
     target = cache_root() / "engine" / f"lm-{key[:20]}.o"
-    if target.exists() and not fresh:
+    if target.is_file() and not fresh:      # (a FIFO there would block the linker)
         return target
     try:
         target.parent.mkdir(parents=True, exist_ok=True)

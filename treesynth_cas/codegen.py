@@ -35,7 +35,7 @@ from pathlib import Path
 
 from . import __version__
 from .cbuild import LM_SOURCE, BuildError, build, compiler_command  # noqa: F401 (API)
-from .files import cache_root, sha256, write_json
+from .files import FileError, cache_root, read_regular, sha256, write_json
 from .records import record
 
 MANIFEST_FORMAT = "treesynth-manifest/1"
@@ -74,8 +74,17 @@ def casadi_version() -> str:
 
 def cache_dir(system) -> Path:
     """Where :func:`treesynth_cas.solve.solve` keeps the compiled code of a system:
-    ``$TREESYNTH_CACHE`` or ``~/.cache/treesynth_cas``, one folder per system."""
-    return cache_root() / system.name
+    ``$TREESYNTH_CACHE`` or ``~/.cache/treesynth_cas``, one folder per system and
+    version of the code (:func:`entry_name`)."""
+    return cache_root() / entry_name(system.name)
+
+
+def entry_name(name: str) -> str:
+    """A cache entry's folder: the system's C name and the first digits of
+    :func:`code_hash`, so that two versions of the package on one machine (two virtual
+    environments, an upgrade and a downgrade) keep their entries side by side instead of
+    rebuilding each other's on every run."""
+    return f"{name}-{code_hash()[:12]}"
 
 
 def _functions_info(system) -> dict:
@@ -112,16 +121,28 @@ _SOURCES = ("equations/__init__.py", "equations/layout.py", "equations/kernels.p
             "constraints/rows.py", "constraints/place.py")
 
 
+_CODE_HASH = []
+
+
+def code_hash() -> str:
+    """What every generated system depends on besides itself: this package's and
+    CasADi's versions, the manifest's format and the package sources the equations are
+    built from (read once a process)."""
+    if not _CODE_HASH:
+        here = Path(__file__).resolve().parent
+        h = sha256(json.dumps({"treesynth": __version__, "casadi": casadi_version(),
+                               "manifest": MANIFEST_FORMAT}, sort_keys=True).encode())
+        for rel in _SOURCES:
+            h.update(rel.encode() + b"\0" + (here / rel).read_bytes())
+        _CODE_HASH.append(h.hexdigest())
+    return _CODE_HASH[0]
+
+
 def source_hash(name: str, topology: str, m: int, command: list) -> str:
-    """A key for a cache entry that needs no graph: versions, topology, m, compiler
-    command and the package sources the equations are built from."""
-    here = Path(__file__).resolve().parent
-    h = sha256(json.dumps({"treesynth": __version__, "casadi": casadi_version(),
-                                   "name": name, "topology": topology, "m": m,
-                                   "command": command}, sort_keys=True).encode())
-    for rel in _SOURCES:
-        h.update(rel.encode() + b"\0" + (here / rel).read_bytes())
-    return h.hexdigest()
+    """A key for a cache entry that needs no graph: :func:`code_hash`, topology, m and
+    the compiler command."""
+    return sha256(json.dumps({"code": code_hash(), "name": name, "topology": topology,
+                              "m": m, "command": command}, sort_keys=True).encode()).hexdigest()
 
 
 def cached(topology, m: int, prefer: str = "so", plan=None):
@@ -139,7 +160,7 @@ def cached(topology, m: int, prefer: str = "so", plan=None):
         if m is None:
             return None
     name = c_name(t, m, plan)
-    d = cache_root() / name
+    d = cache_root() / entry_name(name)
     man = _read_manifest(d / "manifest.json")
     try:
         command = compiler_command(name)
@@ -158,7 +179,8 @@ def _own_m(t, plan=None):
     import re
     from .equations import c_name
     head, tail = c_name(t, 0, plan).split("_m0", 1)
-    pattern = re.compile(re.escape(head + "_m") + r"(\d+)" + re.escape(tail))
+    pattern = re.compile(re.escape(head + "_m") + r"(\d+)"
+                         + re.escape(tail + entry_name("")))
     try:
         entries = sorted(cache_root().iterdir())
     except OSError:
@@ -188,6 +210,9 @@ def damaged(directory, manifest: dict, keys=None) -> str | None:
     before every load; the serialized Functions (0.7 MB of Table 5's 1 MB) and the C
     sources are checked when a load or :func:`portable` reads them."""
     d = Path(directory)
+    if manifest.get("manifest_sha256") != manifest_digest(manifest):
+        return ("the manifest is not the one that was written (its own content hash "
+                "differs: edited or damaged)")
     files, sums = manifest.get("files"), manifest.get("sha256")
     if not isinstance(files, dict) or not isinstance(sums, dict):
         return "the manifest lists no files with their content hashes"
@@ -207,11 +232,30 @@ def damaged(directory, manifest: dict, keys=None) -> str | None:
 
 
 def _read_manifest(mpath: Path) -> dict:
+    """A manifest as written, or {} for anything else (missing, not a regular file --
+    a FIFO there must not block the run --, not JSON)."""
     try:
-        man = json.loads(mpath.read_text())
-    except (OSError, UnicodeDecodeError, ValueError):
+        man = json.loads(read_regular(mpath, "manifest"))
+    except (FileError, UnicodeDecodeError, ValueError):
         return {}
     return man if isinstance(man, dict) else {}
+
+
+def manifest_digest(manifest: dict) -> str:
+    """The SHA-256 of a manifest's content as JSON, its own ``manifest_sha256`` aside: a
+    manifest is part of what a cache entry must verify (a Jacobian's ``rows`` edited to
+    4 had been trusted, and the solve found nothing)."""
+    body = {k: v for k, v in manifest.items() if k != "manifest_sha256"}
+    return sha256(json.dumps(body, sort_keys=True, allow_nan=False).encode()).hexdigest()
+
+
+def _write_manifest(path: Path, manifest: dict) -> dict:
+    """Write a manifest with its own digest (of its JSON form, as it will be read back)."""
+    body = json.loads(json.dumps({k: v for k, v in manifest.items()
+                                  if k != "manifest_sha256"}, allow_nan=False))
+    body["manifest_sha256"] = manifest_digest(body)
+    write_json(path, body)
+    return body
 
 
 @record
@@ -297,7 +341,7 @@ def generate(system, directory, cflags=DEFAULT_CFLAGS, cc: str = None, force: bo
         "projections": L.projections,
         "undetermined": L.undetermined,
     }
-    write_json(mpath, manifest)
+    manifest = _write_manifest(mpath, manifest)
     return Build(d, manifest, False)
 
 
@@ -387,7 +431,7 @@ def from_portable(payload: dict, root=None):
     man = payload["manifest"]
     name = man["name"]
     root = Path(root) if root is not None else cache_root()
-    same = root / name          # a worker on the machine that made it: its own cache entry
+    same = root / entry_name(name)      # a worker on the machine that made it: its entry
     if _read_manifest(same / "manifest.json").get("hash") == payload["key"]:
         try:
             return load(same), None
@@ -415,11 +459,13 @@ def from_portable(payload: dict, root=None):
                 "19x slower on the Table 5 system (benchmarks/results/equations.json)")
         local = dict(man, compiler={"command": command, "cflags": man["compiler"]["cflags"]},
                      sha256={k: _sha256(work / f) for k, f in files.items()})
-        write_json(work / "manifest.json", local)
+        _write_manifest(work / "manifest.json", local)
         try:
             os.rename(work, d)
         except OSError:         # another process of this machine got there first
-            if not (d / "manifest.json").exists():
+            try:
+                return load(d), None
+            except (OSError, ValueError):   # or what is there is damaged: replaced
                 shutil.rmtree(d, ignore_errors=True)
                 os.rename(work, d)
         return load(d), None

@@ -90,29 +90,47 @@ def _depth(text: str) -> int:
     return deepest
 
 
+def read_regular(path, what: str = "file", limit: int = None) -> bytes:
+    """The bytes of a regular file of at most ``limit`` bytes, or a :class:`FileError`.
+
+    Opened without blocking and judged by what was opened (``fstat``), not by a name
+    looked up before: a FIFO, a device or a socket put where a file was expected -- by
+    the user, or in the cache -- is refused at once instead of blocking the run (a FIFO
+    opened for reading waits for a writer) or filling the memory (``/dev/zero``)."""
+    p = Path(path)
+    limit = MAX_INPUT_BYTES if limit is None else limit
+    try:
+        fd = os.open(p, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except FileNotFoundError:
+        raise FileError(f"{p}: no such {what}") from None
+    except OSError as err:
+        raise FileError(f"{p}: cannot read the {what}: {err.strerror}") from None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise FileError(f"{p}: the {what} is {_kind(st.st_mode)}, not a regular file")
+        if st.st_size > limit:
+            raise FileError(f"{p}: the {what} has {st.st_size} bytes, more than the "
+                            f"{limit // 2 ** 20} MiB read")
+        with os.fdopen(fd, "rb") as f:
+            fd = None
+            raw = f.read(limit + 1)
+    except OSError as err:
+        raise FileError(f"{p}: cannot read the {what}: {err.strerror}") from None
+    finally:
+        if fd is not None:
+            os.close(fd)
+    if len(raw) > limit:
+        raise FileError(f"{p}: the {what} has more than {limit // 2 ** 20} MiB")
+    return raw
+
+
 def read_json(path, what: str = "file") -> dict:
     """A JSON object from a regular file, with every fault a :class:`FileError`."""
     if str(path) == "":
         raise FileError(f"the {what} name is empty")
     p = Path(path)
-    try:
-        st = os.stat(p)
-    except FileNotFoundError:
-        raise FileError(f"{p}: no such {what}") from None
-    except OSError as err:
-        raise FileError(f"{p}: cannot read the {what}: {err.strerror}") from None
-    if not stat.S_ISREG(st.st_mode):
-        raise FileError(f"{p}: the {what} is {_kind(st.st_mode)}, not a regular file")
-    if st.st_size > MAX_INPUT_BYTES:
-        raise FileError(f"{p}: the {what} has {st.st_size} bytes, more than the "
-                        f"{MAX_INPUT_BYTES // 2 ** 20} MiB read")
-    try:
-        with open(p, "rb") as f:
-            raw = f.read(MAX_INPUT_BYTES + 1)
-    except OSError as err:
-        raise FileError(f"{p}: cannot read the {what}: {err.strerror}") from None
-    if len(raw) > MAX_INPUT_BYTES:
-        raise FileError(f"{p}: the {what} has more than {MAX_INPUT_BYTES // 2 ** 20} MiB")
+    raw = read_regular(p, what)
     try:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as err:

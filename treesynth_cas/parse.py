@@ -95,8 +95,9 @@ def _parser():
     key = sha256(f"{lark.__version__}\n{text}".encode()).hexdigest()[:16]
     path = cache_root() / f"parser-{key}.lark"
     try:
-        with open(path, "rb") as f:
-            return lark.Lark.load(f)
+        import io
+        from .files import read_regular
+        return lark.Lark.load(io.BytesIO(read_regular(path, "parser table")))
     except Exception:           # not there yet, or damaged: build it (pickle raises anything)
         pass
     parser = lark.Lark(text, parser="lalr", start="start")
@@ -290,11 +291,11 @@ def _expanded(text: str):
 
 
 def _memo() -> dict:
+    from .files import read_regular
     try:
-        with open(_memo_path(), encoding="utf-8") as f:
-            memo = json.load(f)
+        memo = json.loads(read_regular(_memo_path(), "remembered topologies"))
         return memo if isinstance(memo, dict) else {}
-    except (OSError, ValueError):
+    except (OSError, ValueError):       # (FileError is a ValueError)
         return {}
 
 

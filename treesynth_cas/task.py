@@ -237,6 +237,53 @@ def _screw_numbers(screw: dict, key: str, n: int, where: str) -> list:
     return [float(v) for v in _numbers(screw[key], n, f"{where}: {key}")]
 
 
+# how far |s| of a screw read from a file may be from 1 (DESIGN.md section 1): the
+# paper's Table 6, printed to three decimals, is within 4e-4; a direction of length 0
+# (or 1e-300, or 1e6) describes no joint, and every consumer would divide by it
+UNIT_TOLERANCE = 0.05
+
+
+def _unit_direction(s: list, where: str) -> list:
+    n = math.sqrt(sum(c * c for c in s))
+    if not abs(n - 1) <= UNIT_TOLERANCE:
+        raise TaskError(f"{where}: s = [{', '.join(f'{c:.6g}' for c in s)}] is not a unit "
+                        f"direction (|s| = "
+                        f"{n:.3g}; a joint's axis has |s| = 1): not a mechanism")
+    return s
+
+
+def _reference(part, where: str, count: int, joints) -> None:
+    """A combination's or partner's ``{"joints": [...], "solution": n}``."""
+    if not isinstance(part, dict) or set(part) - {"joints", "solution"}:
+        raise TaskError(f"{where}: an object {{\"joints\": [joint names], \"solution\": n}}, "
+                        f"not {_printable(json.dumps(part))}")
+    n = part.get("solution")
+    if not isinstance(n, int) or isinstance(n, bool) or not 1 <= n <= count:
+        raise TaskError(f"{where}: 'solution' must be a solution number from 1 to {count}, "
+                        f"not {_printable(json.dumps(n))}")
+    names = part.get("joints")
+    if not isinstance(names, list) or not names or \
+            not all(isinstance(j, str) and j in joints for j in names):
+        raise TaskError(f"{where}: 'joints' must be a list of the topology's joint names "
+                        f"({', '.join(joints)}), not {_printable(json.dumps(names))}")
+
+
+def _references(solution, where: str, count: int, joints) -> None:
+    """What a solution says it is made of (DESIGN.md section 3): checked, as every
+    command that reorders or prints the file reads it."""
+    if not isinstance(solution, dict):
+        return              # (solution_x says what a solution is)
+    if "combined" in solution:
+        parts = solution["combined"]
+        if not isinstance(parts, list) or not parts:
+            raise TaskError(f"{where}: 'combined' must be a list of parts, not "
+                            f"{_printable(json.dumps(parts))}")
+        for i, part in enumerate(parts, start=1):
+            _reference(part, f"{where}: combined part {i}", count, joints)
+    if "partner" in solution:
+        _reference(solution["partner"], f"{where}: partner", count, joints)
+
+
 def solution_x(system, solution, where: str) -> np.ndarray:
     """x of one solution of a solutions file (DESIGN.md section 3), every fault named:
     the joints of the topology, each once, each with the primitive screws of its type
@@ -272,7 +319,7 @@ def solution_x(system, solution, where: str) -> np.ndarray:
                 raise TaskError(f"{w}: an object with kind, s, s0 and values")
             if sc.get("kind", kind) != kind:
                 raise TaskError(f"{w}: kind must be {kind!r}, not {_printable(sc.get('kind'))}")
-            c = {"kind": kind, "s": _screw_numbers(sc, "s", 3, w),
+            c = {"kind": kind, "s": _unit_direction(_screw_numbers(sc, "s", 3, w), w),
                  "s0": _screw_numbers(sc, "s0", 3, w) if "s0" in sc or kind != "P" else [0.0] * 3,
                  "values": _screw_numbers(sc, "values", system.m - 1, w)}
             if kind == "H":
@@ -309,6 +356,13 @@ def load_solutions(path, system) -> list:
         raise TaskError(f"{path}: 'solutions' must be a list")
     if not sols:
         raise TaskError(f"{path}: the file lists no solutions")
+    for key in ("search", "carrier"):
+        if key in data and not isinstance(data[key], dict):
+            raise TaskError(f"{path}: {key!r} must be an object, not "
+                            f"{_printable(json.dumps(data[key]))}")
+    joints = [b.joint for b in system.layout.blocks]
+    for n, sol in enumerate(sols, start=1):
+        _references(sol, f"{path}: solution {n}", len(sols), joints)
     return [solution_x(system, sol, f"{path}: solution {n}") for n, sol in enumerate(sols, start=1)]
 
 
@@ -326,6 +380,29 @@ def task_dict(topology: str, poses: dict, **info) -> dict:
 def solutions_dict(topology: str, m: int, solutions: list) -> dict:
     return {"format": SOLUTIONS_FORMAT, "topology": topology, "positions": m,
             "solutions": solutions}
+
+
+def reordered(solutions: list, ranked: list) -> list:
+    """The entries of a solutions file's ``solutions`` in the order ``ranked`` (old
+    indices, 0-based), each combination's and partner's ``"solution": n`` renumbered to
+    where that solution now stands (1 = the first listed): the file and the text name
+    the same solutions whatever the order.  Entries are copied, not changed in place."""
+    now = {old + 1: new for new, old in enumerate(ranked, start=1)}
+
+    def renumbered(part):
+        if isinstance(part, dict) and isinstance(part.get("solution"), int) \
+                and part["solution"] in now:
+            return dict(part, solution=now[part["solution"]])
+        return part
+    out = []
+    for i in ranked:
+        sol = dict(solutions[i])
+        if isinstance(sol.get("combined"), list):
+            sol["combined"] = [renumbered(part) for part in sol["combined"]]
+        if "partner" in sol:
+            sol["partner"] = renumbered(sol["partner"])
+        out.append(sol)
+    return out
 
 
 def random_unit_dq(rng, scale: float) -> np.ndarray:
@@ -366,7 +443,12 @@ def onto_constraints(system, x, iterations: int = 40):
         if not e > 1e-13:
             break
         A = np.asarray(J[rows.tolist(), cols.tolist()].full())
-        x[cols] -= np.linalg.lstsq(A, r, rcond=None)[0]
+        if not (np.all(np.isfinite(A)) and np.all(np.isfinite(r))):
+            return x, np.inf        # far off: another draw, or the caller's message
+        try:
+            x[cols] -= np.linalg.lstsq(A, r, rcond=None)[0]
+        except np.linalg.LinAlgError:
+            return x, np.inf
     return x, e
 
 

@@ -89,15 +89,23 @@ def _system_for(task, topology_text, method="auto", plan=None, system=None):
             what = ("; moving nothing: " + ", ".join(f"{name} ({d})" for name, d in free)
                     + (" -- fix structural ones with constraints (direction, through, line)"
                        if any(not name.endswith(".q") for name, _ in free) else "")) if free else ""
-            print(f"warning: {system.topology} keeps a gauge at m = {task.m} that no "
-                  f"normalization removed ({system.shape[0]} rows, {system.shape[1]} unknowns"
-                  f"{what}): solutions reach the task exactly but are not isolated, and one "
-                  "mechanism may be listed more than once", file=sys.stderr)
+            _warn(f"{system.topology} keeps a gauge at m = {task.m} that no normalization "
+                  f"removed ({system.shape[0]} rows, {system.shape[1]} unknowns{what}): "
+                  "solutions reach the task exactly but are not isolated, and one mechanism "
+                  "may be listed more than once")
         else:
-            print(f"warning: the task has {task.m} positions and the topology takes m = "
-                  f"{fmt(m)} positions (Eq. 42): solving in the least-squares sense; the results "
-                  "are approximate", file=sys.stderr)
+            _warn(f"the task has {task.m} positions and the topology takes m = {fmt(m)} "
+                  "positions (Eq. 42): solving in the least-squares sense; the results are "
+                  "approximate")
     return system
+
+
+def _warn(text: str) -> None:
+    """One warning line, as every command prints them (``treesynth CMD: warning: ...``)."""
+    import warnings
+
+    from ..files import TreesynthWarning
+    warnings.warn(TreesynthWarning(text), stacklevel=2)
 
 
 def _fmt_vec(v, width=7, prec=3):

@@ -55,12 +55,50 @@ def _solutions_file(path, task_path=None):
     return data, system, task, xs
 
 
+# a solution whose largest residual on the task is above this does not reach it (a
+# verified one is at 1e-10; the paper's printed Table 6, three decimals, at 2e-2)
+REACH_TOL = 1e-6
+
+
+def _warn_unreached(data, system, task, xs, which=None) -> None:
+    """One warning line when solutions (all, or number ``which``) do not reach the task
+    they are used with -- another task given with --task, or a file edited by hand --
+    with the worst residual and where; approximate (least-squares) ones excepted."""
+    import warnings
+
+    import numpy as np
+
+    from ..files import TreesynthWarning
+    t = system.task_vector(task.poses)
+    worst, bad = None, []
+    for n, x in enumerate(xs, start=1):
+        if which is not None and n != which or data["solutions"][n - 1].get("approximate"):
+            continue
+        r = np.abs(np.asarray(system.residual(x, t), dtype=float).ravel())
+        e = float(np.max(r)) if r.size and np.all(np.isfinite(r)) else float("inf")
+        if not e <= REACH_TOL:
+            bad.append(n)
+            if worst is None or e > worst[1]:
+                worst = (n, e, system.layout.r_names[int(np.nanargmax(r))] if
+                         np.any(np.isfinite(r)) else "?")
+    if bad:
+        n, e, row = worst
+        what = (f"solution {n} does not" if which is not None else
+                f"{len(bad)} of {len(xs)} solution(s) ({', '.join(map(str, bad[:8]))}"
+                + (", ..." if len(bad) > 8 else "") + ") do not")
+        warnings.warn(TreesynthWarning(
+            f"{what} reach the task of {task.file or 'the solutions file'} (largest residual "
+            f"{e:.2e}, solution {n}'s row {row}; verified solutions are at 1e-10): the joints "
+            "are used as they are"))
+
+
 def _one_solution(args):
     """(system, task, joints) of solution ``args.solution`` of ``args.solutions``."""
-    _, system, task, xs = _solutions_file(args.solutions, args.task)
+    data, system, task, xs = _solutions_file(args.solutions, args.task)
     if not 1 <= args.solution <= len(xs):
         raise UsageError(f"--solution {args.solution}: {args.solutions} has solutions 1 to "
                          f"{len(xs)}")
+    _warn_unreached(data, system, task, xs, args.solution)
     return system, task, system.mechanism(xs[args.solution - 1])
 
 
@@ -92,18 +130,14 @@ def cmd_plot(args) -> int:
 
 def cmd_rank(args) -> int:
     from ..criteria import ORDERS, criteria, order
-    from ..task import task_dict
+    from ..task import reordered, task_dict
     _writable(args.output or args.solutions)
     data, system, task, xs = _solutions_file(args.solutions, args.task)
+    _warn_unreached(data, system, task, xs)
     for sol, x in zip(data["solutions"], xs):
         sol["criteria"] = criteria(system.topology, system.mechanism(x), task.poses)
     ranked = order([sol["criteria"] for sol in data["solutions"]], args.by)
-    data["solutions"] = [data["solutions"][i] for i in ranked]
-    now = {old + 1: new for new, old in enumerate(ranked, start=1)}
-    for sol in data["solutions"]:           # a combination names its sources by number
-        for part in (sol.get("combined") or []) + [sol.get("partner")]:
-            if isinstance(part, dict) and part.get("solution") in now:
-                part["solution"] = now[part["solution"]]
+    data["solutions"] = reordered(data["solutions"], ranked)
     data.setdefault("search", {})["sort"] = args.by
     data["task"] = data.get("task") or task_dict(str(system.topology), task.poses)
     write_json(args.output or args.solutions, data)

@@ -229,12 +229,13 @@ def _solve_and_write(args, system, task, client=None, carried=None):
     # the criteria cost more than a small solve (benchmarks/results/criteria.json): on request
     if args.criteria or args.sort != "compact":
         from ..criteria import criteria, order
+        from ..task import reordered
         for sol in data["solutions"]:
             sol["criteria"] = criteria(system.topology, sol["joints"], task.poses)
     out.sort = args.sort
     if args.sort != "compact":
         ranked = order([sol["criteria"] for sol in data["solutions"]], args.sort)
-        data["solutions"] = [data["solutions"][i] for i in ranked]
+        data["solutions"] = reordered(data["solutions"], ranked)
         out.solutions = [out.solutions[i] for i in ranked]
     data["search"]["sort"] = args.sort
     if args.output:

@@ -8,7 +8,7 @@ import math
 from .. import dualquat as dq
 from ..joints import JOINTS
 from ..records import field, record
-from .spec import KINDS, TOL, Constraint, _at
+from .spec import KINDS, TOL, Constraint, ConstraintError, _at
 
 def _unit(v) -> tuple:
     n = math.sqrt(sum(c * c for c in v))
@@ -107,6 +107,22 @@ def resolve(constraints, topology) -> Plan:
         if key in seen:
             raise c.error(f"repeats constraint '{seen[key].text}'{_at(seen[key].where)}")
         seen[key] = c
+    # what the statements show by themselves (their own messages), then what the
+    # equations show: no solution, or a constraint that the ones before it imply; an
+    # implied one is said and dropped (its rows would leave the equations wider than square)
+    while True:
+        try:
+            _reduce(constraints, axis)
+            break
+        except Redundant as err:
+            constraints = [c for c in constraints if c is not err.constraint]
+            _warn(str(err))
+    from .consistency import check
+    implied = check([_normalised(c) for c in constraints], axis, constraints)
+    for i, err in implied:
+        _warn(str(err))
+    dropped = {i for i, _ in implied}
+    constraints = [c for i, c in enumerate(constraints) if i not in dropped]
     plan = _reduce(constraints, axis)
     from .place import unplaced
     if unplaced(plan):
@@ -121,6 +137,21 @@ def resolve(constraints, topology) -> Plan:
                               "intersections that close a cycle); state it another way, e.g. "
                               "concurrent axes for axes that meet in one point")
     return plan
+
+
+class Redundant(ConstraintError):
+    """A constraint that follows from those before it, as the statements show."""
+
+    def __init__(self, constraint: Constraint, why: str):
+        super().__init__(str(constraint.error(why + "; it is dropped")))
+        self.constraint = constraint
+
+
+def _warn(text: str) -> None:
+    import warnings
+
+    from ..files import TreesynthWarning
+    warnings.warn(TreesynthWarning(text), stacklevel=3)
 
 
 def _canonical(c: Constraint):
@@ -145,6 +176,7 @@ def _normalised(c: Constraint) -> Constraint:
 
 def _reduce(constraints: list, axis: dict) -> Plan:
     items = [_normalised(c) for c in constraints]
+    original = {id(n): c for n, c in zip(items, constraints)}
     plan = Plan(items, axis=dict(axis))
     source = {}
     # parallel groups, merged where they share a joint; directions attach to them
@@ -167,9 +199,10 @@ def _reduce(constraints: list, axis: dict) -> Plan:
             if g[1] is not None:
                 other = source[("direction", g[0][0])]
                 same = abs(abs(dq.dot(v, g[1])) - 1) < TOL
-                raise c.error(("follows from" if same else "contradicts")
-                              + f" '{other.text}'{_at(other.where)}"
-                              + ("" if len(g[0]) == 1 else f" with the parallel axes {', '.join(g[0])}"))
+                why = (("follows from" if same else "contradicts")
+                       + f" '{other.text}'{_at(other.where)}"
+                       + ("" if len(g[0]) == 1 else f" with the parallel axes {', '.join(g[0])}"))
+                raise Redundant(original[id(c)], why) if same else c.error(why)
             g[1] = v
             source[("direction", g[0][0])] = c
             for k in g[0]:
@@ -211,14 +244,17 @@ def _reduce(constraints: list, axis: dict) -> Plan:
                 raise c.error(f"{a} and {b} are parallel: two parallel axes do not meet")
             pa, pb = plan.point_of(a), plan.point_of(b)
             if c.kind == "intersect" and pa is not None and pa is pb:
-                raise c.error(f"follows from '{source[('point', a)].text}': both pass through "
-                              "one point")
+                via = source[("point", a)]
+                raise Redundant(original[id(c)], f"follows from '{via.text}'{_at(via.where)}: "
+                                "both pass through one point")
             if c.kind in ("perpendicular", "angle") and ga and gb and ga[1] and gb[1]:
                 cos = dq.dot(ga[1], gb[1])
                 want = 0.0 if c.kind == "perpendicular" else math.cos(math.radians(c.value))
                 same = abs(abs(cos) - abs(want)) < 1e-7
-                raise c.error(("follows from" if same else "contradicts")
-                              + f" the directions of {a} and {b}")
+                da, db = source[("direction", a)], source[("direction", b)]
+                why = (("follows from" if same else "contradicts") + f" the directions of {a} and "
+                       f"{b} ('{da.text}'{_at(da.where)} and '{db.text}'{_at(db.where)})")
+                raise Redundant(original[id(c)], why) if same else c.error(why)
         if c.kind == "perpendicular":
             plan.perpendicular.append((a, b))
         elif c.kind == "intersect":

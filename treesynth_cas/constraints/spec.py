@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 from ..records import field, record
@@ -67,13 +68,26 @@ def _at(where: str) -> str:
     return f" ({where})" if where else ""
 
 
-def _number(token, what: str, where: str) -> float:
+# the bound on a constraint's numbers, the task files' on a coordinate
+# (treesynth_cas.task.MAX_COORDINATE): a direction of 1e200 overflowed to NaN when
+# normalised, a distance of 1e300 broke the least squares that place a random mechanism
+MAX_NUMBER = 1e6
+
+
+def _number(token, what: str, where: str, text: bool = False) -> float:
+    """A finite number within MAX_NUMBER; ``text``: written on the command line (a task
+    file's numbers are JSON numbers, never strings or true/false)."""
+    if not text and (isinstance(token, bool) or not isinstance(token, (int, float))):
+        raise ConstraintError(f"{where}: {what} must be a number, not {json.dumps(token)[:40]}")
     try:
         v = float(token)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ConstraintError(f"{where}: {what} must be a number, not {token!r}") from None
     if not math.isfinite(v):
         raise ConstraintError(f"{where}: {what} must be finite, not {token!r}")
+    if abs(v) > MAX_NUMBER:
+        raise ConstraintError(f"{where}: {what} {v:.6g} is beyond the bound of "
+                              f"{MAX_NUMBER:g} on a constraint's numbers (as on a task's)")
     return v
 
 
@@ -130,7 +144,7 @@ def parse(text: str, where: str = "") -> Constraint:
                                      else "no numbers"))
     numbers, i = {}, 0
     for key, n in spec:
-        vals = [_number(t, key, f"{where}: {text!r}") for t in nums[i:i + n]]
+        vals = [_number(t, key, f"{where}: {text!r}", text=True) for t in nums[i:i + n]]
         numbers[key] = vals if n > 1 else vals[0]
         i += n
     return _build(kind, joints, numbers, where)
@@ -157,6 +171,8 @@ def from_dict(obj, where: str) -> Constraint:
     kind = kind.lower()
     if kind not in KINDS:
         raise ConstraintError(f"{where}: unknown kind {kind!r}; the kinds are " + ", ".join(KINDS))
+    if "joint" in obj and "joints" in obj:
+        raise ConstraintError(f"{where}: both 'joint' and 'joints'; give one of them")
     joints = obj.get("joints", [obj["joint"]] if "joint" in obj else None)
     if not isinstance(joints, list) or not all(isinstance(j, str) for j in joints):
         raise ConstraintError(f"{where}: 'joints' must be a list of joint names")

@@ -99,6 +99,26 @@ def _warn(text: str) -> None:
     warnings.warn(TreesynthWarning(text), stacklevel=3)
 
 
+def _clear_odd(entry) -> None:
+    """Remove from a cache entry what is not a regular file where a file belongs (a FIFO
+    or a folder named manifest.json): the cache is ours to rebuild, and writing refuses
+    to replace anything but a regular file."""
+    import os
+    import shutil
+    import stat
+    for name in ("manifest.json",):
+        path = os.path.join(entry, name)
+        try:
+            mode = os.lstat(path).st_mode
+        except OSError:
+            continue
+        if not stat.S_ISREG(mode) and not stat.S_ISLNK(mode):
+            try:
+                (shutil.rmtree if stat.S_ISDIR(mode) else os.unlink)(path)
+            except OSError:
+                pass
+
+
 def prepare(system, method: str = "oriented"):
     """(system to evaluate, CasADi graph) for a method: all but ``ipopt`` run on the
     generated library, compiled once into :func:`~treesynth_cas.codegen.cache_dir` (and
@@ -120,6 +140,7 @@ def prepare(system, method: str = "oriented"):
             return compiled, graph
         except (BuildError, OSError, ValueError) as err:
             why = str(err).strip().splitlines()[0][:300]
+            _clear_odd(where)
     _warn(f"cannot use compiled C in {where} ({why}); solving on CasADi's SX virtual machine "
           "instead, which evaluates residual and Jacobian about 19x slower on the Table 5 "
           "system (benchmarks/results/equations.json)")
