@@ -431,3 +431,41 @@ def test_a_task_the_solutions_do_not_reach_is_said(command, rr_files, capsys, tm
     # its own task: no word
     code, err = _run([a if a != str(other) else str(task) for a in argv], capsys)
     assert code == 0 and err == ""
+
+
+# -- the standard output and the warnings, as a real process has them --------------------
+
+def _process(argv, tmp_path, stdout, env=None):
+    import subprocess
+    import sys
+    return subprocess.run([sys.executable, "-m", "treesynth_cas.cli", *argv], cwd=tmp_path,
+                          stdout=stdout, stderr=subprocess.PIPE, text=True, timeout=240,
+                          env=env)
+
+
+@pytest.mark.parametrize("argv", [["solve", "--until-distinct", "1", "--jobs", "1", "-o", "s.json"],
+                                  ["parse", "RR"], ["analyze", "RR"]])
+def test_a_full_standard_output_is_exit_1_not_bad_input(argv, tmp_path):
+    """stdout on /dev/full: the command does its work (the file is written whole), says
+    in one line that its output could not be written, exit 1 -- not 2, bad input's."""
+    with open("/dev/full", "w") as full:
+        run = _process(argv, tmp_path, full)
+    assert run.returncode == 1, run.stderr
+    assert run.stderr == (f"treesynth {argv[0]}: cannot write to the standard output: "
+                          "No space left on device\n")
+    if "-o" in argv:
+        assert json.loads((tmp_path / "s.json").read_text())["solutions"]
+
+
+def test_every_warning_line_names_the_command(tmp_path):
+    """A cache that cannot be written (its folder is a file): the warning begins with the
+    command's name like every other line (it began ': warning:' on a full disk)."""
+    import subprocess
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    env = dict(os.environ, TREESYNTH_CACHE=str(blocker / "cache"))
+    run = _process(["solve", "--until-distinct", "1", "--jobs", "1"], tmp_path,
+                   subprocess.DEVNULL, env)
+    assert run.returncode == 0, run.stderr
+    lines = run.stderr.strip().splitlines()
+    assert lines and all(line.startswith("treesynth solve: warning: ") for line in lines), lines

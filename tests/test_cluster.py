@@ -5,6 +5,7 @@ serially, each start counted once when a worker is killed, deadlines kept, clear
 import json
 import multiprocessing as mp
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -325,8 +326,23 @@ def test_a_scheduler_killed_mid_run_ends_it_like_a_time_limit(tmp_path):
                 p.wait(timeout=20)
     assert solver.returncode == 1, stderr
     assert "Traceback" not in stderr
-    assert "stopped: the Dask scheduler was lost" in stderr, stderr
+    assert re.search(r"^stopped: the Dask scheduler at tcp://127.0.0.1:\d+ was lost \(client \w+\): "
+                     r"the run stopped with the starts it had finished; the solutions found so "
+                     r"far are above and in \S+sols.json$", stderr, re.M), stderr
+    assert "ERROR" not in stderr                # Dask's own log lines are not the user's
     data = json.loads(out.read_text())
     assert data["search"]["stopped"] == "scheduler lost" and data["solutions"]
     assert any("scheduler" in n for n in data["search"]["notes"])
     assert f"wrote {len(data['solutions'])} solution(s) to {out}" in stdout
+
+
+def test_dask_without_compiled_c_here_still_solves(tmp_path):
+    """No C compiler where the run starts (nothing in the cache to send): the system
+    travels as its serialized CasADi graph, each warning said once, the run solves
+    (a traceback before: only a system loaded from a generated directory could travel)."""
+    env = dict(os.environ, CC=str(tmp_path / "no-such-cc"), TREESYNTH_CACHE=str(tmp_path / "c"))
+    run = subprocess.run([sys.executable, "-m", "treesynth_cas.cli", "solve", "--dask", "--jobs",
+                          "1", "--until-distinct", "1"], capture_output=True, text=True,
+                         timeout=240, env=env, cwd=tmp_path)
+    assert run.returncode == 0 and "1 distinct solution" in run.stdout, run.stderr
+    assert "Traceback" not in run.stderr and "came without compiled C" in run.stderr

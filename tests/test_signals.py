@@ -130,6 +130,57 @@ def test_sigterm_keeps_what_was_found(method, jobs, tmp_path):
 
 
 @pytest.mark.parametrize("jobs", [1, 2])
+def test_sighup_is_taken_as_sigterm(jobs, tmp_path):
+    """The terminal closes (SIGHUP to the whole group, the workers included): the run
+    stops as on SIGTERM, keeps what it found and says so, exit 129 (it died of it,
+    leaving only its checkpoint)."""
+    proc, out = _start(tmp_path, "--jobs", str(jobs), "--starts", "100000")
+    before = json.loads(out.read_text())
+    os.killpg(proc.pid, signal.SIGHUP)
+    stdout, stderr, _ = _finish(proc)
+    assert proc.returncode == 128 + signal.SIGHUP, stderr
+    after = json.loads(out.read_text())
+    assert after["search"]["stopped"] == "interrupted" and _kept(before, after)
+    assert "stopped by SIGHUP" in stderr and "Traceback" not in stderr
+    assert f"{len(after['solutions'])} distinct solution(s)" in stdout
+
+
+def _mapped(pid: int, name: str) -> bool:
+    try:
+        return name in Path(f"/proc/{pid}/maps").read_text()
+    except OSError:
+        return False
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP])
+def test_a_signal_while_the_imports_run_is_no_traceback(sig, tmp_path):
+    """The installed command, interrupted while its imports run (numpy's library being
+    loaded, before any of the command's code): one line, exit 128 + N, nothing written.
+    (Before, a Ctrl-C there was a KeyboardInterrupt traceback.  Only the interpreter's
+    own start-up, its site module, comes before the script's first line.)"""
+    script = Path(sys.executable).with_name("treesynth")
+    if not script.exists():
+        pytest.skip("no installed treesynth command beside this Python")
+    out = tmp_path / "sols.json"
+    proc = subprocess.Popen([str(script), "solve", "--starts", "50", "--jobs", "1", "-o", str(out)],
+                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    end = time.monotonic() + 60
+    while not _mapped(proc.pid, "_multiarray_umath") and proc.poll() is None:
+        assert time.monotonic() < end
+        time.sleep(0.0005)
+    proc.send_signal(sig)
+    stdout, stderr, _ = _finish(proc)
+    assert "Traceback" not in stderr, stderr
+    assert proc.returncode == 128 + sig, stderr
+    name = signal.Signals(sig).name
+    # (on a machine fast enough that the imports ended first, the run itself stops)
+    assert stderr.strip() in (f"treesynth: interrupted ({name})",
+                              f"treesynth solve: interrupted ({name})") or \
+        stderr.strip().startswith(f"stopped by {name}"), stderr
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
 def test_a_killed_parent_leaves_its_file_and_no_workers(jobs, tmp_path):
     proc, out = _start(tmp_path, "--jobs", str(jobs), "--starts", "100000")
     kids = _children(proc.pid)

@@ -332,17 +332,20 @@ def generate(system, directory, cflags=DEFAULT_CFLAGS, cc: str = None, force: bo
             "signature": "int NAME_lm_part(const double *task, double *x, const double *free, "
                          "long long max_iter, double tol, double gtol, const double "
                          "*weights_or_NULL, double info[4], double *state_or_NULL)"}},
-        "x_names": L.x_names,
-        "task_names": L.task_names,
-        "r_names": L.r_names,
-        "rows_per_position": L.rows_per_position,
-        "normalization": L.normalization,
-        "constraints": L.constraints,
-        "projections": L.projections,
-        "undetermined": L.undetermined,
+        **_layout_fields(system),
     }
     manifest = _write_manifest(mpath, manifest)
     return Build(d, manifest, False)
+
+
+def _layout_fields(system) -> dict:
+    """What a manifest records of a system's layout: enough to build it again without
+    sympy (:func:`_manifest_layout`), and a name per scalar of x, task and r."""
+    L = system.layout
+    return {"x_names": L.x_names, "task_names": L.task_names, "r_names": L.r_names,
+            "rows_per_position": L.rows_per_position, "normalization": L.normalization,
+            "constraints": L.constraints, "projections": L.projections,
+            "undetermined": L.undetermined}
 
 
 def load(directory, prefer: str = "so"):
@@ -409,7 +412,7 @@ def portable(system) -> dict:
     (compressed: 1.1 MB for the Table 5 system, 5 MB for the hand, before)."""
     man = getattr(system, "manifest", None)
     if not man or not getattr(system, "library", None):
-        raise ValueError("only a system loaded from a generated directory can travel")
+        return _portable_graph(system)
     d = Path(system.library).parent
     why = damaged(d, man, _PORTABLE_FILES)
     if why:
@@ -417,6 +420,32 @@ def portable(system) -> dict:
     return {"format": PORTABLE_FORMAT, "manifest": man, "key": man["hash"],
             "files": {k: zlib.compress((d / man["files"][k]).read_bytes(), 1)
                       for k in _PORTABLE_FILES}}
+
+
+def _portable_graph(system) -> dict:
+    """A system with no compiled library (no C compiler, or a cache that could not be
+    written, where it was made) travels as its serialized CasADi Functions alone; the
+    other machine evaluates them on the SX virtual machine, and says so."""
+    import shutil
+    import tempfile
+
+    import casadi as ca
+    if not all(hasattr(getattr(system, k), "serialize") for k in ("residual", "jacobian", "fk")):
+        raise ValueError("this system has no CasADi Functions to send")
+    work = tempfile.mkdtemp(prefix="treesynth-portable-")
+    try:
+        path = os.path.join(work, "system.casadi")
+        fs = ca.FileSerializer(path)
+        fs.pack([system.residual, system.jacobian, system.fk])
+        del fs
+        with open(path, "rb") as f:
+            data = f.read()
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    man = {"format": MANIFEST_FORMAT, "name": system.name, "topology": str(system.topology),
+           "m": system.m, **_layout_fields(system)}
+    return {"format": PORTABLE_FORMAT, "manifest": man, "key": sha256(data).hexdigest(),
+            "files": {"casadi": zlib.compress(data, 1)}}
 
 
 def from_portable(payload: dict, root=None):
@@ -430,6 +459,16 @@ def from_portable(payload: dict, root=None):
         raise ValueError("not a treesynth portable system")
     man = payload["manifest"]
     name = man["name"]
+    if "c" not in payload["files"]:             # :func:`_portable_graph`
+        work = Path(tempfile.mkdtemp(prefix="treesynth-portable-"))
+        try:
+            (work / "system.casadi").write_bytes(zlib.decompress(payload["files"]["casadi"]))
+            return _serialized(work / "system.casadi", man), (
+                "the design equations came without compiled C (none could be built or kept "
+                "where the run started): evaluated on CasADi's SX virtual machine, about 19x "
+                "slower on the Table 5 system (benchmarks/results/equations.json)")
+        finally:
+            shutil.rmtree(work, ignore_errors=True)
     root = Path(root) if root is not None else cache_root()
     same = root / entry_name(name)      # a worker on the machine that made it: its entry
     if _read_manifest(same / "manifest.json").get("hash") == payload["key"]:

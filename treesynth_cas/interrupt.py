@@ -22,11 +22,14 @@ import threading
 import time
 from contextlib import contextmanager
 
-SIGNALS = (signal.SIGINT, signal.SIGTERM)
+# SIGHUP (the terminal closed, the ssh session dropped) stops a run as SIGTERM does
+SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP")
+                if hasattr(signal, name))
 
 
 class Interrupted(KeyboardInterrupt):
-    """SIGINT or SIGTERM arrived; ``signum`` says which (the exit status is 128 + it)."""
+    """SIGINT, SIGTERM or SIGHUP arrived; ``signum`` says which (the exit status is
+    128 + it)."""
 
     def __init__(self, signum: int = signal.SIGINT):
         super().__init__(signal.Signals(signum).name)
@@ -119,7 +122,7 @@ def _main_thread() -> bool:
 
 
 def install() -> None:
-    """Make SIGINT and SIGTERM raise :class:`Interrupted` (and record it) from now on."""
+    """Make the :data:`SIGNALS` raise :class:`Interrupted` (and record it) from now on."""
     if _main_thread():
         for s in SIGNALS:
             signal.signal(s, _handler)
@@ -127,7 +130,7 @@ def install() -> None:
 
 @contextmanager
 def watching(deadline: float | None = None):
-    """Within the block, SIGINT and SIGTERM are recorded and raised as
+    """Within the block, the :data:`SIGNALS` are recorded and raised as
     :class:`Interrupted`, and :func:`check` enforces ``deadline``; the previous
     handlers, deadline and record come back afterwards.  Inside :func:`deferred`, the
     run still stops on a signal (and at once on one held before it began)."""
@@ -168,7 +171,7 @@ class _Held:
 
 @contextmanager
 def deferred(swallow: bool = False):
-    """Hold SIGINT and SIGTERM while the block runs (a file being written is never
+    """Hold the :data:`SIGNALS` while the block runs (a file being written is never
     left half-done by them).  A signal that arrived is raised when it ends, through
     the handler that was in force before -- or, with ``swallow``, only noted in the
     ``signum`` of the object the block gets."""

@@ -23,9 +23,11 @@ def build_parser(only: str = None) -> argparse.ArgumentParser:
         prog="treesynth",
         description="Kinematic synthesis of tree-topology articulated systems "
                     "(Simo-Serra & Perez-Gracia), compiled to CasADi.",
-        epilog="Exit status: 0 done; 1 a check failed or the output had to go elsewhere; 2 bad "
-               "input (one message says what and where); 128 + N stopped by signal N (what was "
-               "found is kept). Put -- before a topology that starts with '-'. "
+        epilog="Exit status: 0 done; 1 a check failed, the output had to go elsewhere or was "
+               "lost, or the run lost its workers or its Dask scheduler (what was found is "
+               "kept); 2 bad input (one message says what and where); 128 + N stopped by signal "
+               "N, SIGINT, SIGTERM or SIGHUP (what was found is kept). Put -- before a topology "
+               "that starts with '-'. "
                f"Bounds: {MAX_JOINTS} joints, {MAX_POSITIONS} positions.")
     p.add_argument("--version", action="version", version=f"treesynth_cas {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")

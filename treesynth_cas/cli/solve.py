@@ -119,6 +119,9 @@ class _Checkpoint:
             warnings.warn(TreesynthWarning(f"{err}; will try again at the end"))
 
 
+CLOSE_SECONDS = 10      # s to close a Dask client (a dead scheduler's does not answer)
+
+
 def cmd_solve(args) -> int:
     from ..task import builtin_task
     if args.topology and not args.task:
@@ -147,14 +150,22 @@ def cmd_solve(args) -> int:
     finally:
         if client is not None:
             with interrupt.deferred(swallow=True):
-                client.close()
-                if cluster is not None:
-                    cluster.close()
+                try:
+                    client.close(timeout=CLOSE_SECONDS)
+                    if cluster is not None:
+                        cluster.close(timeout=CLOSE_SECONDS)
+                except Exception:       # noqa: BLE001 -- a scheduler gone: nothing to close
+                    pass
     if out.stopped == "interrupted" or late.signum:
         signum = out.signal or late.signum or signal.SIGINT
         print(f"stopped by {signal.Signals(signum).name}: the solutions found so far are above"
               + (f" and in {wrote}" if wrote else ""), file=sys.stderr)
         return 128 + signum
+    if out.stopped == "scheduler lost":
+        print(f"stopped: {out.notes[-1] if out.notes else 'the Dask scheduler was lost'}; the "
+              "solutions found so far are above" + (f" and in {wrote}" if wrote else ""),
+              file=sys.stderr)
+        return 1
     if out.stopped == "workers died":
         print("stopped: worker processes kept dying; the solutions found so far are above"
               + (f" and in {wrote}" if wrote else ""), file=sys.stderr)

@@ -197,6 +197,9 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
         except executors.WorkersDied as err:
             state["stopped"] = "workers died"
             state["notes"].append(str(err))
+        except executors.ExecutorLost as err:
+            state["stopped"] = "scheduler lost"
+            state["notes"].append(str(err))
         except Exception:
             # the KeyboardInterrupt may surface as another error where it struck inside
             # a C extension (numpy's __array__ on a CasADi DM gives SystemError)

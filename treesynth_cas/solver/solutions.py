@@ -48,7 +48,8 @@ class Solutions:
     seconds: float = 0.0
     cpu_seconds: float = 0.0
     method: str = "oriented"
-    stopped: str = "starts"   # starts | time limit | distinct | interrupted | workers died | running
+    # starts | time limit | distinct | interrupted | workers died | scheduler lost | running
+    stopped: str = "starts"
     approximate: bool = False
     first_found_after: list = field(default_factory=list)   # starts done when each appeared
     notes: list = field(default_factory=list)     # what happened on the way (a worker died ...)

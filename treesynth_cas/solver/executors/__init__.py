@@ -4,7 +4,7 @@
 (:class:`~.futures.FuturesRunner`), or on a Dask cluster
 (:class:`~.cluster.DaskRunner`, with the ``dask`` extra)."""
 
-from .base import CHUNK_SECONDS, GRACE, MAX_RESTARTS, Early, WorkersDied
+from .base import CHUNK_SECONDS, GRACE, MAX_RESTARTS, Early, ExecutorLost, WorkersDied
 from .serial import Serial
 
 
@@ -16,4 +16,4 @@ def __getattr__(name):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-__all__ = ["CHUNK_SECONDS", "Early", "GRACE", "MAX_RESTARTS", "ProcessPool", "Serial", "WorkersDied"]
+__all__ = ["CHUNK_SECONDS", "Early", "ExecutorLost", "GRACE", "MAX_RESTARTS", "ProcessPool", "Serial", "WorkersDied"]

@@ -37,6 +37,11 @@ class WorkersDied(RuntimeError):
     """Worker processes kept dying; the run stopped with what it had."""
 
 
+class ExecutorLost(RuntimeError):
+    """What runs the starts went away (a Dask scheduler killed mid-run): the run stops
+    with what it had, as at a time limit, and says why."""
+
+
 def chunk_size(timed, max_chunk: int) -> int:
     """Starts in the next chunk, from ``timed`` = [starts timed, their seconds]."""
     if not timed[0]:

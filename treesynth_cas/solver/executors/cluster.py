@@ -16,13 +16,17 @@ from __future__ import annotations
 
 import signal
 import threading
+import time
 import uuid
+from concurrent.futures import CancelledError
 
 from ..worker import STOP_POLL, run_chunk
-from .base import GRACE
+from .base import GRACE, ExecutorLost
 from .futures import FuturesRunner
 
 CONNECT_TIMEOUT = 5.0       # s to reach a scheduler before giving up
+# s the client may be without its scheduler (reconnecting) before the run counts it lost
+LOST_SECONDS = 5.0
 
 
 class ClusterError(RuntimeError):
@@ -42,12 +46,17 @@ def connect(address: str = None, scheduler_file: str = None, workers: int = 2):
     in ``scheduler_file``, or a new ``LocalCluster`` of ``workers`` processes with one
     thread each.  Raises :class:`ClusterError` with the reason."""
     distributed = _distributed()
-    if address or scheduler_file:
-        where = address or f"the scheduler file {scheduler_file}"
+    if scheduler_file:
+        address = scheduler_address(scheduler_file)
+    if address:
+        # the command says what became of its scheduler in one line of its own: the
+        # client's log lines (a failed reconnection, as an ERROR) are not for the user
+        import logging
+        logging.getLogger("distributed.client").setLevel(logging.CRITICAL)
+        where = address + (f" (from {scheduler_file})" if scheduler_file else "")
         try:
-            client = (distributed.Client(address, timeout=CONNECT_TIMEOUT) if address else
-                      distributed.Client(scheduler_file=scheduler_file, timeout=CONNECT_TIMEOUT))
-        except (OSError, TimeoutError, ValueError) as err:
+            client = distributed.Client(address, timeout=CONNECT_TIMEOUT)
+        except (OSError, TimeoutError, ValueError, TypeError) as err:
             raise ClusterError(f"cannot reach the Dask scheduler at {where}: "
                                f"{str(err).splitlines()[0][:200] or type(err).__name__}") from None
         return client, None
@@ -67,6 +76,24 @@ def connect(address: str = None, scheduler_file: str = None, workers: int = 2):
         if main:
             signal.signal(signal.SIGINT, previous)
     return distributed.Client(cluster), cluster
+
+
+def scheduler_address(path) -> str:
+    """The address a ``dask scheduler --scheduler-file FILE`` wrote, read here as any
+    input file (regular, bounded, never blocking): Dask's own reading waits for a missing
+    file to appear, for ever."""
+    from ...files import FileError, read_json
+    try:
+        data = read_json(path, "scheduler file")
+    except FileError as err:
+        raise ClusterError(f"--scheduler-file {err} (`dask scheduler --scheduler-file FILE` "
+                           "writes it)") from None
+    address = data.get("address")
+    if not isinstance(address, str) or "://" not in address or len(address) > 300:
+        shown = repr(address)[:60]
+        raise ClusterError(f"--scheduler-file {path}: 'address' must be the scheduler's address "
+                           f"as a string such as tcp://HOST:PORT, not {shown}")
+    return address
 
 
 class _Stop:
@@ -106,6 +133,11 @@ class DaskRunner(FuturesRunner):
         self.stop = _Stop(self.event.name)
         self.payload = client.scatter(payload, broadcast=True, hash=False)
         self._killed = distributed.KilledWorker
+        self._down_since = None
+        try:
+            self.address = client.scheduler.address
+        except AttributeError:
+            self.address = "?"
 
     def _worker_names(self):
         try:
@@ -119,7 +151,29 @@ class DaskRunner(FuturesRunner):
                                   key=f"treesynth-{self.run}-{chunk[0]}-{self.restarts}")
 
     def _lost(self, fut, err) -> bool:
-        return isinstance(err, self._killed)
+        if isinstance(err, self._killed):
+            return True
+        if isinstance(err, (CancelledError, OSError)) or self._status() != "running":
+            # its futures cancelled, or the connection closed: the scheduler is gone
+            raise ExecutorLost(self._gone()) from None
+        return False
+
+    def _status(self) -> str:
+        return str(getattr(self.client, "status", "running"))
+
+    def _gone(self) -> str:
+        return (f"the Dask scheduler at {self.address} was lost (client {self._status()}): the "
+                "run stopped with the starts it had finished")
+
+    def _check_alive(self) -> None:
+        if self._status() == "running":
+            self._down_since = None
+            return
+        now = time.monotonic()
+        if self._down_since is None:
+            self._down_since = now
+        elif now - self._down_since > LOST_SECONDS:
+            raise ExecutorLost(self._gone())
 
     def _take(self, fut):
         self._note_workers()

@@ -78,6 +78,7 @@ class FuturesRunner:
             # in slices, looking for a signal between them: a Ctrl-C that struck inside a
             # library's callback (Dask's gc hook) is only recorded, never raised there
             interrupt.check_signal()
+            self._check_alive()
             left = WAIT_SLICE if end is None else min(WAIT_SLICE, end - time.monotonic())
             if left <= 0:
                 break
@@ -94,6 +95,10 @@ class FuturesRunner:
                 return done
             if fut in self.pending:
                 done.add(fut)
+
+    def _check_alive(self) -> None:
+        """Raise :class:`~.base.ExecutorLost` if what runs the tasks is gone (a Dask
+        scheduler); a ``concurrent.futures`` executor is the caller's and always here."""
 
     def _lost(self, fut, err) -> bool:
         """Whether ``fut`` failed because its worker died and its chunk can run again

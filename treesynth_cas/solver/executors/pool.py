@@ -42,6 +42,7 @@ def _orphan_guard(parent: int) -> None:
 
 def _worker_init(parent, deadline, early, initializer, initargs):
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGHUP, signal.SIG_IGN)     # the parent's, as SIGINT: it hands over
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     # the parent's request to hand over: recorded, and honoured at the next check()
     signal.signal(HAND_OVER, lambda signum, frame: interrupt.record(signum))
