@@ -1,4 +1,5 @@
 import importlib.util
+import json
 from pathlib import Path
 
 import numpy as np
@@ -307,3 +308,35 @@ def test_what_the_workers_hand_over_after_ctrl_c_keeps_the_run_interrupted(monke
                            checkpoint=lambda sols: written.append((sols.stopped, len(sols))))
     assert written == [("running", 1), ("running", 2)]
     assert out.stopped == "interrupted" and len(out) == 2
+
+
+def test_a_fault_of_the_code_mid_run_keeps_what_was_found(tmp_path, capsys, monkeypatch):
+    """A bug that raises in the middle of a run (here: the 6th result taken in): what the
+    starts had found is still printed and written whole, "stopped": "failed" with the
+    error in the notes, one line says it, exit 1; the Python API raises, carrying them."""
+    from treesynth_cas.cli import main
+    from treesynth_cas.solver import identity
+    real, calls = identity.Collector.add, []
+
+    def add(self, index, results):
+        calls.append(index)
+        if len(calls) == 6:
+            raise ZeroDivisionError("a bug")
+        return real(self, index, results)
+    monkeypatch.setattr(identity.Collector, "add", add)
+    out = tmp_path / "s.json"
+    code = main(["solve", "--starts", "50", "--jobs", "1", "-o", str(out)])
+    captured = capsys.readouterr()
+    assert code == 1
+    data = json.loads(out.read_text())
+    assert data["search"]["stopped"] == "failed" and data["search"]["starts"] == 5
+    assert data["search"]["notes"] == ["ZeroDivisionError: a bug"]
+    assert len(data["solutions"]) >= 1 and "stopped: failed" in captured.out
+    assert captured.err.strip() == (
+        "treesynth solve: internal error (ZeroDivisionError: a bug) stopped the run; the "
+        f"solutions found before it are above and in {out}; please report it with the task")
+    calls.clear()
+    t = builtin_task()
+    with pytest.raises(ZeroDivisionError) as err:
+        solve(compile(t.topology), t, starts=50, jobs=1)
+    assert err.value.solutions.stopped == "failed" and err.value.solutions.starts == 5

@@ -228,11 +228,17 @@ def _solve_and_write(args, system, task, client=None, carried=None):
                    method=args.method, progress=progress, combine=args.combine,
                    partners=args.partners,
                    checkpoint=_Checkpoint(args.output) if args.output else None, executor=client)
-    if carried:
-        from ..solver.carrier import solve_carried
-        out = solve_carried(system, carried[1], carried[2], task, **options)
-    else:
-        out = solve(system, task, **options)
+    failure = None
+    try:
+        if carried:
+            from ..solver.carrier import solve_carried
+            out = solve_carried(system, carried[1], carried[2], task, **options)
+        else:
+            out = solve(system, task, **options)
+    except Exception as err:    # noqa: BLE001 -- a fault of the code: keep what was found
+        if getattr(err, "solutions", None) is None:
+            raise
+        out, failure = err.solutions, err
     if progress:
         progress.close()
     status, wrote = 0, None
@@ -267,4 +273,10 @@ def _solve_and_write(args, system, task, client=None, carried=None):
         sys.stdout.flush()
     except BrokenPipeError:     # the reader went away (Ctrl-C kills `| less` too): go on
         _stdout_to_null()
+    if failure is not None:
+        print(f"treesynth solve: internal error ({type(failure).__name__}: "
+              f"{str(failure)[:300]}) stopped the run; the solutions found before it are above"
+              + (f" and in {wrote}" if wrote else "") + "; please report it with the task",
+              file=sys.stderr)
+        status = 1
     return status, out, wrote

@@ -200,10 +200,18 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
         except executors.ExecutorLost as err:
             state["stopped"] = "scheduler lost"
             state["notes"].append(str(err))
-        except Exception:
+        except Exception as err:
             # the KeyboardInterrupt may surface as another error where it struck inside
             # a C extension (numpy's __array__ on a CasADi DM gives SystemError)
             if interrupt.requested() is None:
+                # a fault of the code, not of the run: raised, with what the run had
+                # found on it (``err.solutions``), which the command still writes
+                state["stopped"] = "failed"
+                state["notes"].append(f"{type(err).__name__}: {err}")
+                try:
+                    err.solutions = result()
+                except Exception:       # noqa: BLE001 -- the fault may be in what result reads
+                    pass
                 raise
             state["stopped"], state["signal"] = "interrupted", interrupt.requested()
         finally:
