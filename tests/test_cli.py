@@ -90,6 +90,11 @@ def test_wheel_ships_grammar_and_example(tmp_path):
     assert "treesynth_cas/data/table5_task.json" in names
     text = zipfile.ZipFile(wheel).read("treesynth_cas/grammar/topology.lark").decode()
     assert text == (REPO / "grammar" / "topology.lark").read_text()
+    # the command: its own script, the installer's Python put in its first line
+    (script,) = [n for n in names if n.endswith(".data/scripts/treesynth")]
+    lines = zipfile.ZipFile(wheel).read(script).decode().splitlines()
+    assert lines[0] == "#!python" and lines[1:] == \
+        (REPO / "scripts" / "treesynth").read_text().splitlines()[1:]
 
 
 def test_shipped_table5_is_the_shared_one(table5):
