@@ -626,3 +626,40 @@ def test_what_moves_nothing_is_named(capsys, tmp_path):
     code, out = _run(["solve", str(task), "--starts", "2", "--jobs", "1"], capsys)
     assert code == 0
     assert "moving nothing: R3 (1), R4 (2), R5 (2) -- fix structural ones with constraints" in out.err
+
+
+# -- random sets of constraints: a plan, or one message ------------------------------------
+
+def test_random_constraint_sets_give_a_plan_or_one_message():
+    """Any set of well-formed constraints on RRR (kinds, joints and numbers drawn at
+    random, contradictions and redundancies among them by chance): a plan whose
+    constraints the equations can hold, or a ConstraintError; never another exception."""
+    from hypothesis import HealthCheck, given, settings
+    from hypothesis import strategies as st
+
+    joints = st.sampled_from(["R1", "R2", "R3"])
+    number = st.sampled_from([0, 0.5, 1, 2, -1, 30, 45, 60, 90, 120, 180])
+    pair = st.lists(joints, min_size=2, max_size=2, unique=True)
+    text = st.one_of(
+        st.builds(lambda k, j: f"{k} {' '.join(j)}",
+                  st.sampled_from(["parallel", "perpendicular", "intersect", "concurrent"]), pair),
+        st.builds(lambda j, v: f"direction {j} {v[0]} {v[1]} {v[2]}", joints,
+                  st.sampled_from([(0, 0, 1), (1, 0, 0), (0, 1, 0), (1, 1, 0)])),
+        st.builds(lambda j, p: f"through {j} {p[0]} {p[1]} {p[2]}", joints,
+                  st.sampled_from([(0, 0, 0), (1, 0, 0), (0, 2, 0)])),
+        st.builds(lambda j, d: f"distance {' '.join(j)} {abs(d)}", pair, number),
+        st.builds(lambda j, a: f"angle {' '.join(j)} {abs(a) % 181}", pair, number))
+
+    @given(st.lists(text, min_size=1, max_size=4))
+    @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+    def check(texts):
+        import warnings
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", TreesynthWarning)
+            try:
+                p = plan("RRR", *texts)
+            except C.ConstraintError as err:
+                assert str(err).startswith(("constraint '", "--constraint ")), str(err)
+                return
+        assert p.items
+    check()
