@@ -82,7 +82,8 @@ def test_the_table_5_solutions_export_through_the_command(tmp_path, capsys):
     assert main(["solve", "--starts", "48", "--jobs", "1", "-o", str(sols)]) == 0
     data = json.loads(sols.read_text())
     s = compile("RR-(RR,R,R)")
-    from treesynth_cas.task import load_solutions, load_task
+    from treesynth_cas.solutions_file import load_solutions
+    from treesynth_cas.task import load_task
     task = load_task(sols)
     for n, x in enumerate(load_solutions(sols, s), start=1):
         for fmt, fk in (("urdf", _urdf_poses), ("mjcf", _mjcf_poses)):

@@ -92,3 +92,18 @@ def test_write_json_is_whole_or_nothing(tmp_path):
         write_json(p, {"a": object()})          # fails while writing
     assert json.loads(p.read_text()) == {"a": 1}
     assert [f.name for f in tmp_path.iterdir()] == ["out.json"]
+
+
+@pytest.mark.parametrize("factor, accepted", [(1.005, True), (1.03, False), (0.97, False)])
+def test_a_pose_is_unit_within_one_percent(factor, accepted):
+    """Poses within UNIT_TOLERANCE (1 %) of a unit quaternion are normalised, beyond it
+    refused; the solutions file's directions keep the same tolerance."""
+    from treesynth_cas.solutions_file import UNIT_TOLERANCE as directions
+    from treesynth_cas.task import UNIT_TOLERANCE
+    assert UNIT_TOLERANCE == directions == 1e-2
+    pose = {"quaternion": [factor, 0, 0, 0], "translation": [0, 0, 0]}
+    if accepted:
+        assert abs(np.linalg.norm(pose_to_dq(pose, "E1 1")[:4]) - 1) < 1e-14
+    else:
+        with pytest.raises(TaskError, match="E1 1: the quaternion has norm"):
+            pose_to_dq(pose, "E1 1")

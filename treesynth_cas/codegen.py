@@ -307,7 +307,6 @@ def generate(system, directory, cflags=DEFAULT_CFLAGS, cc: str = None, force: bo
     finally:
         shutil.rmtree(work, ignore_errors=True)
 
-    L = system.layout
     manifest = {
         "format": MANIFEST_FORMAT,
         "name": name,

@@ -172,7 +172,8 @@ def cmd_task(args) -> int:
     r, J = system.jacobian(x, system.task_vector(poses))
     J = np.asarray(J.full())
     cond = float(np.linalg.cond(J)) if system.square else None
-    write_json(mech, tasks.solutions_dict(str(system.topology), system.m, [{
+    from ..solutions_file import solutions_dict
+    write_json(mech, solutions_dict(str(system.topology), system.m, [{
         "residual": float(np.abs(np.asarray(r)).max()), "jacobian_condition": cond,
         "joints": system.mechanism(x)}]))
     print(f"wrote {out} ({system.topology}, {system.m} positions, end-effectors "

@@ -8,7 +8,8 @@ from .common import UsageError, _load_task, _loaded, _plan, _writable
 
 def cmd_check(args) -> int:
     from ..solver.verify import verify
-    from ..task import TaskError, load_solutions
+    from ..solutions_file import load_solutions
+    from ..task import TaskError
     task = _load_task(args.task, args.topology)
     system = _loaded(args.topology, task.m, _plan(task.topology, [], task))
     try:
@@ -38,7 +39,8 @@ def _solutions_file(path, task_path=None):
     """(data, system, task, xs) of a solutions file: its JSON, the compiled system, the
     task it carries (or ``task_path``'s) and every solution's x."""
     from ..files import read_json
-    from ..task import SOLUTIONS_FORMAT, TaskError, load_solutions, load_task
+    from ..solutions_file import load_solutions
+    from ..task import SOLUTIONS_FORMAT, TaskError, load_task
     data = read_json(path, "solutions file")
     if data.get("format") != SOLUTIONS_FORMAT or not isinstance(data.get("topology"), str):
         raise UsageError(f"{path}: not a solutions file (format {SOLUTIONS_FORMAT!r} with a "
@@ -130,7 +132,8 @@ def cmd_plot(args) -> int:
 
 def cmd_rank(args) -> int:
     from ..criteria import ORDERS, criteria, order
-    from ..task import reordered, task_dict
+    from ..solutions_file import reordered
+    from ..task import task_dict
     _writable(args.output or args.solutions)
     data, system, task, xs = _solutions_file(args.solutions, args.task)
     _warn_unreached(data, system, task, xs)

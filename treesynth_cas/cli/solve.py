@@ -246,7 +246,7 @@ def _solve_and_write(args, system, task, client=None, carried=None):
     # the criteria cost more than a small solve (benchmarks/results/criteria.json): on request
     if args.criteria or args.sort != "compact":
         from ..criteria import criteria, order
-        from ..task import reordered
+        from ..solutions_file import reordered
         for sol in data["solutions"]:
             sol["criteria"] = criteria(system.topology, sol["joints"], task.poses)
     out.sort = args.sort

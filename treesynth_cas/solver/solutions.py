@@ -81,7 +81,8 @@ class Solutions:
         return (names, number[id(src)]) if id(src) in number else None
 
     def to_dict(self) -> dict:
-        from ..task import solutions_dict, task_dict
+        from ..solutions_file import solutions_dict
+        from ..task import task_dict
         s = self.system
         def entry(sol):
             out = {"residual": sol.residual, "jacobian_condition": sol.jacobian_condition,
