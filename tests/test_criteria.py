@@ -1,6 +1,7 @@
 """Criteria on cases whose answer is known: a singular configuration met between two
 positions, links made to cross, distances between segments."""
 
+import json
 import math
 
 import numpy as np
@@ -170,3 +171,134 @@ def test_criteria_are_written_on_request(tmp_path, capsys):
     assert main(["solve", "--starts", "8", "--jobs", "1", "--criteria", "-o", str(b)]) == 0
     assert "criteria" not in json.loads(a.read_text())["solutions"][0]
     assert json.loads(b.read_text())["solutions"][0]["criteria"]["clearance"] >= 0
+
+
+# -- the motion on the shortest turn; twists at the end-effector (issue 30) -------------
+
+def test_a_step_of_almost_a_turn_is_the_short_way_back():
+    """R2 turned by 2 pi - 0.1 is where -0.1 puts it: the motion takes the short step
+    (the travel 0.1, half-way at -0.05), a slide and a helical turn are taken as written."""
+    from treesynth_cas.motion import path_values, values_at
+    joints = [_r("R1", np.zeros(3), [0.3, 0.3 + 2 * math.pi]),
+              _r("R2", np.array([1.0, 0, 0]), [2 * math.pi - 0.1, 2 * math.pi - 0.2])]
+    assert path_values(joints[1]["screws"][0]) == pytest.approx([0, -0.1, -0.2])
+    assert path_values(joints[0]["screws"][0]) == pytest.approx([0, 0.3, 0.3])
+    assert values_at(joints, 1.5)[("R2", 0)] == pytest.approx(-0.05)
+    c = criteria(parse("2R"), joints, _tip_poses([2.0, 0, 0], 3))
+    assert c["joint_travel"] == pytest.approx(0.5)
+    assert c["largest_step"] == pytest.approx(0.3)
+    assert c["largest_step_at"] == {"joint": "R1", "position": 2}
+    assert c["largest_range"] == pytest.approx(0.3) and c["largest_range_at"] == {"joint": "R1"}
+    helical = {"kind": "H", "s": [0, 0, 1], "s0": [0, 0, 0], "pitch": 0.1, "values": [6.2]}
+    assert path_values(helical) == [0.0, 6.2]
+    slide = {"kind": "P", "s": [0, 0, 1], "s0": [0, 0, 0], "values": [6.2]}
+    assert path_values(slide) == [0.0, 6.2]
+
+
+def _moved(joints, poses, R, t):
+    """The mechanism and its task moved by the rigid motion (R, t): another world origin."""
+    out = []
+    for j in joints:
+        screws = []
+        for sc in j["screws"]:
+            s, s0 = R @ np.asarray(sc["s"]), R @ np.asarray(sc["s0"])
+            screws.append(dict(sc, s=list(s), s0=list(s0 + np.cross(t, s))))
+        out.append(dict(j, screws=screws))
+    from treesynth_cas import dualquat as dq
+    from treesynth_cas.task import _quat_from_matrix
+    G = dq.from_rotation_translation(_quat_from_matrix(R), t)
+    return out, {ee: [np.array(dq.dqmul(G, p)) for p in ps] for ee, ps in poses.items()}
+
+
+@pytest.mark.parametrize("topology", ["RR-(RR,R,R)", "3R", "CRP"])
+def test_the_criteria_do_not_depend_on_where_the_origin_is(topology):
+    """The same mechanism and task written about another origin (a rigid motion of both):
+    the singular values along the motion, the links, travel and clearance are the same."""
+    from treesynth_cas import compile
+    from treesynth_cas.task import feasible_task
+    s = compile(topology)
+    x, poses = feasible_task(s, seed=5)
+    joints = s.mechanism(x)
+    a = criteria(s.topology, joints, poses)
+    rng = np.random.default_rng(1)
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    R = q * np.sign(np.linalg.det(q))
+    moved, moved_poses = _moved(joints, poses, R, np.array([10.0, -4.0, 7.0]))
+    b = criteria(s.topology, moved, moved_poses)
+    for key in ("smallest_singular_value", "largest_link", "total_link_length", "joint_travel",
+                "largest_step"):
+        assert b[key] == pytest.approx(a[key], rel=1e-7, abs=1e-10), key
+    for ee in a["per_end_effector"]:
+        assert b["per_end_effector"][ee]["smallest_singular_value"] == pytest.approx(
+            a["per_end_effector"][ee]["smallest_singular_value"], rel=1e-7)
+    assert a["largest_offset"] != pytest.approx(b["largest_offset"], rel=1e-3)   # this one does
+
+
+def test_the_singular_values_are_those_of_the_tips_velocities():
+    """Against finite differences of plain 4x4 matrices: a 3R chain's tip frame turned by
+    each joint in turn gives its angular velocity and its origin's linear velocity; their
+    singular values (moments over the task's size) are the criterion's at position 1."""
+    from treesynth_cas.criteria import jacobian_singular_values, screw_table
+    from treesynth_cas.motion import PosedPaths
+    import importlib.util
+    from pathlib import Path
+    spec = importlib.util.spec_from_file_location("helpers", Path(__file__).with_name("helpers.py"))
+    helpers = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(helpers)
+    rng = np.random.default_rng(4)
+    joints = []
+    for i in range(3):
+        sv = rng.normal(size=3)
+        sv /= np.linalg.norm(sv)
+        joints.append({"name": f"R{i + 1}", "type": "R", "screws": [
+            {"kind": "R", "s": list(sv), "s0": list(np.cross(rng.normal(size=3), sv)),
+             "values": [0.0]}]})
+    tip = np.array([0.3, -0.2, 1.5])
+    poses = _tip_poses(tip, 2)
+    L = 2.0
+    posed = PosedPaths(parse("3R"), joints, {ee: p[0] for ee, p in poses.items()})
+    got = jacobian_singular_values(screw_table(posed, joints), posed.transforms({}), L)["E1"]
+    h, cols = 1e-6, []
+    for j in joints:
+        sc = j["screws"][0]
+        M = helpers.revolute(sc["s"], sc["s0"], h)
+        R, p = M[:3, :3], M[:3, :3] @ tip + M[:3, 3]
+        K = (R - R.T) / (2 * h)
+        cols.append(np.r_[K[2, 1], K[0, 2], K[1, 0], (p - tip) / h / L])
+    want = np.linalg.svd(np.array(cols).T, compute_uv=False)
+    np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-6)
+
+
+def test_the_criteria_do_not_depend_on_the_units():
+    """The same mechanism and task in cm instead of m (every length times 100): the same
+    singular values, travel and steps; lengths 100 times larger."""
+    from treesynth_cas import compile
+    from treesynth_cas.task import feasible_task
+    s = compile("RR-(RR,R,R)")
+    x, poses = feasible_task(s, seed=6)
+    joints = s.mechanism(x)
+    cm = [dict(j, screws=[dict(sc, s0=[100 * v for v in sc["s0"]]) for sc in j["screws"]])
+          for j in joints]
+    cm_poses = {ee: [np.r_[p[:4], 100 * np.asarray(p[4:])] for p in ps] for ee, ps in poses.items()}
+    a, b = criteria(s.topology, joints, poses), criteria(s.topology, cm, cm_poses)
+    for key in ("smallest_singular_value", "joint_travel", "largest_step", "largest_range"):
+        assert b[key] == pytest.approx(a[key], rel=1e-7), key
+    assert b["largest_link"] == pytest.approx(100 * a["largest_link"], rel=1e-9)
+
+
+def test_the_commands_offer_every_order_of_the_criteria():
+    from treesynth_cas.cli.parser import SORTS
+    from treesynth_cas.criteria import ORDERS
+    assert SORTS == list(ORDERS)
+
+
+@pytest.mark.parametrize("by", ["size", "step"])
+def test_rank_by_size_and_step(by, tmp_path, capsys):
+    from treesynth_cas.cli import main
+    from treesynth_cas.criteria import ORDERS
+    out = tmp_path / "s.json"
+    assert main(["solve", "--starts", "16", "--jobs", "1", "-o", str(out), "--sort", by]) == 0
+    values = [s["criteria"][ORDERS[by][0]] for s in json.loads(out.read_text())["solutions"]]
+    assert values == sorted(values) and len(values) > 1
+    assert main(["rank", str(out), "--by", by]) == 0
+    assert "max step" in capsys.readouterr().out

@@ -4,17 +4,23 @@ pass from the finite positions to a continuous motion).
 
 For one solution, from its geometry (:mod:`~treesynth_cas.geometry`) and its motion
 from position 1 through m with the joint values interpolated between successive
-positions (as :mod:`~treesynth_cas.plot` draws it):
+positions, rotations on the shortest turn (:func:`~treesynth_cas.motion.path_values`,
+as :mod:`~treesynth_cas.plot` draws it):
 
-* ``largest_offset``: the largest |s0| of the joint lines (the "most compact" order);
+* ``largest_offset``: the largest |s0| of the joint lines (the "most compact" order; it
+  depends on where the task's origin is: ``largest_link`` does not);
 * ``largest_link`` and ``total_link_length``: the common normals between consecutive
   joint axes (each counted once where paths share them);
 * ``joint_travel``: the sum over every primitive of |value_k - value_(k-1)| from
-  position to position (R, H in radians; P divided by the task's size, so the two add);
+  position to position (R on the shortest turn, H in radians; P divided by the task's
+  size, so the two add); ``largest_step`` the largest of those steps and
+  ``largest_range`` the largest spread of one primitive's values over the task, each
+  with the joint (and position) where it is;
 * ``smallest_singular_value``: the smallest over the motion and over the end-effectors
   of the smallest singular value of the end-effector's screw Jacobian (columns: the
-  joint twists in their moved places, moments divided by the task's size) -- near 0
-  where the motion meets a singularity between the task positions;
+  joint twists in their moved places, taken at the end-effector's origin, moments
+  divided by the task's size, :func:`~treesynth_cas.task.task_size`) -- near 0 where the motion meets a singularity between
+  the task positions; ``per_end_effector`` gives it for each;
 * ``clearance``: the smallest distance over the motion between two links (segments
   along the normals and axes, as capsules of radius 0) that are not adjacent -- 0
   where the motion makes links cross.
@@ -27,8 +33,8 @@ import math
 import numpy as np
 
 from .geometry import path_geometry
-from .motion import PosedPaths, values_at
-from .task import task_scale
+from .motion import PosedPaths, path_values, values_at
+from .task import task_size
 
 
 def segment_distances(p, q, r, s) -> np.ndarray:
@@ -63,7 +69,8 @@ def segment_distance(p, q, r, s) -> float:
 def screw_table(posed: PosedPaths, joints: list) -> dict:
     """Per end-effector, its primitive screws as arrays: the frame before each one's axis
     (its row of :meth:`PosedPaths.transforms`), the direction s, a point p = s x s0 on
-    the line, whether it is prismatic, its pitch."""
+    the line, whether it is prismatic, its pitch; then the end-effector's own frame and
+    its origin at position 1 (where the twists are taken), or None without a tip."""
     by_name = {j["name"]: j for j in joints}
     out = {}
     for ee, screws in posed.screws.items():
@@ -71,9 +78,11 @@ def screw_table(posed: PosedPaths, joints: list) -> dict:
         s = np.array([sc["s"] for sc in scs], dtype=float).reshape(-1, 3)
         s0 = np.array([sc["s0"] if sc["kind"] != "P" else (0, 0, 0) for sc in scs],
                       dtype=float).reshape(-1, 3)
+        tip = posed.tip_points.get(ee)
         out[ee] = (np.array([posed.index[frame] for frame, _, _ in screws], dtype=np.intp),
                    s, np.cross(s, s0), np.array([sc["kind"] == "P" for sc in scs], dtype=bool),
-                   np.array([sc.get("pitch", 0.0) if sc["kind"] == "H" else 0.0 for sc in scs]))
+                   np.array([sc.get("pitch", 0.0) if sc["kind"] == "H" else 0.0 for sc in scs]),
+                   None if tip is None else (posed.index[tip[0]], tip[1]))
     return out
 
 
@@ -81,16 +90,26 @@ def jacobian_singular_values(table: dict, transforms: np.ndarray, length: float)
     """Per end-effector: the singular values of its screw Jacobian, whose columns are the
     primitives' twists (:func:`screw_table`) moved by the motion before each one's axis
     (``transforms``, :meth:`PosedPaths.transforms`, or a stack of them: one row of
-    singular values per configuration), moments divided by ``length``.  The primitives
-    on one axis (C's R and P) move along it, which keeps it in place."""
+    singular values per configuration), moments divided by ``length``.
+
+    The twists are taken at the end-effector: their linear parts are the velocities of
+    its origin where it is in that configuration (``v_P = v_O + w x P``), as pinocchio's
+    LOCAL_WORLD_ALIGNED frame Jacobian has them, so the measure does not depend on where
+    the task's world origin is (taken about that origin, a hand 10 cm away from it had
+    its rotations weighted by 10 cm levers, and the ranking changed with the origin).
+    The primitives on one axis (C's R and P) move along it, which keeps it in place."""
     out = {}
-    for ee, (frame, s, p, prismatic, pitch) in table.items():
+    for ee, (frame, s, p, prismatic, pitch, tip) in table.items():
         T = transforms[..., frame, :, :]
         R, t = T[..., :3], T[..., 3]
         w = np.einsum("...nij,nj->...ni", R, s)
         w /= np.linalg.norm(w, axis=-1, keepdims=True)
-        v = (np.cross(np.einsum("...nij,nj->...ni", R, p) + t, w)
-             + pitch[:, None] * w) / length
+        v = np.cross(np.einsum("...nij,nj->...ni", R, p) + t, w) + pitch[:, None] * w
+        if tip is not None:
+            Tt = transforms[..., tip[0], :, :]
+            at = np.einsum("...ij,j->...i", Tt[..., :3], tip[1]) + Tt[..., 3]
+            v = v + np.cross(w, at[..., None, :])
+        v = v / length
         cols = np.where(prismatic[:, None], np.concatenate((np.zeros_like(w), w), axis=-1),
                         np.concatenate((w, v), axis=-1))
         out[ee] = np.linalg.svd(np.swapaxes(cols, -1, -2), compute_uv=False)
@@ -124,7 +143,7 @@ def criteria(topology, joints: list, poses: dict, samples: int = 16) -> dict:
     """The criteria of one solution (see the module's docstring)."""
     m = len(next(iter(poses.values())))
     tips = {ee: p[0] for ee, p in poses.items()}
-    L = task_scale(poses)
+    L = task_size(poses)
     normals = {}
     geos = path_geometry(topology, joints, tips=tips)      # the reference, once
     posed = PosedPaths(topology, joints, tips, geos)
@@ -132,16 +151,26 @@ def criteria(topology, joints: list, poses: dict, samples: int = 16) -> dict:
     for geo in geos:
         for n in geo.normals:
             normals[(n.a.label, n.b.label)] = n.length
-    travel = 0.0
+    travel, step, spread = 0.0, (0.0, None), (0.0, None)
     for j in joints:
-        for sc in j["screws"]:
-            vals = [0.0] + [float(v) for v in sc["values"]]
-            step = sum(abs(b - a) for a, b in zip(vals, vals[1:]))
-            travel += step / L if sc["kind"] == "P" else step
+        for n, sc in enumerate(j["screws"]):
+            # rotations on the shortest turn (motion.path_values), slides over the task's size
+            vals = np.array(path_values(sc)) / (L if sc["kind"] == "P" else 1.0)
+            steps = np.abs(np.diff(vals))
+            travel += float(steps.sum())
+            name = j["name"] + (f".{sc['kind']}{n + 1}" if len(j["screws"]) > 1 else "")
+            if steps.size and steps.max() > step[0]:
+                step = (float(steps.max()), {"joint": name, "position": int(np.argmax(steps)) + 2})
+            if float(np.ptp(vals)) > spread[0]:
+                spread = (float(np.ptp(vals)), {"joint": name})
     ks = [1 + i / samples for i in range((m - 1) * samples + 1)]
     Ts = np.array([posed.transforms(values_at(joints, k)) for k in ks])
     # the first smallest in the order (sample, end-effector) and (sample, pair)
     smallest = {ee: sv[:, -1] for ee, sv in jacobian_singular_values(table, Ts, L).items()}
+    per_ee = {}
+    for ee, sv in smallest.items():
+        i = _first_smallest(sv)
+        per_ee[ee] = {"smallest_singular_value": float(sv[i]), "at": round(ks[i], 6)}
     names = list(smallest)
     by_sample = np.array([smallest[ee] for ee in names]).T
     where = np.unravel_index(_first_smallest(by_sample.ravel()), by_sample.shape)
@@ -163,16 +192,20 @@ def criteria(topology, joints: list, poses: dict, samples: int = 16) -> dict:
             "largest_link": max(normals.values(), default=0.0),
             "total_link_length": float(sum(normals.values())),
             "joint_travel": float(travel),
+            "largest_step": step[0], "largest_step_at": step[1],
+            "largest_range": spread[0], "largest_range_at": spread[1],
             "smallest_singular_value": sigma,
             "smallest_singular_value_at": None if where_sigma is None else
             {"end_effector": where_sigma[0], "position": round(where_sigma[1], 6)},
             "clearance": clear if math.isfinite(clear) else None,
-            "clearance_at": None if where_clear is None else {"position": round(where_clear, 6)}}
+            "clearance_at": None if where_clear is None else {"position": round(where_clear, 6)},
+            "per_end_effector": per_ee}
 
 
 # how each --sort / --by key orders the solutions: the criterion, and whether larger is better
 ORDERS = {"compact": ("largest_offset", False), "travel": ("joint_travel", False),
-          "singularity": ("smallest_singular_value", True), "clearance": ("clearance", True)}
+          "singularity": ("smallest_singular_value", True), "clearance": ("clearance", True),
+          "size": ("largest_link", False), "step": ("largest_step", False)}
 
 
 def order(values: list, by: str) -> list:

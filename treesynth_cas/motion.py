@@ -39,6 +39,7 @@ class PosedPaths:
         self.by_name = {j["name"]: j for j in joints}
         self.frames = {(): None}    # the axes moved through -> the last one's (joint, screws)
         self.screws = {}            # end-effector -> (frame before it, joint, index) per screw
+        self.tip_points = {}        # end-effector -> (its frame, its origin at position 1)
         self._points, self._on = [], []
         self.paths = [self._layout(geo) for geo in (geos or path_geometry(topology, joints,
                                                                             tips=tips))]
@@ -85,6 +86,9 @@ class PosedPaths:
                 n = geo.normals[i]
                 links.append((self._end(n.foot_a, after), self._end(n.foot_b, after)))
                 bodies.append(after)
+        if geo.tip is not None:
+            self.tip_points[geo.end_effector] = (labels, np.asarray(dq.translation(geo.tip),
+                                                                    dtype=float))
         tip = None
         if geo.tip_foot is not None and geo.axes:
             tip = (self._end(geo.tip_foot, labels), self._end(dq.translation(geo.tip), labels))
@@ -142,13 +146,35 @@ def posed_segments(topology, joints: list, tips: dict, values: dict, geos=None) 
     return PosedPaths(topology, joints, tips, geos).at(values)
 
 
+def shortest_turn(d: float) -> float:
+    """``d`` less the whole turns that bring it nearest 0: in [-pi, pi]."""
+    return d - 2 * math.pi * round(d / (2 * math.pi))
+
+
+def path_values(sc: dict) -> list:
+    """The values of one primitive screw at task positions 1..m (0 at position 1) as the
+    motion takes them.  A rotation (R) steps from each position to the next by the
+    shortest turn: the solution's value and one 2 pi away put the mechanism in the same
+    place, and only the shorter step is a motion a designer would drive (a step of 2 pi
+    less 0.1 had been drawn, and counted in the travel, as the long way round).  A slide
+    (P) and a helical turn (H, whose slide does not repeat with the turn) as they are."""
+    vals = [0.0] + [float(v) for v in sc["values"]]
+    if sc["kind"] != "R":
+        return vals
+    out = [0.0]
+    for a, b in zip(vals, vals[1:]):
+        out.append(out[-1] + shortest_turn(b - a))
+    return out
+
+
 def values_at(joints: list, k: float) -> dict:
     """Joint values at (fractional) position k: 0 at position 1, the solution's at k
-    = 2..m, linear in between."""
+    = 2..m (rotations on the shortest turn from each position to the next,
+    :func:`path_values`), linear in between."""
     out = {}
     for j in joints:
         for n, sc in enumerate(j["screws"]):
-            vals = [0.0] + [float(v) for v in sc["values"]]
+            vals = path_values(sc)
             lo = min(int(math.floor(k)), len(vals))
             t = k - lo
             a = vals[lo - 1]

@@ -29,6 +29,17 @@ def task_scale(poses: dict) -> float:
     return max(1.0, float(max(t)))
 
 
+def task_size(poses: dict) -> float:
+    """The size of a task whatever its origin and units: the largest distance between
+    two of its positions (over every end-effector), 1 where they are all one point.  The
+    criteria measure moments and slides in it, so that a design's margins do not change
+    when the task is written about another origin, or in cm instead of m (the starts'
+    :func:`task_scale` is about the base, which is at the origin)."""
+    t = np.array([dq.translation(p) for ps in poses.values() for p in ps], dtype=float)
+    d = float(np.max(np.linalg.norm(t[:, None] - t[None], axis=-1))) if len(t) else 0.0
+    return d if d > 1e-12 * max(1.0, float(np.max(np.abs(t)))) else 1.0
+
+
 TASK_FORMAT = "treesynth-task/1"
 SOLUTIONS_FORMAT = "treesynth-solutions/1"
 UNIT_TOLERANCE = 1e-2

@@ -9,6 +9,10 @@ from . import solve as solve_command
 from .common import EXAMPLE_TOPOLOGY, _nonempty, _Parser, _positive, _whole
 
 
+# the orders of criteria.ORDERS (not imported: it brings numpy and the geometry to every
+# command's parser; tests/test_criteria.py checks the two agree)
+SORTS = ["compact", "travel", "singularity", "clearance", "size", "step"]
+
 CON_HELP = ('a design constraint between joint axes, repeatable: the kind, the joints, then any numbers: "parallel R4 R5 R6", "perpendicular R1 R2", "intersect R1 R2", "concurrent R1 R2 R3", "direction R1 0 0 1", "through R2 0.5 0 0", "line R1 PX PY PZ VX VY VZ", "distance R3 R4 0.04", "angle R1 R2 30" (degrees)')
 
 
@@ -152,9 +156,11 @@ def _solve(sub) -> None:
                          "for oriented and lm, each part of two or more joints is re-solved "
                          "from a few random draws of its joints, and its other roots are "
                          "the start's solutions too)")
-    so.add_argument("--sort", choices=["compact", "travel", "singularity", "clearance"],
+    so.add_argument("--sort", choices=SORTS,
                     default="compact", help="order of the solutions (default compact: the "
-                    "smallest max |s0| first); another order also writes --criteria")
+                    "smallest max |s0| first; size: the longest link, whatever the origin; step: the "
+                    "largest joint step between neighbouring positions); another order also "
+                    "writes --criteria")
     so.add_argument("--criteria", action="store_true",
                     help="write every solution's criteria (link lengths, joint travel, smallest "
                          "singular value and clearance along the motion) into the file")
@@ -197,7 +203,7 @@ def _plot(sub) -> None:
 def _rank(sub) -> None:
     sr = sub.add_parser("rank", help="order a solutions file by a criterion and print them all")
     sr.add_argument("solutions", help="solutions file (it carries its task; else --task)")
-    sr.add_argument("--by", choices=["compact", "travel", "singularity", "clearance"],
+    sr.add_argument("--by", choices=SORTS,
                     required=True)
     sr.add_argument("--task", help="the task file (default: the one the solutions file carries)")
     sr.add_argument("-o", "--output", type=_nonempty("the output name"),

@@ -147,12 +147,12 @@ def cmd_rank(args) -> int:
     print(f"{system.topology}: {len(ranked)} solution(s) ordered by {args.by} "
           f"({ORDERS[args.by][0]}, {'largest' if ORDERS[args.by][1] else 'smallest'} first)")
     print(f"  {'new':>3} {'was':>4} {'max|s0|':>9} {'max a':>9} {'sum a':>9} {'travel':>8} "
-          f"{'min sigma':>10} {'clearance':>10}")
+          f"{'max step':>9} {'min sigma':>10} {'clearance':>10}")
     for n, i in enumerate(ranked, start=1):
         c = data["solutions"][n - 1]["criteria"]
         clear = "n/a" if c["clearance"] is None else f"{c['clearance']:.4g}"
         print(f"  {n:>3} {i + 1:>4} {c['largest_offset']:9.4g} {c['largest_link']:9.4g} "
-              f"{c['total_link_length']:9.4g} {c['joint_travel']:8.4g} "
+              f"{c['total_link_length']:9.4g} {c['joint_travel']:8.4g} {c['largest_step']:9.4g} "
               f"{c['smallest_singular_value']:10.3e} {clear:>10}")
     print(f"wrote {args.output or args.solutions}")
     return 0

@@ -30,7 +30,10 @@ def _describe_solutions(out) -> str:
               "singularity": "ordered by the smallest singular value along the motion, the "
                              "farthest from a singularity first",
               "clearance": "ordered by the clearance between links along the motion, the "
-                           "largest first"}[getattr(out, "sort", "compact")]
+                           "largest first",
+              "size": "ordered by the longest link (common normal), the shortest first",
+              "step": "ordered by the largest joint step between neighbouring positions (on "
+                      "the shortest turn), the smallest first"}[getattr(out, "sort", "compact")]
              + ("; APPROXIMATE (least squares)" if out.approximate else "")]
     if out.carrier:
         runs = out.carrier["runs"]
