@@ -9,7 +9,7 @@ as :mod:`~treesynth_cas.plot` draws it):
 
 * ``largest_offset``: the largest |s0| of the joint lines (the "most compact" order; it
   depends on where the task's origin is: ``largest_link`` does not);
-* ``largest_link`` and ``total_link_length``: the common normals between consecutive
+* ``largest_link``, ``shortest_link`` and ``total_link_length``: the common normals between consecutive
   joint axes (each counted once where paths share them);
 * ``joint_travel``: the sum over every primitive of |value_k - value_(k-1)| from
   position to position (R on the shortest turn, H in radians; P divided by the task's
@@ -190,6 +190,7 @@ def criteria(topology, joints: list, poses: dict, samples: int = 16) -> dict:
                if sc["kind"] != "P"]
     return {"largest_offset": max(offsets, default=0.0),
             "largest_link": max(normals.values(), default=0.0),
+            "shortest_link": min(normals.values(), default=0.0),
             "total_link_length": float(sum(normals.values())),
             "joint_travel": float(travel),
             "largest_step": step[0], "largest_step_at": step[1],

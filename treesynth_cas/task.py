@@ -44,7 +44,7 @@ TASK_FORMAT = "treesynth-task/1"
 SOLUTIONS_FORMAT = "treesynth-solutions/1"
 UNIT_TOLERANCE = 1e-2
 _INFO_KEYS = {"source", "convention", "description", "name", "notes", "units"}
-_TASK_KEYS = {"format", "topology", "end_effectors", "constraints"} | _INFO_KEYS
+_TASK_KEYS = {"format", "topology", "end_effectors", "constraints", "conditions"} | _INFO_KEYS
 
 
 # Bounds on what is accepted (README, "Interruptions, bad input and bounds"): beyond them
@@ -144,6 +144,7 @@ class Task:
     source: str = None
     constraints: list = None     # design constraints (treesynth_cas.constraints), or None
     file: str = None             # the file it was read from
+    conditions: object = None    # motion conditions (treesynth_cas.conditions), or None
 
     @property
     def m(self) -> int:
@@ -235,8 +236,15 @@ def load_task(path, topology=None) -> Task:
             resolve(constraints, t)
         except ConstraintError as err:
             raise TaskError(str(err)) from None
+    conditions = None
+    if "conditions" in data:
+        from .conditions import ConditionError, from_dict
+        try:
+            conditions = from_dict(data["conditions"], [j.name for j in t.joints], f"{path}: ")
+        except ConditionError as err:
+            raise TaskError(str(err)) from None
     return Task(format_topology(t), poses, source if isinstance(source, str) else None,
-                constraints, str(path))
+                constraints, str(path), conditions)
 
 
 def _printable(text) -> str:

@@ -160,3 +160,41 @@ class _Parser(argparse.ArgumentParser):
 def _stdout_to_null() -> None:
     import os
     os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second complaint at exit
+
+
+def _conditions(args, task):
+    """The motion conditions of a run: the task file's, then the command line's (which
+    replace the file's of the same kind; joint ranges add to them); None without any."""
+    from .. import conditions as cond
+    from .. import topology as topo_
+    given = task.conditions
+    if given is None and not (args.joint_range or args.max_step or args.min_sigma
+                              or args.link_length or args.link_radius):
+        return None
+    base = given.to_dict() if given is not None else {}
+    ranges = [list(r) for r in base.get("joint_ranges", [])]
+    try:
+        for j, lo, hi in args.joint_range or []:
+            ranges.append([j, _number(lo, f"--joint-range {j}"), _number(hi, f"--joint-range {j}")])
+        length = base.get("link_length")
+        if args.link_length:
+            length = [_number(v, "--link-length") for v in args.link_length]
+        joints = [j.name for j in topo_.parse(task.topology).joints]
+        out = cond.make(ranges, args.max_step if args.max_step is not None else base.get("max_step"),
+                        args.min_sigma if args.min_sigma is not None else base.get("min_sigma"),
+                        length, args.link_radius if args.link_radius is not None
+                        else base.get("link_radius"), joints)
+    except cond.ConditionError as err:
+        raise UsageError(str(err)) from None
+    return out or None
+
+
+def _number(text: str, where: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise UsageError(f"{where}: {text!r} is not a number") from None
+    if not math.isfinite(v) or abs(v) > 1e6:
+        raise UsageError(f"{where}: {text!r} is not a finite number within 1e6")
+    return v
+

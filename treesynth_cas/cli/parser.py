@@ -161,6 +161,24 @@ def _solve(sub) -> None:
                     "smallest max |s0| first; size: the longest link, whatever the origin; step: the "
                     "largest joint step between neighbouring positions); another order also "
                     "writes --criteria")
+    cond = so.add_argument_group(
+        "motion conditions", "what a design must do to be built and driven; at the topology's "
+        "m the designs meeting them are listed first, each other one with what it fails and by "
+        "how much (also a task file's \"conditions\"; docs/conditions.md)")
+    cond.add_argument("--joint-range", nargs=3, action="append", metavar=("JOINT", "LO", "HI"),
+                      help="JOINT (or all) stays within [LO, HI] of its value at position 1 "
+                           "along the motion: degrees for R and H, length for P; repeatable")
+    cond.add_argument("--max-step", type=_positive(1e3, "a step"), metavar="RAD",
+                      help="no joint steps by more than RAD between neighbouring positions "
+                           "(rotations on the shortest turn; slides over the task's size)")
+    cond.add_argument("--min-sigma", type=_positive(1e3, "a singular value"), metavar="S",
+                      help="the smallest singular value of every end-effector's Jacobian along "
+                           "the motion (twists at the end-effector, moments over the task's size) "
+                           "is at least S")
+    cond.add_argument("--link-length", nargs=2, metavar=("MIN", "MAX"),
+                      help="every link (common normal between neighbouring axes) is MIN to MAX long")
+    cond.add_argument("--link-radius", type=_positive(1e6, "a radius"), metavar="R",
+                      help="links as capsules of radius R do not cross along the motion")
     so.add_argument("--criteria", action="store_true",
                     help="write every solution's criteria (link lengths, joint travel, smallest "
                          "singular value and clearance along the motion) into the file")

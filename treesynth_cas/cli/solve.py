@@ -14,7 +14,7 @@ from .. import interrupt
 from .. import topology as topo
 from ..files import FileError, TreesynthWarning, write_json
 from . import common
-from .common import (UsageError, _fmt_vec, _load_task, _loaded, _plan, _stdout_to_null,
+from .common import (UsageError, _conditions, _fmt_vec, _load_task, _loaded, _plan, _stdout_to_null,
                      _system_for, _writable)
 
 
@@ -44,6 +44,9 @@ def _describe_solutions(out) -> str:
             f"{sum(r['free'] for r in runs)}-parameter family, the places of "
             + " and ".join(" ".join(r["joints"]) for r in runs)
             + "'s axes chosen as docs/constraints.md says")
+    judged = getattr(out, "judged", None)
+    if judged is not None:
+        lines.append(out.conditions_text)
     for n, sol in enumerate(out.solutions, start=1):
         cond = (f"{sol.jacobian_condition:.1e}" if sol.jacobian_condition is not None else "n/a")
         how = f"reached from {sol.hits} start(s)"
@@ -55,6 +58,9 @@ def _describe_solutions(out) -> str:
             how = f"solution {i} with its {' '.join(names)} solved again (the rest held)"
         lines += ["", f"solution {n}: {how}; largest residual "
                       f"{sol.residual:.1e}; Jacobian condition {cond}"]
+        if judged is not None:
+            lines.append("  meets the motion conditions" if not judged[n - 1] else
+                         "  FAILS " + "; ".join(judged[n - 1]))
         head = "".join(f"{'d' + str(k):>9}" for k in range(2, s.m + 1))
         lines.append(f"  {'':<7}{'s':<26}{'s0':<29}{head}   (R, H: dtheta_k in rad; P: d_k)")
         for joint in s.mechanism(sol.x):
@@ -139,6 +145,7 @@ def cmd_solve(args) -> int:
         task = _load_task(args.task, args.topology)
     else:
         task = builtin_task()
+    args.conditions = _conditions(args, task)
     client, cluster = _cluster(args)
     try:
         plan = _plan(task.topology, args.constraint, task)
@@ -223,6 +230,26 @@ def _carrier(task, plan, method):
     return _loaded(task.topology, task.m, plan), carrier_system, car
 
 
+def _judge(conditions, data, out, task) -> None:
+    """The designs that meet the motion conditions first, each entry with its margins and
+    whether it meets them, the conditions and their count in the file; ``out.judged``
+    for the text."""
+    from ..conditions import explain, failed, judge
+    from ..solutions_file import reordered
+    from ..task import task_size
+    order, ms = judge(conditions, data["solutions"], task_size(task.poses))
+    data["solutions"] = reordered(data["solutions"], order)
+    out.solutions = [out.solutions[i] for i in order]
+    out.judged = []
+    for entry, i in zip(data["solutions"], order):
+        entry["meets"], entry["margins"] = not failed(ms[i]), ms[i]
+        out.judged.append(explain(ms[i]))
+    met = sum(not f for f in out.judged)
+    data["conditions"] = {**conditions.to_dict(), "met_by": met}
+    out.conditions_text = (f"motion conditions ({conditions.describe()}): {met} of "
+                           f"{len(out.judged)} design(s) meet them, listed first")
+
+
 def _solve_and_write(args, system, task, client=None, carried=None):
     from ..solver import solve
     progress = _Progress(args.starts, sys.stderr) if sys.stderr.isatty() else None
@@ -246,8 +273,9 @@ def _solve_and_write(args, system, task, client=None, carried=None):
         progress.close()
     status, wrote = 0, None
     data = out.to_dict()
+    conditions = getattr(args, "conditions", None)
     # the criteria cost more than a small solve (benchmarks/results/criteria.json): on request
-    if args.criteria or args.sort != "compact":
+    if args.criteria or args.sort != "compact" or conditions:
         from ..criteria import criteria, order
         from ..solutions_file import reordered
         for sol in data["solutions"]:
@@ -257,6 +285,8 @@ def _solve_and_write(args, system, task, client=None, carried=None):
         ranked = order([sol["criteria"] for sol in data["solutions"]], args.sort)
         data["solutions"] = reordered(data["solutions"], ranked)
         out.solutions = [out.solutions[i] for i in ranked]
+    if conditions:
+        _judge(conditions, data, out, task)
     data["search"]["sort"] = args.sort
     if args.output:
         try:
