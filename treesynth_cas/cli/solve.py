@@ -25,8 +25,10 @@ def _describe_solutions(out) -> str:
              f"starts ({out.converged} converged, {rate:.0f} %), {out.seconds:.2f} s "
              f"({out.cpu_seconds:.2f} CPU-s), method {out.method}"
              + ("" if out.stopped == "starts" else f"; stopped: {out.stopped}"),
-             {"compact": "ordered by the largest link offset max |s0|, the most compact mechanism "
-                         "first", "travel": "ordered by the joint travel, the least first",
+             {"compact": "ordered by the largest residual of the poses, the closest first"
+                         if out.approximate else "ordered by the largest link offset max |s0|, "
+                         "the most compact mechanism first",
+              "travel": "ordered by the joint travel, the least first",
               "singularity": "ordered by the smallest singular value along the motion, the "
                              "farthest from a singularity first",
               "clearance": "ordered by the clearance between links along the motion, the "
@@ -34,7 +36,8 @@ def _describe_solutions(out) -> str:
               "size": "ordered by the longest link (common normal), the shortest first",
               "step": "ordered by the largest joint step between neighbouring positions (on "
                       "the shortest turn), the smallest first"}[getattr(out, "sort", "compact")]
-             + ("; APPROXIMATE (least squares)" if out.approximate else "")]
+             + ("; APPROXIMATE (least squares, every axis kept a line)" if out.approximate
+                else "")]
     if out.carrier:
         runs = out.carrier["runs"]
         lines.append(
@@ -58,6 +61,14 @@ def _describe_solutions(out) -> str:
             how = f"solution {i} with its {' '.join(names)} solved again (the rest held)"
         lines += ["", f"solution {n}: {how}; largest residual "
                       f"{sol.residual:.1e}; Jacobian condition {cond}"]
+        errors = getattr(out, "errors", None)
+        if errors is not None:
+            e = errors[n - 1]["all"]
+            lines.append(f"  off the poses: position RMS {e['position_rms']:.3g} "
+                         f"({e['position_rms_percent']:.3g} % of the task's size), worst "
+                         f"{e['position_worst']:.3g}; orientation RMS "
+                         f"{e['orientation_rms_degrees']:.3g} deg, worst "
+                         f"{e['orientation_worst_degrees']:.3g} deg")
         if judged is not None:
             lines.append("  meets the motion conditions" if not judged[n - 1] else
                          "  FAILS " + "; ".join(judged[n - 1]))
@@ -273,6 +284,10 @@ def _solve_and_write(args, system, task, client=None, carried=None):
         progress.close()
     status, wrote = 0, None
     data = out.to_dict()
+    if out.approximate:         # how far each design is from each pose
+        from ..solver.approximate import pose_errors
+        for sol, entry in zip(out.solutions, data["solutions"]):
+            entry["errors"] = pose_errors(system, sol.x, task.poses)
     conditions = getattr(args, "conditions", None)
     # the criteria cost more than a small solve (benchmarks/results/criteria.json): on request
     if args.criteria or args.sort != "compact" or conditions:
@@ -288,6 +303,8 @@ def _solve_and_write(args, system, task, client=None, carried=None):
     if conditions:
         _judge(conditions, data, out, task)
     data["search"]["sort"] = args.sort
+    if out.approximate:
+        out.errors = [entry["errors"] for entry in data["solutions"]]
     if args.output:
         try:
             write_json(args.output, data)

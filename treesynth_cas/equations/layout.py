@@ -70,6 +70,13 @@ class Layout:
     def n_task(self) -> int:
         return 8 * self.m * len(self.end_effectors)
 
+    @property
+    def n_design(self) -> int:
+        """The design rows (Eq. 35: each end-effector's poses), first in r; the rows after
+        them -- the joints' own, the design constraints, the gauge rows -- say that every
+        line is a line and every constraint holds, whatever the task."""
+        return sum(self.rows_per_position) * (self.m - 1)
+
     def q_index(self, joint: str, k: int, i: int = 0) -> int:
         """Index in x of value ``i`` of ``joint`` at position ``k`` (2..m)."""
         b = self.block(joint)

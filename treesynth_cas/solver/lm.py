@@ -166,16 +166,27 @@ def _gtol(problem) -> float:
     return GTOL if problem.system.square else 0.0
 
 
+def _weights(problem):
+    """None (every row alike) for exact synthesis; for a least-squares problem the lines'
+    and constraints' rows weighted up (:mod:`.approximate`), so that the fit keeps lines."""
+    from .approximate import hard_weights, least_squares
+    return hard_weights(problem) if least_squares(problem) else None
+
+
 def lm(problem, x0) -> list:
     """Levenberg-Marquardt on every row from the start."""
-    return [levenberg_marquardt(problem, x0, gtol=_gtol(problem))]
+    return [levenberg_marquardt(problem, x0, gtol=_gtol(problem), weights=_weights(problem))]
 
 
 def oriented(problem, x0) -> list:
     """Orientation first: match every rotation (and the joint constraints) alone --
     underdetermined for long chains, and free of the flat region of the residual
-    near 180-degree rotation errors -- then solve everything from there."""
-    x, r = levenberg_marquardt(problem, x0, weights=problem.rotation_weights)
-    if not np.all(np.isfinite(r)) or np.max(np.abs(r)) > 1e-8:
+    near 180-degree rotation errors -- then solve everything from there.  In the least-
+    squares sense the rotations cannot all be matched: the first stage is a warm start."""
+    from .approximate import least_squares
+    ls = least_squares(problem)
+    w = problem.rotation_weights * (_weights(problem) if ls else 1.0)
+    x, r = levenberg_marquardt(problem, x0, weights=w)
+    if not np.all(np.isfinite(r)) or (np.max(np.abs(r)) > 1e-8 and not ls):
         return [(x, np.full(1, np.inf))]
-    return [levenberg_marquardt(problem, x, gtol=_gtol(problem))]
+    return [levenberg_marquardt(problem, x, gtol=_gtol(problem), weights=_weights(problem))]

@@ -137,7 +137,10 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
 
     def result(final=False):
         found = col.final() if final else col.found
-        return Solutions(system, sorted(found, key=lambda s: (s.offset(system), s.first_start)),
+        # the most compact first; in the least-squares sense the closest to the task first
+        key = ((lambda s: (s.residual, s.first_start)) if approximate else
+               (lambda s: (s.offset(system), s.first_start)))
+        return Solutions(system, sorted(found, key=key),
                          col.done, col.converged, time.perf_counter() - t0,
                          time.process_time() - c0 + sum(pool_cpu), method, state["stopped"],
                          approximate, col.found_after, list(state["notes"]),

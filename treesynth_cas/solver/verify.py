@@ -58,7 +58,13 @@ def verified(problem, x, r):
         if not np.all(np.isfinite(r)) or np.max(np.abs(r)) > NEAR:
             if not least_squares or np.max(np.abs(r)) > 1e3:
                 return None
-        x, r, J = polish(problem, x)
+        if least_squares:           # every line a line: the lines' rows are constraints
+            from .approximate import HARD_TOL, constrained_polish, hard_residual
+            x, r, J = constrained_polish(problem, x)
+            if not hard_residual(problem, r) <= HARD_TOL:
+                return None
+        else:
+            x, r, J = polish(problem, x)
     except (RuntimeError, np.linalg.LinAlgError, ValueError):
         return None
     res = float(np.max(np.abs(r)))

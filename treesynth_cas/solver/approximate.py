@@ -1,0 +1,140 @@
+"""Approximate synthesis: more positions than the topology's m (issue 30).
+
+The design rows (Eq. 35) cannot all vanish; the rows after them -- every joint's
+``|s|^2 = 1`` and ``s.s0 = 0``, the design constraints, the gauge rows -- must: a fit
+that trades them against the poses writes axes that are no lines (the least squares of
+every row alike had shrunk every direction to s = 0 on a 33-frame grasp).  So they are
+constraints here, not rows to minimise:
+
+* the local methods run with those rows weighted by :data:`HARD_WEIGHT` (a penalty: their
+  end point is near the lines' manifold);
+* :func:`constrained_polish` then solves ``min |r_design|^2`` subject to ``r_hard = 0``
+  by Gauss-Newton steps on the KKT system (damped, with the constraints met to rounding),
+  and a point counts only where the hard rows vanish (:func:`~.verify.verified`).
+
+:func:`pose_errors` says how far a design is from each pose: position (task units and %
+of the task's size) and orientation (degrees), per end-effector.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+HARD_WEIGHT = 1e3       # the lines' and constraints' rows, against the design rows' 1
+HARD_TOL = 1e-10        # a line is a line, a constraint holds: those rows at most this
+
+
+def least_squares(problem) -> bool:
+    return not problem.square and not problem.exact
+
+
+def hard_weights(problem) -> np.ndarray:
+    """Row weights for a least-squares problem's local methods: 1 on the design rows,
+    HARD_WEIGHT on the rest."""
+    def build():
+        w = np.full(problem.system.shape[0], HARD_WEIGHT)
+        w[:problem.system.layout.n_design] = 1.0
+        return w
+    return problem.memo("hard_weights", build)
+
+
+def _dense_rj(problem, x):
+    if problem.dense:
+        return problem.rj(x)
+    r, J = problem.sparse_jacobian(x)
+    return np.asarray(r).ravel(), np.asarray(J.full())
+
+
+def constrained_polish(problem, x, iterations: int = 40):
+    """(x, r, J): ``min |r_design|^2`` subject to ``r_hard = 0`` from ``x``, by damped
+    Gauss-Newton steps on the KKT system.  A step is taken when it lowers the hard rows'
+    largest value, or keeps them at rounding and lowers the design rows' sum of squares."""
+    nd = problem.system.layout.n_design
+    r, J = _dense_rj(problem, x)
+    n = len(x)
+    mu = 1e-9
+
+    def merit(r):
+        return float(r[:nd] @ r[:nd]), float(np.max(np.abs(r[nd:]), initial=0.0))
+
+    cost, hard = merit(r)
+    for _ in range(iterations):
+        Jd, Jh = J[:nd], J[nd:]
+        A = Jd.T @ Jd
+        K = np.block([[A + mu * (1.0 + np.max(np.diag(A), initial=0.0)) * np.eye(n), Jh.T],
+                      [Jh, np.zeros((len(Jh), len(Jh)))]])
+        rhs = -np.concatenate((Jd.T @ r[:nd], r[nd:]))
+        try:
+            step = np.linalg.lstsq(K, rhs, rcond=None)[0][:n]
+        except np.linalg.LinAlgError:
+            break
+        if not np.all(np.isfinite(step)):
+            break
+        y = x + step
+        ry, Jy = _dense_rj(problem, y)
+        c2, h2 = merit(ry)
+        # off the lines' manifold: towards it; on it: down the design rows, staying on it
+        better = (hard > HARD_TOL and h2 < hard) or (h2 <= HARD_TOL and c2 < cost)
+        if np.all(np.isfinite(ry)) and better:
+            done = cost - c2 <= 1e-15 * max(cost, 1e-30) and h2 <= HARD_TOL
+            x, r, J, cost, hard, mu = y, ry, Jy, c2, h2, max(mu / 10, 1e-15)
+            if done or np.max(np.abs(step)) <= 1e-15 * (1 + np.max(np.abs(x))):
+                break
+        else:
+            mu *= 100
+            if mu > 1e6:
+                break
+    # the last bits onto the manifold: minimum-norm Newton steps on the hard rows alone
+    for _ in range(3):
+        if not hard > 1e-14:
+            break
+        step = np.linalg.lstsq(J[nd:], -r[nd:], rcond=None)[0]
+        ry, Jy = _dense_rj(problem, x + step)
+        c2, h2 = merit(ry)
+        if not (np.all(np.isfinite(ry)) and h2 < hard):
+            break
+        x, r, J, cost, hard = x + step, ry, Jy, c2, h2
+    return x, r, J
+
+
+def hard_residual(problem, r) -> float:
+    nd = problem.system.layout.n_design
+    return float(np.max(np.abs(r[nd:]), initial=0.0))
+
+
+def pose_errors(system, x, poses: dict) -> dict:
+    """Per end-effector and over all: the RMS and worst position error (task units, and %
+    of the task's size) and orientation error (degrees) of the poses the design reaches,
+    ``Q_k P_1`` (Eq. 27: its relative displacements from position 1, where the fit is
+    exact by construction), against the task's poses 2..m."""
+    from .. import dualquat as dq
+    from ..task import task_size
+    Q = np.asarray(system.fk(x))
+    m, size = system.m, task_size(poses)
+    out, allpos, allrot = {}, [], []
+    for i, ee in enumerate(system.layout.end_effectors):
+        P1 = poses[ee][0]
+        pos, rot = [], []
+        for k in range(m - 1):
+            got = np.array(dq.dqmul(Q[:, i * (m - 1) + k], P1))
+            want = np.asarray(poses[ee][k + 1], dtype=float)
+            pos.append(float(np.linalg.norm(np.asarray(dq.translation(got)) -
+                                            np.asarray(dq.translation(want)))))
+            e = dq.qmul(got[:4], (want[0], -want[1], -want[2], -want[3]))   # their difference
+            rot.append(math.degrees(2 * math.atan2(math.sqrt(e[1] ** 2 + e[2] ** 2 + e[3] ** 2),
+                                                   abs(e[0]))))
+        allpos += pos
+        allrot += rot
+        out[ee] = _stats(pos, rot, size)
+    out["all"] = _stats(allpos, allrot, size)
+    return out
+
+
+def _stats(pos, rot, size) -> dict:
+    rms = math.sqrt(sum(p * p for p in pos) / len(pos)) if pos else 0.0
+    return {"position_rms": rms, "position_worst": max(pos, default=0.0),
+            "position_rms_percent": 100 * rms / size,
+            "orientation_rms_degrees": math.sqrt(sum(r * r for r in rot) / len(rot)) if rot else 0.0,
+            "orientation_worst_degrees": max(rot, default=0.0)}
