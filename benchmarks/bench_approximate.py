@@ -1,8 +1,8 @@
 """Approximate synthesis, two versions of the code side by side (issue 30, part 1).
 
-For each tree and task seed, `treesynth task TREE -m M --seed S` writes a consistent dense
-task (a random mechanism's own poses at M > m frames, so an exact fit exists) and its
-generating mechanism; each version runs `treesynth solve TASK --starts N --jobs 2 --seed 1`
+For each tree and task seed, `treesynth task TREE -m M --seed S --smooth` writes a
+consistent dense task (a random mechanism's own poses at M > m frames, its joints moving
+smoothly, so an exact fit exists) and its generating mechanism; each version runs `treesynth solve TASK --starts N --jobs 2 --seed 1`
 on it as a user would, one after the other.  Checked with this checkout's code on every
 written design: whether the generating mechanism is among them (canonical keys, 1e-6) and
 where, the worst |s| - 1 and the worst row of the joints' own equations (a line is a line),
@@ -63,7 +63,8 @@ def main(old: str, new: str, trees: list, seeds: list, starts: str):
     for tree, M in trees:
         for seed in seeds:
             task = run / f"t-{len(rows)}.json"
-            subprocess.run(CLI + ["task", tree, "-m", str(M), "--seed", str(seed), "-o", str(task)],
+            subprocess.run(CLI + ["task", tree, "-m", str(M), "--seed", str(seed), "--smooth",
+                                  "-o", str(task)],
                            env=env["new"], cwd=run, check=True, capture_output=True)
             mech = task.with_name(task.stem + ".mechanism.json")
             for name in versions:

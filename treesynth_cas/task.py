@@ -309,16 +309,35 @@ def onto_constraints(system, x, iterations: int = 40):
     return x, e
 
 
-def feasible_task(system, seed: int = 0, scale: float = 1.0):
+def smooth_values(system, x, rng, scale: float = 1.0) -> np.ndarray:
+    """``x`` with every joint value moving smoothly from position 1 to m: a ramp to a
+    random end (angles within 1 rad, slides within ``scale``) plus a random half sine of
+    a third of that -- a motion a mechanism makes, as a recorded grasp is, where the
+    random values of :func:`random_mechanism` jump from position to position."""
+    L, m = system.layout, system.m
+    x = np.array(x, dtype=float)
+    u = np.arange(1, m) / (m - 1)
+    for b in L.blocks:
+        for i in range(b.per_position):
+            a, c = rng.uniform(-1, 1, 2) * scale ** (b.type == "P")
+            x[L.value_track(b.joint, i)] = a * u + (c / 3) * np.sin(np.pi * u)
+    return x
+
+
+def feasible_task(system, seed: int = 0, scale: float = 1.0, smooth: bool = False):
     """A random mechanism and the task it reaches exactly: (x, poses).
 
     Each end-effector's first pose is random; pose k is ``Q_k P_1`` with
     ``Q_k`` the mechanism's relative displacement (Eq. 27, ``P_1k = P_k P_1^-1``).
+    ``smooth``: the joint values move smoothly through the positions
+    (:func:`smooth_values`) instead of at random.
     """
     rng = np.random.default_rng(seed)
     L = system.layout
     for _ in range(NORMALIZATION_DRAWS):
         x = random_mechanism(system, rng, scale)
+        if smooth:
+            x = smooth_values(system, x, rng, scale)
         if L.normalization and not L.constraints:
             # the gauge rows are rows on the structural unknowns too: a mechanism put on
             # them first makes a task that needs no walk along its gauge afterwards

@@ -161,13 +161,15 @@ def cmd_task(args) -> int:
     plan = _plan(args.topology, args.constraint)
     system = _loaded(args.topology, args.m, plan)
     try:
-        x, poses = tasks.feasible_task(system, seed=args.seed, scale=args.scale)
+        x, poses = tasks.feasible_task(system, seed=args.seed, scale=args.scale,
+                                       smooth=args.smooth)
     except ValueError as err:
         raise UsageError(str(err)) from None
     info = {"constraints": system.constraints} if system.constraints else {}
     write_json(out, tasks.task_dict(
         str(system.topology), poses,
-        source=f"treesynth task --seed {args.seed} --scale {args.scale}: poses of a random "
+        source=f"treesynth task --seed {args.seed} --scale {args.scale}"
+               f"{' --smooth' if args.smooth else ''}: poses of a random "
                f"mechanism, written beside it as {out.stem}.mechanism.json", **info))
     r, J = system.jacobian(x, system.task_vector(poses))
     J = np.asarray(J.full())

@@ -93,6 +93,9 @@ def _task(sub) -> None:
     st.add_argument("--seed", type=seed, default=0)
     st.add_argument("--scale", type=_positive(1e4, "a scale"), default=1.0,
                     help="size of the box the joint axes and poses are drawn in (default 1)")
+    st.add_argument("--smooth", action="store_true",
+                    help="the joint values move smoothly through the positions (a ramp and a "
+                         "half sine each), as a recorded motion does, instead of at random")
     st.add_argument("-o", "--output", type=output, required=True, help="task file to write")
     st.add_argument("--constraint", action="append", metavar="'KIND JOINT... [NUMBER...]'",
                     help=CON_HELP + "; written into the task file")

@@ -47,12 +47,15 @@ def _describe_solutions(out) -> str:
             f"{sum(r['free'] for r in runs)}-parameter family, the places of "
             + " and ".join(" ".join(r["joints"]) for r in runs)
             + "'s axes chosen as docs/constraints.md says")
+    if getattr(out, "subset_note", None):
+        lines.append(f"with {out.subset_note}")
     judged = getattr(out, "judged", None)
     if judged is not None:
         lines.append(out.conditions_text)
     for n, sol in enumerate(out.solutions, start=1):
         cond = (f"{sol.jacobian_condition:.1e}" if sol.jacobian_condition is not None else "n/a")
-        how = f"reached from {sol.hits} start(s)"
+        how = (f"reached from {sol.hits} start(s)" if sol.hits or not sol.approximate else
+               "lifted from an exact solution of the frames' subset")
         if out.sources(sol):
             how = "made of " + " and ".join(
                 f"solution {i}'s {' '.join(names)}" for names, i in out.sources(sol))
@@ -241,6 +244,33 @@ def _carrier(task, plan, method):
     return _loaded(task.topology, task.m, plan), carrier_system, car
 
 
+SUBSET_STARTS = 256     # at most, the exact synthesis of a subset of the frames
+
+
+def _from_subsets(args, system, task, out) -> None:
+    """More positions than the topology's m: the designs that the exact solutions of m of
+    the frames give, lifted to every frame and fitted (:func:`~treesynth_cas.solver.
+    approximate.from_subsets`), merged into ``out`` (the closest to the poses first)."""
+    from ..counts import tree_counts
+    from ..solver.approximate import from_subsets
+    plan = _plan(task.topology, args.constraint, task)
+    m = tree_counts(topo.parse(task.topology), plan).m
+    if getattr(m, "denominator", 1) != 1 or not 2 <= int(m) < task.m:
+        return
+    sub = _loaded(task.topology, int(m), plan)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", TreesynthWarning)   # (said once, by the run)
+            designs, note = from_subsets(system, sub, task.poses,
+                                         starts=min(args.starts, SUBSET_STARTS),
+                                         jobs=args.jobs, seed=args.seed, known=out.solutions)
+    except KeyboardInterrupt:
+        raise
+    out.solutions = sorted(out.solutions + designs, key=lambda s: (s.residual, s.first_start))
+    out.notes.append(note)
+    out.subset_note = note
+
+
 def _judge(conditions, data, out, task) -> None:
     """The designs that meet the motion conditions first, each entry with its margins and
     whether it meets them, the conditions and their count in the file; ``out.judged``
@@ -282,6 +312,8 @@ def _solve_and_write(args, system, task, client=None, carried=None):
         out, failure = err.solutions, err
     if progress:
         progress.close()
+    if out.approximate and failure is None and out.stopped in ("starts", "distinct"):
+        _from_subsets(args, system, task, out)
     status, wrote = 0, None
     data = out.to_dict()
     if out.approximate:         # how far each design is from each pose

@@ -138,3 +138,81 @@ def _stats(pos, rot, size) -> dict:
             "position_rms_percent": 100 * rms / size,
             "orientation_rms_degrees": math.sqrt(sum(r * r for r in rot) / len(rot)) if rot else 0.0,
             "orientation_worst_degrees": max(rot, default=0.0)}
+
+
+# -- starts from exact solutions of m-position subsets -------------------------------------
+
+def spread_frames(M: int, m: int) -> list:
+    """m of M frames (0-based) spread over the motion, the first among them: position 1 is
+    the reference every joint value is counted from."""
+    return sorted({int(round(v)) for v in np.linspace(0, M - 1, m)})
+
+
+def lift(sub_system, x_sub, system, frames: list) -> np.ndarray:
+    """x of ``system`` (all M frames) from a root of ``sub_system`` (the ``frames``): the
+    same structure, each joint's values at the frames its own, in between interpolated
+    by the frame's index -- angles on the shortest turn from one of those frames to the
+    next, slides linearly."""
+    from ..joints import JOINTS
+    from ..motion import shortest_turn
+    S, L = sub_system.layout, system.layout
+    x = np.zeros(L.n_x)
+    x[:L.n_structural] = x_sub[:S.n_structural]
+    M = system.m
+    for b in L.blocks:
+        angles = set(JOINTS[b.type].model.angles)
+        for i in range(b.per_position):
+            at = [0.0] + list(np.asarray(x_sub)[S.value_track(b.joint, i)])
+            if i in angles:
+                for k in range(1, len(at)):
+                    at[k] = at[k - 1] + shortest_turn(at[k] - at[k - 1])
+            track = np.interp(np.arange(M), frames, at)
+            x[L.value_track(b.joint, i)] = track[1:]
+    return x
+
+
+def from_subsets(system, sub_system, poses: dict, starts: int = 64, jobs: int = 1,
+                 seed: int = 0, known=()) -> tuple:
+    """(designs, note): the exact roots of ``sub_system`` (the topology at its m) for m
+    frames spread over the motion (:func:`spread_frames`), each lifted to every frame
+    (:func:`lift`), its joint values fitted with the structure held, then everything
+    fitted with every line kept a line (:func:`constrained_polish`); each a
+    :class:`~.solutions.Solution` (approximate) not already among ``known`` (canonical
+    keys).  A consistent dense task's mechanism is found so wherever its subset's exact
+    synthesis finds it, as random starts in the full least squares did not
+    (benchmarks/results/approximate.json)."""
+    from .. import interrupt
+    from .identity import canonical, same_mechanism
+    from .lm import MAX_ITER
+    from .multistart import solve
+    from .problem import Problem, prepare
+    from .solutions import Solution
+    from .verify import verified
+    from ..task import task_scale
+    frames = spread_frames(system.m, sub_system.m)
+    sub_poses = {ee: [ps[f] for f in frames] for ee, ps in poses.items()}
+    roots = solve(sub_system, sub_poses, starts=starts, jobs=jobs, seed=seed, combine=True)
+    full, graph = prepare(system)
+    problem = Problem(full, full.task_vector(poses), graph)
+    free = np.array([p > 0 for p in full.layout.x_position], dtype=float)
+    scale = task_scale(poses)
+    keys = [canonical(full, s.x) for s in known]
+    out = []
+    for n, root in enumerate(roots.solutions):
+        interrupt.check()
+        x = lift(roots.system, root.x, full, frames)
+        if problem.clm is not None:
+            _, x, _ = problem.clm(problem.task, x, MAX_ITER, 1e-12, hard_weights(problem),
+                                  0.0, free)
+        got = verified(problem, x, problem.r(x))
+        if got is None:
+            continue
+        y, res, _ = got
+        key = canonical(full, y)
+        if any(same_mechanism(key, k, scale) for k in keys):
+            continue
+        keys.append(key)
+        out.append(Solution(y, res, None, hits=0, first_start=n, approximate=True))
+    note = (f"{len(out)} design(s) from the {len(roots)} exact solution(s) of the frames "
+            f"{', '.join(str(f + 1) for f in frames)} (each lifted to every frame and fitted)")
+    return out, note
