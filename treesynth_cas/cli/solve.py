@@ -258,14 +258,11 @@ def _from_subsets(args, system, task, out) -> None:
     if getattr(m, "denominator", 1) != 1 or not 2 <= int(m) < task.m:
         return
     sub = _loaded(task.topology, int(m), plan)
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", TreesynthWarning)   # (said once, by the run)
-            designs, note = from_subsets(system, sub, task.poses,
-                                         starts=min(args.starts, SUBSET_STARTS),
-                                         jobs=args.jobs, seed=args.seed, known=out.solutions)
-    except KeyboardInterrupt:
-        raise
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TreesynthWarning)       # (said once, by the run)
+        designs, note = from_subsets(system, sub, task.poses,
+                                     starts=min(args.starts, SUBSET_STARTS),
+                                     jobs=args.jobs, seed=args.seed, known=out.solutions)
     out.solutions = sorted(out.solutions + designs, key=lambda s: (s.residual, s.first_start))
     out.notes.append(note)
     out.subset_note = note
