@@ -110,7 +110,8 @@ def test_exact_subsets_lifted_give_a_smooth_tasks_mechanism_back(topology, M, se
     from treesynth_cas.solver.approximate import from_subsets
     s, sub = compile(topology, M), compile(topology)
     x0, poses = feasible_task(s, seed=seed, smooth=True)
-    designs, note = from_subsets(s, sub, poses, starts=32, jobs=1, seed=1)
+    designs, note, signum = from_subsets(s, sub, poses, starts=32, jobs=1, seed=1)
+    assert signum is None
     key = canonical(s, x0)
     found = [d for d in designs if same_mechanism(key, canonical(s, d.x), 1e-8)]
     assert found and pose_errors(s, found[0].x, poses)["all"]["position_worst"] < 1e-9
@@ -129,3 +130,40 @@ def test_a_smooth_task_from_the_command_line(tmp_path, capsys):
     data = json.loads(out.read_text())
     assert data["solutions"][0]["errors"]["all"]["position_worst"] < 1e-9
     assert any("exact solution(s) of the frames" in n for n in data["search"]["notes"])
+
+
+def test_ctrl_c_in_the_subsets_keeps_what_was_found(tmp_path):
+    """A real process, interrupted while it lifts the subsets' roots (after its random
+    starts): exit 130, the file whole with the random starts' designs and those fitted."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    task = tmp_path / "t.json"
+    assert main(["task", "3R-(3R,3R,3R)", "-m", "14", "--smooth", "--seed", "1", "-o",
+                 str(task)]) == 0
+    out = tmp_path / "s.json"
+    proc = subprocess.Popen([sys.executable, "-m", "treesynth_cas.cli", "solve", str(task),
+                             "--starts", "4", "--jobs", "1", "-o", str(out)], cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    end = time.monotonic() + 200
+    while not _in_subsets(proc.pid):
+        assert proc.poll() is None and time.monotonic() < end, proc.communicate()
+        time.sleep(0.05)
+    time.sleep(0.5)
+    os.kill(proc.pid, signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr and "stopped by SIGINT" in stderr
+    data = json.loads(out.read_text())
+    assert data["search"]["stopped"] == "interrupted" and data["solutions"]
+
+
+def _in_subsets(pid) -> bool:
+    """Whether the process has loaded the m-frame system's library (its subsets)."""
+    from pathlib import Path
+    try:
+        return "_m9-" in Path(f"/proc/{pid}/maps").read_text()
+    except OSError:
+        return False

@@ -260,9 +260,11 @@ def _from_subsets(args, system, task, out) -> None:
     sub = _loaded(task.topology, int(m), plan)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TreesynthWarning)       # (said once, by the run)
-        designs, note = from_subsets(system, sub, task.poses,
-                                     starts=min(args.starts, SUBSET_STARTS),
-                                     jobs=args.jobs, seed=args.seed, known=out.solutions)
+        designs, note, signum = from_subsets(system, sub, task.poses,
+                                             starts=min(args.starts, SUBSET_STARTS),
+                                             jobs=args.jobs, seed=args.seed, known=out.solutions)
+    if signum:                  # stopped there: what the run and the fits found is kept
+        out.stopped, out.signal = "interrupted", signum
     out.solutions = sorted(out.solutions + designs, key=lambda s: (s.residual, s.first_start))
     out.notes.append(note)
     out.subset_note = note

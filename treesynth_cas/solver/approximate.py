@@ -173,22 +173,20 @@ def lift(sub_system, x_sub, system, frames: list) -> np.ndarray:
 
 def from_subsets(system, sub_system, poses: dict, starts: int = 64, jobs: int = 1,
                  seed: int = 0, known=()) -> tuple:
-    """(designs, note): the exact roots of ``sub_system`` (the topology at its m) for m
-    frames spread over the motion (:func:`spread_frames`), each lifted to every frame
+    """(designs, note, signal): the exact roots of ``sub_system`` (the topology at its m) for
+    m frames spread over the motion (:func:`spread_frames`), each lifted to every frame
     (:func:`lift`), its joint values fitted with the structure held, then everything
     fitted with every line kept a line (:func:`constrained_polish`); each a
     :class:`~.solutions.Solution` (approximate) not already among ``known`` (canonical
     keys).  A consistent dense task's mechanism is found so wherever its subset's exact
     synthesis finds it, as random starts in the full least squares did not
-    (benchmarks/results/approximate.json)."""
+    (benchmarks/results/approximate.json).  A signal stops it with what it has fitted
+    (``signal``: the signal's number, else None)."""
     from .. import interrupt
-    from .identity import canonical, same_mechanism
-    from .lm import MAX_ITER
+    from ..task import task_scale
+    from .identity import canonical
     from .multistart import solve
     from .problem import Problem, prepare
-    from .solutions import Solution
-    from .verify import verified
-    from ..task import task_scale
     frames = spread_frames(system.m, sub_system.m)
     sub_poses = {ee: [ps[f] for f in frames] for ee, ps in poses.items()}
     roots = solve(sub_system, sub_poses, starts=starts, jobs=jobs, seed=seed, combine=True)
@@ -197,22 +195,36 @@ def from_subsets(system, sub_system, poses: dict, starts: int = 64, jobs: int = 
     free = np.array([p > 0 for p in full.layout.x_position], dtype=float)
     scale = task_scale(poses)
     keys = [canonical(full, s.x) for s in known]
-    out = []
-    for n, root in enumerate(roots.solutions):
-        interrupt.check()
-        x = lift(roots.system, root.x, full, frames)
-        if problem.clm is not None:
-            _, x, _ = problem.clm(problem.task, x, MAX_ITER, 1e-12, hard_weights(problem),
-                                  0.0, free)
-        got = verified(problem, x, problem.r(x))
-        if got is None:
-            continue
-        y, res, _ = got
-        key = canonical(full, y)
-        if any(same_mechanism(key, k, scale) for k in keys):
-            continue
-        keys.append(key)
-        out.append(Solution(y, res, None, hits=0, first_start=n, approximate=True))
+    out, signum = [], roots.signal if roots.stopped == "interrupted" else None
+    with interrupt.watching():
+        try:
+            for n, root in enumerate([] if signum else roots.solutions):
+                interrupt.check()
+                _fit_root(roots, root, n, full, frames, problem, free, scale, keys, out)
+        except KeyboardInterrupt as err:        # what was fitted is kept
+            signum = getattr(err, "signum", None) or 2
     note = (f"{len(out)} design(s) from the {len(roots)} exact solution(s) of the frames "
-            f"{', '.join(str(f + 1) for f in frames)} (each lifted to every frame and fitted)")
-    return out, note
+            f"{', '.join(str(f + 1) for f in frames)} (each lifted to every frame and fitted)"
+            + ("; interrupted" if signum else ""))
+    return out, note, signum
+
+
+def _fit_root(roots, root, n, full, frames, problem, free, scale, keys, out) -> None:
+    """Root ``n`` of the subset lifted and fitted; appended to ``out`` where it is a design
+    not yet among ``keys``."""
+    from .identity import canonical, same_mechanism
+    from .lm import MAX_ITER
+    from .solutions import Solution
+    from .verify import verified
+    x = lift(roots.system, root.x, full, frames)
+    if problem.clm is not None:
+        _, x, _ = problem.clm(problem.task, x, MAX_ITER, 1e-12, hard_weights(problem), 0.0, free)
+    got = verified(problem, x, problem.r(x))
+    if got is None:
+        return
+    y, res, _ = got
+    key = canonical(full, y)
+    if any(same_mechanism(key, k, scale) for k in keys):
+        return
+    keys.append(key)
+    out.append(Solution(y, res, None, hits=0, first_start=n, approximate=True))
