@@ -155,3 +155,26 @@ def test_what_combinations_name_holds_after_the_conditions_reorder(tmp_path, cap
     meets = [s["meets"] for s in sols]
     assert meets == sorted(meets, reverse=True)
     assert tc._assert_references_hold(sols, "combined") or tc._assert_references_hold(sols, "partner")
+
+
+def test_a_tolerance_keeps_the_designs_that_reach_every_pose_within_it(tmp_path, capsys):
+    """More positions than m: --tolerance D lists first the designs whose worst position
+    error is at most D (a smooth task's own mechanism, at rounding), each other one with by
+    how much it misses and at which end-effector; at m, a design reaches every pose."""
+    task = tmp_path / "dense.json"
+    assert main(["task", "RR-(RR,R,R)", "-m", "9", "--smooth", "--seed", "2", "-o", str(task)]) == 0
+    out = tmp_path / "s.json"
+    assert main(["solve", str(task), "--starts", "16", "--jobs", "1", "--tolerance", "1e-6",
+                 "-o", str(out)]) == 0
+    text = capsys.readouterr().out
+    data = json.loads(out.read_text())
+    sols = data["solutions"]
+    assert sols[0]["meets"] and sols[0]["errors"]["all"]["position_worst"] < 1e-9
+    for s in sols:
+        worst = max(e["position_worst"] for ee, e in s["errors"].items() if ee != "all")
+        assert s["margins"]["tolerance"]["margin"] == pytest.approx(1e-6 - worst)
+        assert s["meets"] == (worst <= 1e-6)
+    assert data["conditions"]["tolerance"] == 1e-6
+    assert "every pose within 1e-06" in text and "  FAILS tolerance by " in text
+    m = margins(make(tolerance=0.1), [], {}, 1.0)
+    assert m == {"tolerance": {"margin": 0.1}}

@@ -20,6 +20,9 @@ link length         every link (common normal) is within         length
 link radius         links as capsules of this radius do not      length
                     cross along the motion: the clearance of
                     their segments is at least twice it
+tolerance           every pose reached within this distance      length
+                    (more positions than m: the designs'
+                    worst position error)
 =================== ============================================ =========================
 
 At the topology's m the designs are a finite set: the conditions filter them, and each
@@ -47,16 +50,17 @@ class Conditions:
     min_sigma: float = None
     link_length: tuple = None                           # (min, max)
     link_radius: float = None
+    tolerance: float = None
 
     def __bool__(self) -> bool:
         return bool(self.joint_ranges) or any(v is not None for v in (
-            self.max_step, self.min_sigma, self.link_length, self.link_radius))
+            self.max_step, self.min_sigma, self.link_length, self.link_radius, self.tolerance))
 
     def to_dict(self) -> dict:
         out = {}
         if self.joint_ranges:
             out["joint_ranges"] = [[j, lo, hi] for j, lo, hi in self.joint_ranges]
-        for key in ("max_step", "min_sigma", "link_radius"):
+        for key in ("max_step", "min_sigma", "link_radius", "tolerance"):
             if getattr(self, key) is not None:
                 out[key] = getattr(self, key)
         if self.link_length is not None:
@@ -73,6 +77,8 @@ class Conditions:
             parts.append(f"links in [{self.link_length[0]:g}, {self.link_length[1]:g}]")
         if self.link_radius is not None:
             parts.append(f"capsules of radius {self.link_radius:g} apart")
+        if self.tolerance is not None:
+            parts.append(f"every pose within {self.tolerance:g}")
         return ", ".join(parts)
 
 
@@ -85,7 +91,7 @@ def _finite(v, what: str, where: str, low=None) -> float:
 
 
 def make(joint_ranges=(), max_step=None, min_sigma=None, link_length=None, link_radius=None,
-         joints=None, where: str = "") -> Conditions:
+         joints=None, where: str = "", tolerance=None) -> Conditions:
     """Conditions checked: numbers finite, ranges ordered, joints those of the topology
     (``joints``: their names) or ``all``."""
     ranges = []
@@ -117,6 +123,8 @@ def make(joint_ranges=(), max_step=None, min_sigma=None, link_length=None, link_
         out.link_length = (lo, hi)
     if link_radius is not None:
         out.link_radius = _finite(link_radius, "the radius", f"{where}link radius", 0.0)
+    if tolerance is not None:
+        out.tolerance = _finite(tolerance, "the distance", f"{where}tolerance", 0.0)
     return out
 
 
@@ -124,7 +132,7 @@ def from_dict(data, joints=None, where: str = "") -> Conditions:
     """A task file's ``"conditions"`` object (the keys of :meth:`Conditions.to_dict`)."""
     if not isinstance(data, dict):
         raise ConditionError(f"{where}'conditions' must be an object")
-    known = {"joint_ranges", "max_step", "min_sigma", "link_length", "link_radius"}
+    known = {"joint_ranges", "max_step", "min_sigma", "link_length", "link_radius", "tolerance"}
     extra = sorted(set(data) - known)
     if extra:
         raise ConditionError(f"{where}conditions: no key {extra[0]!r} (the keys: "
@@ -133,14 +141,24 @@ def from_dict(data, joints=None, where: str = "") -> Conditions:
     if not isinstance(ranges, list):
         raise ConditionError(f"{where}conditions: 'joint_ranges' must be a list")
     return make(ranges, data.get("max_step"), data.get("min_sigma"), data.get("link_length"),
-                data.get("link_radius"), joints, f"{where}conditions: ")
+                data.get("link_radius"), joints, f"{where}conditions: ", data.get("tolerance"))
 
 
-def margins(conditions: Conditions, joints: list, crit: dict, size: float) -> dict:
+def margins(conditions: Conditions, joints: list, crit: dict, size: float,
+            errors: dict = None) -> dict:
     """Each condition's margin for a design (its ``joints`` and its criteria ``crit``):
     positive where it is met, by how much; negative where it fails, by how much.
-    ``size``: the task's size, by which slides' steps are divided (as the criteria's)."""
+    ``size``: the task's size, by which slides' steps are divided (as the criteria's);
+    ``errors``: an approximate design's pose errors
+    (:func:`~treesynth_cas.solver.approximate.pose_errors`; None: it reaches every pose)."""
     out = {}
+    if conditions.tolerance is not None:
+        worst, at = 0.0, None
+        for ee, e in (errors or {}).items():
+            if ee != "all" and e["position_worst"] > worst:
+                worst, at = e["position_worst"], ee
+        out["tolerance"] = {"margin": conditions.tolerance - worst,
+                            **({"end_effector": at} if at else {})}
     for name, lo, hi in conditions.joint_ranges:
         worst, at, unit = math.inf, None, ""
         for j in joints:
@@ -195,7 +213,7 @@ def judge(conditions: Conditions, entries: list, size: float) -> tuple:
     first, each group in its given order; nothing is dropped, so what the entries name
     (combinations, partners) stays in the file.  ``margins``: per entry, as
     :func:`margins` gives them."""
-    ms = [margins(conditions, e["joints"], e["criteria"], size) for e in entries]
+    ms = [margins(conditions, e["joints"], e["criteria"], size, e.get("errors")) for e in entries]
     short = [sum(failed(m).values()) for m in ms]
     order = sorted(range(len(entries)), key=lambda i: (short[i] > 0, short[i] if short[i] > 0
                                                        else 0.0, i))

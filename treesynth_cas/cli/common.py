@@ -169,7 +169,7 @@ def _conditions(args, task):
     from .. import topology as topo_
     given = task.conditions
     if given is None and not (args.joint_range or args.max_step or args.min_sigma
-                              or args.link_length or args.link_radius):
+                              or args.link_length or args.link_radius or args.tolerance):
         return None
     base = given.to_dict() if given is not None else {}
     ranges = [list(r) for r in base.get("joint_ranges", [])]
@@ -183,7 +183,9 @@ def _conditions(args, task):
         out = cond.make(ranges, args.max_step if args.max_step is not None else base.get("max_step"),
                         args.min_sigma if args.min_sigma is not None else base.get("min_sigma"),
                         length, args.link_radius if args.link_radius is not None
-                        else base.get("link_radius"), joints)
+                        else base.get("link_radius"), joints,
+                        tolerance=args.tolerance if args.tolerance is not None
+                        else base.get("tolerance"))
     except cond.ConditionError as err:
         raise UsageError(str(err)) from None
     return out or None

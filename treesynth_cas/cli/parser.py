@@ -182,6 +182,9 @@ def _solve(sub) -> None:
                       help="every link (common normal between neighbouring axes) is MIN to MAX long")
     cond.add_argument("--link-radius", type=_positive(1e6, "a radius"), metavar="R",
                       help="links as capsules of radius R do not cross along the motion")
+    cond.add_argument("--tolerance", type=_positive(1e6, "a distance"), metavar="D",
+                      help="more positions than m: every pose reached within D (a design's "
+                           "worst position error, task units)")
     so.add_argument("--criteria", action="store_true",
                     help="write every solution's criteria (link lengths, joint travel, smallest "
                          "singular value and clearance along the motion) into the file")
