@@ -111,7 +111,10 @@ def test_clearance_is_that_of_every_pair_at_every_sample(topology, m):
     got = criteria(s.topology, joints, poses)["clearance"]
     assert (got is None) == (want is None)
     if want is not None:
-        assert got == pytest.approx(want, abs=1e-12)
+        # the smallest sample's neighbourhood is sampled again (criteria._refined): at most
+        # the 16-sample value, and at most what 64 samples a step find
+        fine = _clearance_one_sample_at_a_time(s.topology, joints, poses, samples=64)
+        assert got <= want + 1e-12 and got <= fine + 1e-9, (got, want, fine)
 
 
 def test_table_5_solutions_have_criteria():
@@ -302,3 +305,24 @@ def test_rank_by_size_and_step(by, tmp_path, capsys):
     assert values == sorted(values) and len(values) > 1
     assert main(["rank", str(out), "--by", by]) == 0
     assert "max step" in capsys.readouterr().out
+
+
+def test_a_singularity_between_two_samples_is_met():
+    """The planar 3R of the test above driven through its stretched configuration at 47 %
+    of the step (between samples 7 and 8 of 16): the sample's neighbourhood is sampled
+    again, and the smallest singular value found is the singularity's (< 1e-4; the
+    samples alone give 0.03)."""
+    p3 = np.array([1 + math.cos(0.5), math.sin(0.5), 0.0])
+    joints = [_r("R1", np.zeros(3), [0.0]), _r("R2", np.array([1.0, 0, 0]), [-1.06]),
+              _r("R3", p3, [0.0])]
+    c = criteria(parse("3R"), joints, _tip_poses(p3 + [0.5, 0, 0], 2))
+    assert c["smallest_singular_value"] < 1e-4
+    assert c["smallest_singular_value_at"]["position"] == pytest.approx(1 + 0.5 / 1.06, abs=1e-3)
+    import treesynth_cas.criteria as cr
+    rounds = cr.REFINE_ROUNDS
+    try:
+        cr.REFINE_ROUNDS = 0
+        coarse = criteria(parse("3R"), joints, _tip_poses(p3 + [0.5, 0, 0], 2))
+    finally:
+        cr.REFINE_ROUNDS = rounds
+    assert coarse["smallest_singular_value"] > 10 * c["smallest_singular_value"]

@@ -116,6 +116,33 @@ def jacobian_singular_values(table: dict, transforms: np.ndarray, length: float)
     return out
 
 
+REFINE_ROUNDS, REFINE_SAMPLES = 3, 16
+
+
+def _refined(f, ks: list, values: np.ndarray, i: int) -> tuple:
+    """(value, k): the minimum of ``f`` (an array of fractional positions -> values) near
+    sample ``i`` of the grid ``ks`` (``values`` at them): the motion between the smallest
+    sample's neighbours sampled again REFINE_SAMPLES times, around the smallest of those,
+    REFINE_ROUNDS times (each interval 2/16 of the last: down to 1/2048 of a step at 16
+    samples a step), so that a singularity or a crossing between two samples is met
+    where the samples fall towards it.  A dip that no sample of the first grid falls
+    towards (narrower than a sixteenth of a step, away from the smallest sample) is not
+    seen."""
+    best_v, best_k = float(values[i]), ks[i]
+    lo, hi = ks[max(i - 1, 0)], ks[min(i + 1, len(ks) - 1)]
+    for _ in range(REFINE_ROUNDS):
+        if not hi > lo:
+            break
+        grid = np.linspace(lo, hi, REFINE_SAMPLES + 1)
+        vals = np.asarray(f(grid), dtype=float)
+        j = int(np.argmin(vals))
+        if vals[j] < best_v - 1e-12 * max(1.0, abs(best_v)):
+            best_v, best_k = float(vals[j]), float(grid[j])
+        width = (hi - lo) / REFINE_SAMPLES
+        lo, hi = max(ks[0], grid[j] - width), min(ks[-1], grid[j] + width)
+    return best_v, best_k
+
+
 def _first_smallest(v: np.ndarray) -> int:
     """The first index where ``v`` reaches its minimum to rounding (a distance or a
     singular value that stays the same along a stretch of the motion is reported where
@@ -167,25 +194,36 @@ def criteria(topology, joints: list, poses: dict, samples: int = 16) -> dict:
     Ts = np.array([posed.transforms(values_at(joints, k)) for k in ks])
     # the first smallest in the order (sample, end-effector) and (sample, pair)
     smallest = {ee: sv[:, -1] for ee, sv in jacobian_singular_values(table, Ts, L).items()}
+
+    def transforms(grid):
+        return np.array([posed.transforms(values_at(joints, k)) for k in grid])
+
     per_ee = {}
     for ee, sv in smallest.items():
-        i = _first_smallest(sv)
-        per_ee[ee] = {"smallest_singular_value": float(sv[i]), "at": round(ks[i], 6)}
-    names = list(smallest)
-    by_sample = np.array([smallest[ee] for ee in names]).T
-    where = np.unravel_index(_first_smallest(by_sample.ravel()), by_sample.shape)
-    sigma, where_sigma = float(by_sample[where]), (names[where[1]], ks[where[0]])
+        v, k = _refined(lambda g, ee=ee: jacobian_singular_values(
+            {ee: table[ee]}, transforms(g), L)[ee][:, -1], ks, sv, _first_smallest(sv))
+        per_ee[ee] = {"smallest_singular_value": v, "at": round(k, 6)}
+    # the first smallest in the order of the end-effectors
+    where_ee = min(per_ee, key=lambda ee: (per_ee[ee]["smallest_singular_value"],
+                                           list(per_ee).index(ee)))
+    sigma = per_ee[where_ee]["smallest_singular_value"]
+    where_sigma = (where_ee, per_ee[where_ee]["at"])
     clear, where_clear = math.inf, None
     if len(pairs):
-        moved = np.array([posed.points(None, T) for T in Ts])
-        ends = [moved[:, pairs[:, c]] for c in range(4)]         # (samples, pairs, 3) each
-        # a link of no length at a sample is no link there (a slide not yet extended)
-        real = ((np.linalg.norm(ends[1] - ends[0], axis=-1) > 1e-9)
-                & (np.linalg.norm(ends[3] - ends[2], axis=-1) > 1e-9)).ravel()
-        d = np.where(real, segment_distances(*(e.reshape(-1, 3) for e in ends)), np.inf)
+        def distances(T):
+            moved = np.array([posed.points(None, t) for t in T])
+            ends = [moved[:, pairs[:, c]] for c in range(4)]     # (samples, pairs, 3) each
+            # a link of no length at a sample is no link there (a slide not yet extended)
+            real = ((np.linalg.norm(ends[1] - ends[0], axis=-1) > 1e-9)
+                    & (np.linalg.norm(ends[3] - ends[2], axis=-1) > 1e-9)).ravel()
+            d = np.where(real, segment_distances(*(e.reshape(-1, 3) for e in ends)), np.inf)
+            return d.reshape(len(T), len(pairs))
+        d = distances(Ts).ravel()
         n = _first_smallest(d)
         if np.isfinite(d[n]):
-            clear, where_clear = float(d[n]), ks[n // len(pairs)]
+            per_sample = d.reshape(len(ks), len(pairs)).min(axis=1)
+            clear, where_clear = _refined(lambda g: distances(transforms(g)).min(axis=1), ks,
+                                          per_sample, n // len(pairs))
     offsets = [float(np.linalg.norm(sc["s0"])) for j in joints for sc in j["screws"]
                if sc["kind"] != "P"]
     return {"largest_offset": max(offsets, default=0.0),
