@@ -59,14 +59,21 @@ def _criteria_of(path: Path) -> list:
     return [s["criteria"] for s in json.loads(path.read_text())["solutions"]]
 
 
+# what issue 30 changed by design (twists at the end-effector, the task's own size, the
+# shortest turn, the motion sampled again between samples): not compared with the baseline
+CHANGED = {"joint_travel", "smallest_singular_value", "smallest_singular_value_at",
+           "clearance", "clearance_at"}
+
+
 def _same(a: list, b: list) -> bool:
+    """The criteria both versions define alike agree (to 1e-9 relative)."""
     def close(x, y):
         if isinstance(x, dict):
-            return all(close(x[k], y[k]) for k in x)
+            return all(close(x[k], y[k]) for k in x if k in y and k not in CHANGED)
         if isinstance(x, float) and isinstance(y, float):
             return abs(x - y) <= 1e-9 * max(1.0, abs(x))
         return x == y
-    key = lambda c: (c["largest_offset"], c["joint_travel"])  # noqa: E731
+    key = lambda c: (c["largest_offset"], c["largest_link"])  # noqa: E731
     return len(a) == len(b) and all(close(x, y) for x, y in zip(sorted(a, key=key),
                                                                  sorted(b, key=key)))
 
