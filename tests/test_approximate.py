@@ -151,7 +151,7 @@ def test_ctrl_c_in_the_subsets_keeps_what_was_found(tmp_path):
     while not _in_subsets(proc.pid):
         assert proc.poll() is None and time.monotonic() < end, proc.communicate()
         time.sleep(0.05)
-    time.sleep(0.5)
+    # at once: the subsets' phase (its exact solve, then the fits) may take under a second
     os.kill(proc.pid, signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 130, stderr

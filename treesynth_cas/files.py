@@ -41,6 +41,13 @@ class TreesynthWarning(UserWarning):
     slower path, a worker process that died.  The CLI prints each as one line."""
 
 
+def warn(text: str, stacklevel: int = 3) -> None:
+    """Say ``text`` as a :class:`TreesynthWarning` (the CLI: ``treesynth CMD: warning: ...``),
+    pointing ``stacklevel`` frames up (default: the caller of the function that warns)."""
+    import warnings
+    warnings.warn(TreesynthWarning(text), stacklevel=stacklevel)
+
+
 def _kind(mode: int) -> str:
     for test, name in ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO"),
                        (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),

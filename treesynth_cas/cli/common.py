@@ -7,7 +7,7 @@ import math
 import sys
 
 from .. import topology as topo
-from ..files import FileError, check_writable
+from ..files import FileError, check_writable, warn
 
 
 EXAMPLE_TOPOLOGY = "3R-(4R,4R,5R,5R,5R)"
@@ -82,30 +82,35 @@ def _system_for(task, topology_text, method="auto", plan=None, system=None):
     except ValueError as err:
         raise UsageError(f"{task.file or 'the task'}: {err}") from None
     if not system.square:
-        from ..counts import fmt, tree_counts
-        m = tree_counts(topo.parse(topology_text), plan).m
+        from ..counts import fmt
+        m = topology_m(topology_text, plan)
         if m == task.m:
             free = system.layout.undetermined
             what = ("; moving nothing: " + ", ".join(f"{name} ({d})" for name, d in free)
                     + (" -- fix structural ones with constraints (direction, through, line)"
                        if any(not name.endswith(".q") for name, _ in free) else "")) if free else ""
-            _warn(f"{system.topology} keeps a gauge at m = {task.m} that no normalization "
+            warn(f"{system.topology} keeps a gauge at m = {task.m} that no normalization "
                   f"removed ({system.shape[0]} rows, {system.shape[1]} unknowns{what}): "
                   "solutions reach the task exactly but are not isolated, and one mechanism "
                   "may be listed more than once")
         else:
-            _warn(f"the task has {task.m} positions and the topology takes m = {fmt(m)} "
+            warn(f"the task has {task.m} positions and the topology takes m = {fmt(m)} "
                   "positions (Eq. 42): solving in the least-squares sense; the results are "
                   "approximate")
     return system
 
 
-def _warn(text: str) -> None:
-    """One warning line, as every command prints them (``treesynth CMD: warning: ...``)."""
-    import warnings
+_TOPOLOGY_M = {}
 
-    from ..files import TreesynthWarning
-    warnings.warn(TreesynthWarning(text), stacklevel=2)
+
+def topology_m(topology_text: str, plan=None):
+    """The topology's m with its design constraints (Eq. 42, an exact fraction), derived
+    once a process: the least-squares warning and the subsets of frames both ask."""
+    key = (topology_text, plan.key if plan else "")
+    if key not in _TOPOLOGY_M:
+        from ..counts import tree_counts
+        _TOPOLOGY_M[key] = tree_counts(topo.parse(topology_text), plan).m
+    return _TOPOLOGY_M[key]
 
 
 def _fmt_vec(v, width=7, prec=3):
@@ -167,28 +172,21 @@ def _conditions(args, task):
     replace the file's of the same kind; joint ranges add to them); None without any."""
     from .. import conditions as cond
     from .. import topology as topo_
-    given = task.conditions
-    if given is None and not (args.joint_range or args.max_step or args.min_sigma
-                              or args.link_length or args.link_radius or args.tolerance):
-        return None
-    base = given.to_dict() if given is not None else {}
-    ranges = [list(r) for r in base.get("joint_ranges", [])]
+    given = task.conditions.to_dict() if task.conditions is not None else {}
     try:
         for j, lo, hi in args.joint_range or []:
-            ranges.append([j, _number(lo, f"--joint-range {j}"), _number(hi, f"--joint-range {j}")])
-        length = base.get("link_length")
+            given.setdefault("joint_ranges", []).append(
+                [j, _number(lo, f"--joint-range {j}"), _number(hi, f"--joint-range {j}")])
         if args.link_length:
-            length = [_number(v, "--link-length") for v in args.link_length]
-        joints = [j.name for j in topo_.parse(task.topology).joints]
-        out = cond.make(ranges, args.max_step if args.max_step is not None else base.get("max_step"),
-                        args.min_sigma if args.min_sigma is not None else base.get("min_sigma"),
-                        length, args.link_radius if args.link_radius is not None
-                        else base.get("link_radius"), joints,
-                        tolerance=args.tolerance if args.tolerance is not None
-                        else base.get("tolerance"))
+            given["link_length"] = [_number(v, "--link-length") for v in args.link_length]
+        for key in ("max_step", "min_sigma", "link_radius", "tolerance"):
+            if getattr(args, key) is not None:
+                given[key] = getattr(args, key)
+        if not given:
+            return None
+        return cond.from_dict(given, [j.name for j in topo_.parse(task.topology).joints])
     except cond.ConditionError as err:
         raise UsageError(str(err)) from None
-    return out or None
 
 
 def _number(text: str, where: str) -> float:

@@ -66,11 +66,9 @@ def _warn_unreached(data, system, task, xs, which=None) -> None:
     """One warning line when solutions (all, or number ``which``) do not reach the task
     they are used with -- another task given with --task, or a file edited by hand --
     with the worst residual and where; approximate (least-squares) ones excepted."""
-    import warnings
-
     import numpy as np
 
-    from ..files import TreesynthWarning
+    from ..files import warn
     t = system.task_vector(task.poses)
     worst, bad = None, []
     for n, x in enumerate(xs, start=1):
@@ -88,10 +86,9 @@ def _warn_unreached(data, system, task, xs, which=None) -> None:
         what = (f"solution {n} does not" if which is not None else
                 f"{len(bad)} of {len(xs)} solution(s) ({', '.join(map(str, bad[:8]))}"
                 + (", ..." if len(bad) > 8 else "") + ") do not")
-        warnings.warn(TreesynthWarning(
-            f"{what} reach the task of {task.file or 'the solutions file'} (largest residual "
-            f"{e:.2e}, solution {n}'s row {row}; verified solutions are at 1e-10): the joints "
-            "are used as they are"))
+        warn(f"{what} reach the task of {task.file or 'the solutions file'} (largest residual "
+             f"{e:.2e}, solution {n}'s row {row}; verified solutions are at 1e-10): the joints "
+             "are used as they are")
 
 
 def _one_solution(args):

@@ -170,7 +170,7 @@ def cmd_solve(args) -> int:
         # from here on a signal stops the run, and the results are written and shown
         # whatever arrives meanwhile: the run takes its signals itself, a later one is noted
         with interrupt.deferred(swallow=True) as late:
-            status, out, wrote = _solve_and_write(args, system, task, client, carried)
+            status, out, wrote = _solve_and_write(args, system, task, client, carried, plan)
     finally:
         if client is not None:
             with interrupt.deferred(swallow=True):
@@ -247,14 +247,12 @@ def _carrier(task, plan, method):
 SUBSET_STARTS = 256     # at most, the exact synthesis of a subset of the frames
 
 
-def _from_subsets(args, system, task, out) -> None:
+def _from_subsets(args, system, task, out, plan) -> None:
     """More positions than the topology's m: the designs that the exact solutions of m of
     the frames give, lifted to every frame and fitted (:func:`~treesynth_cas.solver.
     approximate.from_subsets`), merged into ``out`` (the closest to the poses first)."""
-    from ..counts import tree_counts
     from ..solver.approximate import from_subsets
-    plan = _plan(task.topology, args.constraint, task)
-    m = tree_counts(topo.parse(task.topology), plan).m
+    m = common.topology_m(task.topology, plan)
     if getattr(m, "denominator", 1) != 1 or not 2 <= int(m) < task.m:
         return
     sub = _loaded(task.topology, int(m), plan)
@@ -290,7 +288,7 @@ def _judge(conditions, data, out, task) -> None:
                            f"{len(out.judged)} design(s) meet them, listed first")
 
 
-def _solve_and_write(args, system, task, client=None, carried=None):
+def _solve_and_write(args, system, task, client=None, carried=None, plan=None):
     from ..solver import solve
     progress = _Progress(args.starts, sys.stderr) if sys.stderr.isatty() else None
     options = dict(starts=args.starts, time_limit=args.time_limit,
@@ -312,7 +310,7 @@ def _solve_and_write(args, system, task, client=None, carried=None):
     if progress:
         progress.close()
     if out.approximate and failure is None and out.stopped in ("starts", "distinct"):
-        _from_subsets(args, system, task, out)
+        _from_subsets(args, system, task, out, plan)
     status, wrote = 0, None
     data = out.to_dict()
     if out.approximate:         # how far each design is from each pose

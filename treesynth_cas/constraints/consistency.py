@@ -30,7 +30,7 @@ import math
 import numpy as np
 
 from .. import dualquat as dq
-from .rows import reciprocal
+from .rows import distance_row, reciprocal
 from .spec import Constraint
 
 FEASIBLE = 1e-9        # a solution: every row at most this (lengths in units of the largest)
@@ -107,13 +107,8 @@ def constraint_rows(c: Constraint, line, aux, parallel: set, length: float) -> l
         d = dq.dot(line(J[0])[0], line(J[1])[0])
         return [d * d - cos * cos]
     if c.kind == "distance":
-        d = c.value / length
-        (sa, s0a), (sb, s0b) = line(J[0]), line(J[1])
-        if frozenset(J) in parallel:
-            w = dq.sub(s0b, dq.scale(dq.dot(sa, sb), s0a))
-            return [dq.dot(w, w) - d * d]
-        rec, n = reciprocal((sa, s0a), (sb, s0b)), dq.cross(sa, sb)
-        return [rec * rec - d * d * dq.dot(n, n)]
+        return [distance_row(line(J[0]), line(J[1]), c.value / length,
+                             frozenset(J) in parallel)]
     out = []
     s, s0 = line(J[0])
     if c.kind in ("direction", "line"):

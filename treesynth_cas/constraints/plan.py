@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 from .. import dualquat as dq
+from ..files import warn
 from ..joints import JOINTS
 from ..records import field, record
 from .spec import KINDS, TOL, Constraint, ConstraintError, _at
@@ -116,11 +117,11 @@ def resolve(constraints, topology) -> Plan:
             break
         except Redundant as err:
             constraints = [c for c in constraints if c is not err.constraint]
-            _warn(str(err))
+            warn(str(err))
     from .consistency import check
     implied = check([_normalised(c) for c in constraints], axis, constraints)
     for i, err in implied:
-        _warn(str(err))
+        warn(str(err))
     dropped = {i for i, _ in implied}
     constraints = [c for i, c in enumerate(constraints) if i not in dropped]
     plan = _reduce(constraints, axis)
@@ -145,13 +146,6 @@ class Redundant(ConstraintError):
     def __init__(self, constraint: Constraint, why: str):
         super().__init__(str(constraint.error(why + "; it is dropped")))
         self.constraint = constraint
-
-
-def _warn(text: str) -> None:
-    import warnings
-
-    from ..files import TreesynthWarning
-    warnings.warn(TreesynthWarning(text), stacklevel=3)
 
 
 def _canonical(c: Constraint):

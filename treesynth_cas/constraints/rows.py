@@ -44,17 +44,22 @@ def rows(plan: Plan, axis_of, aux: dict) -> tuple:
         c = dq.dot(axis_of(a)[0], axis_of(b)[0])
         out.append((f"angle.{a}.{b}", c * c - cos2))
     for a, b, d in plan.distance:
-        (sa, s0a), (sb, s0b) = axis_of(a), axis_of(b)
         g = plan.group_of(a)
-        if g is not None and b in g[0]:
-            # parallel lines: |s0_B - (s_A.s_B) s0_A| is their distance, whatever their signs
-            w = dq.sub(s0b, dq.scale(dq.dot(sa, sb), s0a))
-            out.append((f"distance.{a}.{b}", dq.dot(w, w) - d * d))
-        else:
-            rec = reciprocal((sa, s0a), (sb, s0b))
-            n = dq.cross(sa, sb)
-            out.append((f"distance.{a}.{b}", rec * rec - d * d * dq.dot(n, n)))
+        out.append((f"distance.{a}.{b}", distance_row(axis_of(a), axis_of(b), d,
+                                                       g is not None and b in g[0])))
     return out, drop
+
+
+def distance_row(A, B, d, parallel: bool):
+    """The row of lines A, B at distance d: for parallel lines |s0_B - (s_A.s_B) s0_A| is
+    their distance, whatever their signs; for others the reciprocal product is d times
+    |s_A x s_B| (and for parallel lines both are 0, whatever d)."""
+    (sa, s0a), (sb, s0b) = A, B
+    if parallel:
+        w = dq.sub(s0b, dq.scale(dq.dot(sa, sb), s0a))
+        return dq.dot(w, w) - d * d
+    rec, n = reciprocal(A, B), dq.cross(sa, sb)
+    return rec * rec - d * d * dq.dot(n, n)
 
 
 def reciprocal(A, B):

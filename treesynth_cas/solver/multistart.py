@@ -14,10 +14,9 @@ from __future__ import annotations
 
 import os
 import time
-import warnings
 
 from .. import interrupt
-from ..files import TreesynthWarning
+from ..files import warn
 from . import executors
 from .identity import Collector
 from .problem import DENSE_LIMIT, prepare
@@ -31,10 +30,6 @@ def default_method(system) -> str:
     Table 5 task (48 unknowns) ``oriented`` finds all 8 solutions about 240x faster; on
     the hand (832) it solves none of 5 tasks, ``staged`` 5 (benchmarks/results/hand.json)."""
     return "oriented" if system.layout.n_x <= DENSE_LIMIT else "staged"
-
-
-def _warn(text: str) -> None:
-    warnings.warn(TreesynthWarning(text), stacklevel=3)
 
 
 class _Enough(Exception):
@@ -148,7 +143,7 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
 
     def event(text):
         state["notes"].append(text)
-        _warn(text)
+        warn(text)
 
     def take(results):
         """A list of results, or of early roots (executors.Early); True once enough

@@ -10,11 +10,10 @@ gives a system something fast to evaluate (the generated library, from the cache
 
 from __future__ import annotations
 
-import warnings
 
 import numpy as np
 
-from ..files import TreesynthWarning
+from ..files import warn
 from .native import CompiledLM, NativeSystem
 
 DENSE_LIMIT = 400       # unknowns: above, LM solves sparse systems instead of dense normal equations
@@ -95,10 +94,6 @@ class Problem:
                          lambda: square_solver(self.system.jacobian.sparsity_out(1), "qr"))
 
 
-def _warn(text: str) -> None:
-    warnings.warn(TreesynthWarning(text), stacklevel=3)
-
-
 def _clear_odd(entry) -> None:
     """Remove from a cache entry what is not a regular file where a file belongs (a FIFO
     or a folder named manifest.json): the cache is ours to rebuild, and writing refuses
@@ -141,7 +136,7 @@ def prepare(system, method: str = "oriented"):
         except (BuildError, OSError, ValueError) as err:
             why = str(err).strip().splitlines()[0][:300]
             _clear_odd(where)
-    _warn(f"cannot use compiled C in {where} ({why}); solving on CasADi's SX virtual machine "
+    warn(f"cannot use compiled C in {where} ({why}); solving on CasADi's SX virtual machine "
           "instead, which evaluates residual and Jacobian about 19x slower on the Table 5 "
           "system (benchmarks/results/equations.json)")
     return system.expand(), graph
