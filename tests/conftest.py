@@ -7,6 +7,12 @@ from pathlib import Path
 
 import pytest
 
+# one BLAS thread, as the package sets it when it is imported first (a test module that
+# imports numpy before it would otherwise get OpenBLAS's threads, spinning against the
+# other xdist worker: 10x slower least squares measured on tests/test_fit.py)
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
 # compiled systems go to a cache private to this test session
 os.environ["TREESYNTH_CACHE"] = tempfile.mkdtemp(prefix="treesynth-test-cache-")
 atexit.register(shutil.rmtree, os.environ["TREESYNTH_CACHE"], True)

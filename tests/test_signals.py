@@ -99,7 +99,9 @@ def _finish(proc, timeout=60):
 
 # every method in this process and on 2 processes; staged (seconds a start) on 1 only: its
 # 2-process case is the hand's, which test_the_time_limit_holds_on_the_hand runs
-_RUNS = [(m, j) for m in METHODS for j in (1, 2) if (m, j) != ("staged", 2)]
+# (the fit's methods are least squares, above m: on a task of their own below)
+_FITS = ("fit", "fit-continued")
+_RUNS = [(m, j) for m in METHODS for j in (1, 2) if (m, j) != ("staged", 2) and m not in _FITS]
 
 
 @pytest.mark.parametrize("method,jobs", _RUNS)
@@ -115,6 +117,27 @@ def test_ctrl_c_keeps_what_was_found(method, jobs, tmp_path):
     assert after["search"]["stopped"] == "interrupted" and _kept(before, after)
     assert "Traceback" not in stderr and "stopped by SIGINT" in stderr
     assert f"{len(after['solutions'])} distinct solution(s)" in stdout
+
+
+@pytest.mark.parametrize("method,jobs", [(m, j) for m in _FITS for j in (1, 2)])
+def test_ctrl_c_stops_the_fit_inside_ipopt(method, jobs, tmp_path):
+    """A start of the fit is seconds of Ipopt: Ctrl-C stops it from Ipopt's iteration
+    callback, and what was found is kept."""
+    from treesynth_cas import grasp
+    from treesynth_cas.task import task_dict
+    task = tmp_path / "grasp.json"
+    task.write_text(json.dumps(task_dict("RR-(RR,R,R)", grasp.grasp_task("RR-(RR,R,R)", 12,
+                                                                         seed=2)[0])))
+    proc, out = _start(tmp_path, str(task), "--method", method, "--jobs", str(jobs),
+                       "--starts", "100000")
+    before = json.loads(out.read_text())
+    os.killpg(proc.pid, signal.SIGINT)
+    stdout, stderr, took = _finish(proc)
+    assert proc.returncode == 130, stderr
+    assert took < 3, f"{method}, jobs {jobs}: {took:.1f} s to stop"
+    after = json.loads(out.read_text())
+    assert after["search"]["stopped"] == "interrupted" and _kept(before, after)
+    assert "Traceback" not in stderr and "stopped by SIGINT" in stderr
 
 
 @pytest.mark.parametrize("method,jobs", _RUNS)

@@ -77,6 +77,11 @@ def _system_for(task, topology_text, method="auto", plan=None, system=None):
     if system is None:
         system = _loaded(topology_text, task.m, plan) if method != "ipopt" else \
             _compile(topology_text, task.m, plan)
+        # the fit above m builds its program on the graph (solver/fit.py), which a system
+        # loaded from the cache has not; a run at the topology's m derives nothing here
+        if method in ("auto", "fit", "fit-continued") and not system.square and \
+                not system.exact and getattr(system, "library", None) is not None:
+            system = _compile(topology_text, task.m, plan)
     try:
         system.check_task(task.poses)
     except ValueError as err:
@@ -143,6 +148,19 @@ def _positive(hi: float, what: str):
             raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
         if not (math.isfinite(v) and 0 < v <= hi):
             raise argparse.ArgumentTypeError(f"{what} above 0 and at most {hi:g}, not {text!r}")
+        return v
+    return parse
+
+
+def _nonnegative(hi: float, what: str):
+    """An argparse type: a finite number >= 0 and at most hi."""
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+        if not (math.isfinite(v) and 0 <= v <= hi):
+            raise argparse.ArgumentTypeError(f"{what} from 0 to {hi:g}, not {text!r}")
         return v
     return parse
 

@@ -8,7 +8,7 @@ from pathlib import Path
 from .. import topology as topo
 from ..files import write_json
 from ..parse import TopologyError
-from .common import UsageError, _compile, _loaded, _plan, _writable
+from .common import UsageError, _compile, _loaded, _plan, _writable, topology_m
 
 
 def _describe_topology(t: topo.Topology) -> str:
@@ -158,6 +158,10 @@ def cmd_task(args) -> int:
     out = Path(args.output)
     mech = out.with_name(out.stem + ".mechanism.json")
     _writable(args.output), _writable(mech)      # the text as given: "out/" names a folder
+    if args.grasp:
+        return _grasp_task(args, out, mech)
+    if args.noise is not None:
+        raise UsageError("--noise: only with --grasp (a random mechanism's task is exact)")
     plan = _plan(args.topology, args.constraint)
     system = _loaded(args.topology, args.m, plan)
     try:
@@ -180,6 +184,36 @@ def cmd_task(args) -> int:
         "joints": system.mechanism(x)}]))
     print(f"wrote {out} ({system.topology}, {system.m} positions, end-effectors "
           f"{', '.join(system.layout.end_effectors)}) and its mechanism {mech}")
+    return 0
+
+
+def _grasp_task(args, out, mech) -> int:
+    """``treesynth task --grasp``: a human hand's grasp as the task of the topology."""
+    from .. import grasp
+    from .. import task as tasks
+    from ..solutions_file import solutions_dict
+    if args.constraint or args.smooth or args.scale != 1.0:
+        raise UsageError("--grasp: the hand is a human one (cm, its own axes and motion); "
+                         "--constraint, --smooth and --scale do not apply")
+    t = topo.parse(args.topology)
+    m = args.m if args.m is not None else topology_m(args.topology)
+    try:
+        m = int(m)
+        poses, joints, info = grasp.grasp_task(t, m, seed=args.seed,
+                                               noise=grasp.NOISE if args.noise is None
+                                               else args.noise)
+    except (grasp.GraspError, TypeError) as err:
+        raise UsageError(f"--grasp: {err}") from None
+    source = (f"treesynth task --grasp --seed {args.seed} --noise {info['noise_cm']:g}: a human "
+              f"hand ({', '.join(info['fingers'])}; {info['hand_size_cm']:g} cm middle finger) "
+              f"closing a grasp, its generating hand written beside it as {mech.name}")
+    write_json(out, tasks.task_dict(str(t), poses, source=source))
+    hand = solutions_dict(info["hand_topology"], m, [{"joints": joints, "hand": info}])
+    write_json(mech, hand)
+    print(f"wrote {out} ({t}, {m} frames of a human grasp: {', '.join(info['fingers'])}, "
+          f"travel up to {info['largest_travel_rad']:.2f} rad, noise {info['noise_cm']:g} cm) "
+          f"and its hand {mech} ({info['hand_topology']}: four joints a finger, the DIP moving "
+          "with the PIP)")
     return 0
 
 

@@ -6,7 +6,7 @@ import argparse
 
 from . import design, results
 from . import solve as solve_command
-from .common import EXAMPLE_TOPOLOGY, _nonempty, _Parser, _positive, _whole
+from .common import EXAMPLE_TOPOLOGY, _nonempty, _nonnegative, _Parser, _positive, _whole
 
 
 # the orders of criteria.ORDERS (not imported: it brings numpy and the geometry to every
@@ -96,6 +96,14 @@ def _task(sub) -> None:
     st.add_argument("--smooth", action="store_true",
                     help="the joint values move smoothly through the positions (a ramp and a "
                          "half sine each), as a recorded motion does, instead of at random")
+    st.add_argument("--grasp", action="store_true",
+                    help="instead of a mechanism of the topology: a human hand (cm; wrist, then "
+                         "index, middle, ring, little and the thumb last, as many as the tree "
+                         "has branches) closing a grasp through the -m frames, its fingertip "
+                         "frames with --noise; the hand written beside the task")
+    st.add_argument("--noise", type=_nonnegative(10.0, "a noise"), metavar="CM",
+                    help="--grasp: each recorded position's noise, cm a coordinate (default "
+                         "0.02; orientations noise/5 rad)")
     st.add_argument("-o", "--output", type=output, required=True, help="task file to write")
     st.add_argument("--constraint", action="append", metavar="'KIND JOINT... [NUMBER...]'",
                     help=CON_HELP + "; written into the task file")
@@ -145,11 +153,15 @@ def _solve(sub) -> None:
                        help="the same, the scheduler named in the file `dask scheduler "
                             "--scheduler-file FILE` wrote")
     so.add_argument("--seed", type=seed, default=0)
-    so.add_argument("--method", choices=["auto", "oriented", "lm", "ipopt", "continuation", "staged"],
+    so.add_argument("--method", choices=["auto", "oriented", "lm", "ipopt", "continuation", "staged",
+                                         "fit", "fit-continued"],
                     default="auto",
                     help="local method (default auto: oriented -- LM on the rotations first, then "
                          "on everything -- up to 400 unknowns, staged -- position by position "
-                         "through underdetermined systems -- above; each measured best there)")
+                         "through underdetermined systems -- above; each measured best there; "
+                         "more positions than m: fit -- Ipopt's least squares with every line "
+                         "a line and the joint ranges and steps held; fit-continued: the same "
+                         "from fewer positions to all)")
     so.add_argument("--no-combine", dest="combine", action="store_false",
                     help="do not combine solutions that move a body alike (by default the "
                          "branches below such a body are exchanged between them, and each "

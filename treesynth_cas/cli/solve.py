@@ -202,8 +202,8 @@ def _cluster(args):
     None); the dashboard's address is said once."""
     if not (args.dask or args.scheduler or args.scheduler_file):
         return None, None
-    if args.method == "ipopt":
-        raise UsageError("--method ipopt runs only in this process or its process pool (it "
+    if args.method in ("ipopt", "fit", "fit-continued"):
+        raise UsageError(f"--method {args.method} runs only in this process or its process pool (it "
                          "needs the CasADi graph); not with a Dask cluster")
     if args.jobs is not None and not args.dask:
         raise UsageError("--jobs sets the workers of --dask's local cluster; a running "
@@ -294,7 +294,7 @@ def _solve_and_write(args, system, task, client=None, carried=None, plan=None):
     options = dict(starts=args.starts, time_limit=args.time_limit,
                    until_distinct=args.until_distinct, jobs=args.jobs, seed=args.seed,
                    method=args.method, progress=progress, combine=args.combine,
-                   partners=args.partners,
+                   partners=args.partners, conditions=getattr(args, "conditions", None),
                    checkpoint=_Checkpoint(args.output) if args.output else None, executor=client)
     failure = None
     try:

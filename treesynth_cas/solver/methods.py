@@ -20,6 +20,10 @@ REGISTRY = {
     "continuation": ("continuation", "continuation",
                      "parameter continuation from a random mechanism's own task"),
     "staged": ("staged", "staged", "position by position through underdetermined systems"),
+    "fit": ("fit", "fit", "more positions than m: Ipopt's constrained least squares, every "
+                          "line a line, the joint ranges and steps as bounds"),
+    "fit-continued": ("fit", "fit_continued", "the fit by continuation from fewer positions "
+                                              "to all"),
 }
 METHODS = tuple(REGISTRY)
 

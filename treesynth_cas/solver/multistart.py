@@ -25,10 +25,14 @@ from . import starts as _starts
 from .worker import init_forked, run_forked
 
 
-def default_method(system) -> str:
+def default_method(system, executor=None) -> str:
     """``oriented`` up to DENSE_LIMIT unknowns, ``staged`` above, by measurement: on the
     Table 5 task (48 unknowns) ``oriented`` finds all 8 solutions about 240x faster; on
-    the hand (832) it solves none of 5 tasks, ``staged`` 5 (benchmarks/results/hand.json)."""
+    the hand (832) it solves none of 5 tasks, ``staged`` 5 (benchmarks/results/hand.json).
+    More positions than m: ``fit`` (:mod:`.fit`), in this process or its pool; on another
+    executor (its workers have no CasADi graph) ``oriented``."""
+    if not system.square and not system.exact and executor is None:
+        return "fit"
     return "oriented" if system.layout.n_x <= DENSE_LIMIT else "staged"
 
 
@@ -37,22 +41,22 @@ class _Enough(Exception):
 
 
 def _runner(executor, system, graph, task, method, seed, scale, starts, jobs, deadline,
-            event, chunk, early=None, partners=True):
+            event, chunk, early=None, partners=True, conditions=None):
     """The executor of a run's starts (see :mod:`.executors`); its ``name`` is recorded."""
     indices = range(starts)
     if executor is None:
-        init = (system, task, method, seed, scale, graph, partners)
+        init = (system, task, method, seed, scale, graph, partners, conditions)
         if jobs == 1:
             return executors.Serial(run_forked, indices, init_forked, init, on_early=early)
         return executors.ProcessPool(run_forked, indices, jobs, deadline, init_forked, init,
                                      event, max_chunk=chunk)
     from ..codegen import portable
     from .worker import RunSpec
-    if method == "ipopt":
-        raise ValueError("method ipopt runs only in this process or its process pool: it "
+    if method in ("ipopt", "fit", "fit-continued"):
+        raise ValueError(f"method {method} runs only in this process or its process pool: it "
                          "needs the CasADi graph, which does not travel to other workers")
     payload = portable(system)
-    spec = RunSpec.make(payload["key"], task, method, seed, scale, partners)
+    spec = RunSpec.make(payload["key"], task, method, seed, scale, partners, conditions)
     if type(executor).__module__.startswith("distributed"):
         from .executors.cluster import DaskRunner
         return DaskRunner(executor, payload, spec, indices, deadline, event, max_chunk=chunk)
@@ -75,7 +79,7 @@ CHECKPOINT_SECONDS = 1.0
 def solve(system, poses, starts: int = 256, time_limit: float = None,
           until_distinct: int = None, jobs: int = None, seed: int = 0, method: str = "auto",
           chunk: int = None, progress=None, checkpoint=None, executor=None,
-          combine: bool = True, partners: bool = True) -> Solutions:
+          combine: bool = True, partners: bool = True, conditions=None) -> Solutions:
     """Multistart solution of ``system`` for a task (a :class:`~treesynth_cas.task.Task`
     or poses per end-effector).
 
@@ -105,9 +109,11 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
     with ``hits`` 0; a function of what the starts found, so the same wherever they ran.
     ``partners``: after each root, its parts solved again with the rest held
     (:mod:`.partners`), their other roots reported by the same start.
+    ``conditions``: the motion conditions (:mod:`~treesynth_cas.conditions`) the ``fit``
+    method holds as bounds (more positions than m).
     """
     poses = getattr(poses, "poses", poses)
-    method = default_method(system) if method == "auto" else method
+    method = default_method(system, executor) if method == "auto" else method
     # at most 8 starts a chunk when waiting for ``until_distinct``: few run past the moment
     # enough are known (chunks are sized by time below that bound: executors.CHUNK_SECONDS)
     chunk = chunk or (8 if until_distinct else 32)
@@ -171,7 +177,7 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
             raise _Enough
 
     runner = _runner(executor, system, graph, task, method, seed, scale, starts, jobs,
-                     deadline, event, chunk, early, partners)
+                     deadline, event, chunk, early, partners, conditions)
     col.workers = runner.workers
 
     with interrupt.watching(deadline):

@@ -43,6 +43,8 @@ class Problem:
             self.clm = CompiledLM(library, system.name)
         self._memo = {}
         self.on_root = None      # set by the start's runner: where report() sends
+        self.conditions = None   # the motion conditions the fit method holds (fit.py)
+        self.conditioned = False    # set by the fit: its end points keep their bounds
 
     def report(self, x, r) -> None:
         """A root found before the method ends (``staged``'s attempts): verified and

@@ -60,7 +60,11 @@ def verified(problem, x, r):
                 return None
         if least_squares:           # every line a line: the lines' rows are constraints
             from .approximate import HARD_TOL, constrained_polish, hard_residual
-            x, r, J = constrained_polish(problem, x)
+            # the fit's end point is on its bounds' side (fit.py): polishing it without
+            # them could leave the joint ranges and steps
+            if not (getattr(problem, "conditioned", False) and
+                    hard_residual(problem, r) <= HARD_TOL):
+                x, r, J = constrained_polish(problem, x)
             if not hard_residual(problem, r) <= HARD_TOL:
                 return None
         else:

@@ -38,10 +38,11 @@ class StartRunner:
     carrying a fifth item, (the part's joint names, the key of the root it came from)."""
 
     def __init__(self, system, task, method: str, seed: int, scale: float, graph=None,
-                 partners: bool = True):
+                 partners: bool = True, conditions=None):
         os.environ.setdefault("OMP_NUM_THREADS", "1")
         self.system, self.seed, self.scale = system, seed, scale
         self.problem = Problem(system, task, graph)
+        self.problem.conditions = conditions
         self.method = local_method(method)
         self.partners, self._partner_memo = None, {}
         if partners:
@@ -130,8 +131,9 @@ class StartRunner:
 _FORKED = {}
 
 
-def init_forked(system, task, method, seed, scale, graph=None, partners=True):
-    _FORKED["runner"] = StartRunner(system, task, method, seed, scale, graph, partners)
+def init_forked(system, task, method, seed, scale, graph=None, partners=True, conditions=None):
+    _FORKED["runner"] = StartRunner(system, task, method, seed, scale, graph, partners,
+                                    conditions)
 
 
 def run_forked(i: int):
@@ -150,14 +152,17 @@ class RunSpec:
     seed: int
     scale: float
     partners: bool = True    # parts solved again (partners.py)
+    conditions: object = None    # the motion conditions the fit holds (conditions.py)
 
     @staticmethod
     def make(payload_key: str, task, method: str, seed: int, scale: float,
-             partners: bool = True) -> "RunSpec":
+             partners: bool = True, conditions=None) -> "RunSpec":
         h = sha256(payload_key.encode())
         h.update(np.ascontiguousarray(task, dtype=float).tobytes())
         h.update(f"{method}/{seed}/{scale!r}/{partners}".encode())
-        return RunSpec(h.hexdigest(), np.array(task, dtype=float), method, seed, scale, partners)
+        h.update(repr(conditions.to_dict() if conditions else None).encode())
+        return RunSpec(h.hexdigest(), np.array(task, dtype=float), method, seed, scale, partners,
+                       conditions)
 
 
 _RUNNERS, _NOTES, _LOCK = {}, {}, threading.Lock()
@@ -181,7 +186,8 @@ def _runner(payload, spec: RunSpec):
     runner = getattr(per_thread, "runner", None)
     if runner is None:
         runner = per_thread.runner = StartRunner(system, spec.task, spec.method, spec.seed,
-                                                 spec.scale, partners=spec.partners)
+                                                 spec.scale, partners=spec.partners,
+                                                 conditions=spec.conditions)
     return runner, _NOTES[spec.key]
 
 

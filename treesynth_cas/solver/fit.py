@@ -1,0 +1,305 @@
+"""The ``fit`` local method: more positions than m, the motion conditions inside (issue 30).
+
+Each start is a constrained nonlinear least squares solved by Ipopt (the casadi wheel
+carries it) on the expanded SX graph, with its exact Hessian:
+
+    minimise    1/2 |W r_design(D z)|^2                          (Eq. 35's rows)
+    subject to  r_hard(D z) = 0                 every line a line, every constraint held
+                lo_j <= theta_kj <= hi_j        ``--joint-range`` (from position 1)
+                |theta_kj - theta_(k-1)j| <= s  ``--max-step`` (theta_1j = 0)
+
+in a frame where the task has unit size: ``x = D z`` with D the task's size on every
+length (moments, pitches, spherical centres, the constraints' points, slides), W
+``1/size`` on the translational design rows, so that a degree and a millimetre weigh
+alike whatever the task's units (on a 33-frame human grasp in cm, 6 of 6 random starts
+reached 0.023-0.027 cm RMS within 300 iterations in this frame against 3 of 4 at
+0.04-0.08 cm after 500 in the task's own; docs/approximate.md).  A start begins with
+every joint at rest (its values at position 1, where they are counted from): a motion
+that is continuous from the first frame, on one assembly branch, which the step bound
+keeps.
+
+The end point is moved onto the hard rows to rounding (minimum-norm Newton steps, a
+move of order Ipopt's constraint tolerance) and verified as every least-squares design
+is; it is not polished further, which would leave the bounds
+(:func:`~.verify.verified`).  Link lengths, the singularity margin and the capsules'
+clearance are not rows of this program: they are judged on each design afterwards
+(:func:`~treesynth_cas.conditions.judge`), which reports the best margin reached.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..joints import JOINTS
+
+ITERATIONS = 300            # Ipopt iterations a start (see the module's docstring)
+MARGIN = 1e-7               # rad (or task size): the bounds given to Ipopt are this inside
+LENGTHS = {"s0", "s0_2", "pitch", "p"}      # structural unknowns measured in length
+
+
+def length_columns(layout) -> np.ndarray:
+    """True for each unknown of x measured in length: the scale D of the unit frame."""
+    out = np.zeros(layout.n_x, dtype=bool)
+    for b in layout.blocks:
+        for name, start, size in b.structural:
+            if name in LENGTHS:
+                out[start:start + size] = True
+        angles = set(JOINTS[b.type].model.angles)
+        for i in range(b.per_position):
+            if i not in angles:
+                out[layout.value_track(b.joint, i)] = True
+    for _, start, size in layout.aux:
+        out[start:start + size] = True
+    return out
+
+
+def value_tracks(layout) -> list:
+    """(joint, value index, is an angle, indices in x at k = 2..m) of every joint value."""
+    out = []
+    for b in layout.blocks:
+        angles = set(JOINTS[b.type].model.angles)
+        for i in range(b.per_position):
+            out.append((b.joint, i, i in angles,
+                        np.arange(layout.n_x)[layout.value_track(b.joint, i)]))
+    return out
+
+
+def translational_rows(layout) -> np.ndarray:
+    """True for each design row that reads a translation (weighted 1/size)."""
+    out = []
+    for i in range(len(layout.rows_per_position)):
+        out += [not rot for rot in layout.rotational(i)] * (layout.m - 1)
+    return np.array(out, dtype=bool)
+
+
+class NoGraph(Exception):
+    """The fit was asked of a system without its CasADi graph (a library loaded from the
+    cache): a fault of the caller, not a start that failed."""
+
+
+class FitProgram:
+    """The Ipopt program of one system, built once per problem (5-6 s of CasADi's SX
+    Hessian for 3R-(3R,3R,3R) at 33 positions); its parameters are the task and its size,
+    so that every start and every task of that system reuse it."""
+
+    def __init__(self, system):
+        import casadi as ca
+        if not hasattr(system.residual, "expand"):
+            raise NoGraph(f"the fit of {system.topology} needs its CasADi graph (compile it; "
+                          "a system loaded from the cache has none)")
+        sx = system.expand()
+        L = sx.layout
+        self.layout, self.n = L, L.n_x
+        self.lengths = length_columns(L)
+        self.tracks = value_tracks(L)
+        nd = L.n_design
+        z = ca.SX.sym("z", L.n_x)
+        task = ca.SX.sym("task", L.n_task)
+        size = ca.SX.sym("size")
+        weight = ca.SX.sym("weight", nd)        # each design row's (the continuation's frames)
+        D = ca.DM(self.lengths.astype(float))
+        x = z * (1 + (size - 1) * D)
+        r = sx.residual(x, task)
+        self.translational = translational_rows(L)
+        self.row_position = np.asarray(L.r_position[:nd])
+        rd = r[:nd] * weight
+        steps = []
+        for _, _, _, idx in self.tracks:
+            steps.append(z[int(idx[0])])
+            steps += [z[int(b)] - z[int(a)] for a, b in zip(idx[:-1], idx[1:])]
+        self.n_hard, self.n_steps = r.numel() - nd, len(steps)
+        g = ca.vertcat(r[nd:], *steps)
+        opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+                "ipopt.max_iter": ITERATIONS, "ipopt.tol": 1e-10,
+                # a fit whose objective has stopped moving is done: its error is not zero
+                "ipopt.acceptable_tol": 1e-4, "ipopt.acceptable_obj_change_tol": 1e-5,
+                "ipopt.acceptable_iter": 10, "show_eval_warnings": False,
+                # the lines' rows met by Ipopt itself, even where it stops early (the
+                # default 1e-2 there let a start end off them); the bounds not relaxed
+                "ipopt.constr_viol_tol": 1e-10, "ipopt.acceptable_constr_viol_tol": 1e-8,
+                "ipopt.bound_relax_factor": 0.0}
+        p = ca.vertcat(task, size, weight)
+        # a signal or the time limit ends a start inside Ipopt too (it is seconds long)
+        self.watch = _Watch(L.n_x, g.numel(), p.numel())
+        opts["iteration_callback"] = self.watch
+        self.solver = ca.nlpsol("fit", "ipopt", {"x": z, "p": p, "f": 0.5 * ca.sumsqr(rd),
+                                                 "g": g}, opts)
+
+    def bounds(self, conditions, size: float) -> tuple:
+        """(lbx, ubx, lbg, ubg) in the unit frame for ``conditions`` (a
+        :class:`~treesynth_cas.conditions.Conditions` or None)."""
+        lbx, ubx = np.full(self.n, -np.inf), np.full(self.n, np.inf)
+        step = np.inf
+        if conditions is not None:
+            for joint, i, angle, idx in self.tracks:
+                for name, lo, hi in conditions.joint_ranges:
+                    if name in ("all", joint):
+                        lo, hi = (math.radians(lo), math.radians(hi)) if angle else \
+                            (lo / size, hi / size)
+                        lbx[idx] = np.maximum(lbx[idx], lo)
+                        ubx[idx] = np.minimum(ubx[idx], hi)
+            if conditions.max_step is not None:
+                step = conditions.max_step      # slides' steps are over the task's size
+            # a hair inside, so that the end point, moved onto the lines by about Ipopt's
+            # constraint tolerance, still keeps them
+            lbx, ubx, step = lbx + MARGIN, ubx - MARGIN, step - MARGIN
+        lbg = np.concatenate((np.zeros(self.n_hard), np.full(self.n_steps, -step)))
+        ubg = np.concatenate((np.zeros(self.n_hard), np.full(self.n_steps, step)))
+        return lbx, ubx, lbg, ubg
+
+    def within(self, x, conditions, size: float, tol: float = 1e-9) -> bool:
+        """Does ``x`` (task units) keep the bounds of ``conditions``?"""
+        if conditions is None:
+            return True
+        z = np.asarray(x, dtype=float) / np.where(self.lengths, size, 1.0)
+        lbx, ubx, lbg, ubg = self.bounds(conditions, size)
+        steps = np.concatenate([np.concatenate(([z[i[0]]], np.diff(z[i])))
+                                for _, _, _, i in self.tracks]) if self.tracks else np.zeros(0)
+        return bool(np.all(z >= lbx - tol) and np.all(z <= ubx + tol) and
+                    np.all(steps >= lbg[self.n_hard:] - tol) and
+                    np.all(steps <= ubg[self.n_hard:] + tol))
+
+    def __call__(self, task, size: float, x0, conditions=None, upto: int = None) -> tuple:
+        """(x, Ipopt's status) from ``x0`` (in task units); ``upto``: only the design
+        rows of positions 2..upto weigh (the continuation's stage)."""
+        scale = np.where(self.lengths, size, 1.0)
+        lbx, ubx, lbg, ubg = self.bounds(conditions, size)
+        weight = np.where(self.translational, 1.0 / size, 1.0)
+        if upto is not None:
+            weight = weight * (self.row_position <= upto)
+        z0 = np.clip(np.asarray(x0, dtype=float) / scale, lbx, ubx)
+        self.watch.stopped = None
+        sol = self.solver(x0=z0, p=np.concatenate((task, [size], weight)), lbx=lbx, ubx=ubx,
+                          lbg=lbg, ubg=ubg)
+        if self.watch.stopped is not None:
+            raise self.watch.stopped
+        return np.asarray(sol["x"]).ravel() * scale, self.solver.stats()["return_status"]
+
+
+def _Watch(n_x: int, n_g: int, n_p: int):
+    """Ipopt's iteration callback: asks :func:`~treesynth_cas.interrupt.check` each
+    iteration and stops Ipopt (User_Requested_Stop) where it raises, keeping what it
+    raised in ``stopped`` for the caller to raise once Ipopt has returned."""
+    import casadi as ca
+    from .. import interrupt
+
+    class Watch(ca.Callback):
+        def __init__(self):
+            ca.Callback.__init__(self)
+            self.stopped = None
+            self.construct("treesynth_fit_watch", {})
+
+        def get_n_in(self):
+            return ca.nlpsol_n_out()
+
+        def get_n_out(self):
+            return 1
+
+        def get_name_in(self, i):
+            return ca.nlpsol_out(i)
+
+        def get_name_out(self, i):
+            return "stop"
+
+        def get_sparsity_in(self, i):
+            n = {"f": 1, "x": n_x, "lam_x": n_x, "g": n_g, "lam_g": n_g, "lam_p": n_p}
+            return ca.Sparsity.dense(n.get(ca.nlpsol_out(i), 0), 1)
+
+        def eval(self, arg):
+            try:
+                interrupt.check()
+            except (KeyboardInterrupt, interrupt.TimeUp, interrupt.Cancelled) as err:
+                self.stopped = err
+                return [1]
+            return [0]
+    return Watch()
+
+
+def at_rest(layout, x0) -> np.ndarray:
+    """``x0`` with every joint at its position-1 value at every position."""
+    x = np.array(x0, dtype=float)
+    x[layout.n_structural:] = 0.0
+    return x
+
+
+def extrapolated(program, x, upto: int) -> np.ndarray:
+    """``x`` with each joint's values beyond position ``upto`` continued along the line of
+    its last two fitted values (the continuation's next stage starts there)."""
+    x = np.array(x, dtype=float)
+    for _, _, _, idx in program.tracks:        # idx: positions 2..m
+        known = upto - 1                        # values at 2..upto
+        if known < 1:
+            continue
+        last = x[idx[known - 1]]
+        slope = last - (x[idx[known - 2]] if known >= 2 else 0.0)
+        x[idx[known:]] = last + slope * np.arange(1, len(idx) - known + 1)
+    return x
+
+
+def onto_lines(problem, x, iterations: int = 4):
+    """(x, r): minimum-norm Newton steps on the hard rows alone, to rounding."""
+    from .approximate import _dense_rj
+    nd = problem.system.layout.n_design
+    r, J = _dense_rj(problem, x)
+    for _ in range(iterations):
+        hard = np.max(np.abs(r[nd:]), initial=0.0)
+        if not hard > 1e-14:
+            break
+        step = np.linalg.lstsq(J[nd:], -r[nd:], rcond=None)[0]
+        ry, Jy = _dense_rj(problem, x + step)
+        if not (np.all(np.isfinite(ry)) and np.max(np.abs(ry[nd:]), initial=0.0) < hard):
+            break
+        x, r, J = x + step, ry, Jy
+    return x, r
+
+
+def fit(problem, x0) -> list:
+    """The local method: one start's conditioned fit (the module's docstring)."""
+    return _fit(problem, x0, [])
+
+
+def fit_continued(problem, x0) -> list:
+    """The fit by continuation: first the design rows of positions 2..M/4+1 alone, then
+    2..M/2+1, then all, each stage started where the last ended, the values beyond it
+    continued along their last step (:func:`extrapolated`).  On smooth consistent
+    RR-(RR,R,R) tasks at 12 frames (seeds 1-6, 8 starts each) it found the generating
+    mechanism on 5 of 6 against the direct fit's 4 of 6, at 3x its CPU
+    (docs/approximate.md)."""
+    M = problem.system.m
+    return _fit(problem, x0, [k for k in (M // 4 + 1, M // 2 + 1) if 3 <= k < M])
+
+
+def _fit(problem, x0, stages) -> list:
+    from ..task import task_size
+    from .approximate import HARD_TOL, constrained_polish, hard_residual
+    program = problem.memo("fit", lambda: FitProgram(problem.graph or problem.system))
+    problem.conditioned = True
+    size = problem.memo("fit_size", lambda: task_size(_poses_of(problem)))
+    x = at_rest(problem.system.layout, x0)
+    cond = problem.conditions
+    for upto in stages + [problem.system.m]:
+        x, _ = program(problem.task, size, x, cond, upto)
+        if upto < problem.system.m:
+            x = extrapolated(program, x, upto)
+    if not np.all(np.isfinite(x)):
+        return []
+    x, r = onto_lines(problem, x)
+    # Gauss-Newton on the KKT system from there: to rounding where the fit is exact (a
+    # consistent task), kept only where it stays within the bounds
+    y, ry, _ = constrained_polish(problem, x)
+    nd = problem.system.layout.n_design
+    if hard_residual(problem, ry) <= HARD_TOL and ry[:nd] @ ry[:nd] <= r[:nd] @ r[:nd] \
+            and program.within(y, cond, size):
+        x, r = y, ry
+    return [(x, r)]
+
+
+def _poses_of(problem) -> dict:
+    """The task's poses per end-effector, from the problem's task vector."""
+    L = problem.system.layout
+    m = problem.system.m
+    t = np.asarray(problem.task, dtype=float)
+    return {ee: [t[8 * (m * i + k):8 * (m * i + k + 1)] for k in range(m)]
+            for i, ee in enumerate(L.end_effectors)}
