@@ -108,3 +108,30 @@ def test_fit_on_a_cluster_is_refused(capsys):
     code = main(["solve", "--method", "fit", "--scheduler", "tcp://127.0.0.1:1", "--starts", "1"])
     err = capsys.readouterr().err
     assert code == 2 and "--method fit runs only in this process" in err
+
+
+def _travel(system, x) -> float:
+    return sum(float(np.sum(_steps(j["screws"][0]["values"]) ** 2)) for j in system.mechanism(x))
+
+
+def test_optimize_travel_moves_less_within_the_tolerance():
+    """--optimize travel: from the same starts, designs whose squared steps sum to less
+    than the error fit's, their RMS position error within the tolerance asked (three
+    times the error fit's best)."""
+    poses = grasp.grasp_task("RR-(RR,R,R)", 10, seed=5)[0]
+    s = compile("RR-(RR,R,R)", 10)
+    best = solve(s, poses, starts=2, jobs=1, seed=0, method="fit").solutions[0]
+    e0 = pose_errors(s, best.x, poses)["all"]["position_rms"]
+    tol = 3 * e0
+    cond = make(tolerance=tol, optimize="travel")
+    least = solve(s, poses, starts=2, jobs=1, seed=0, method="fit", conditions=cond).solutions
+    assert least
+    x = min(least, key=lambda sol: _travel(s, sol.x)).x
+    assert _travel(s, x) < 0.9 * _travel(s, best.x)
+    assert pose_errors(s, x, poses)["all"]["position_rms"] <= 1.05 * tol
+
+
+def test_optimize_travel_needs_a_tolerance(tmp_path, capsys):
+    code = main(["solve", "--optimize", "travel", "--starts", "1"])
+    err = capsys.readouterr().err
+    assert code == 2 and "optimize travel: give the tolerance" in err

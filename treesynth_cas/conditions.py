@@ -51,10 +51,14 @@ class Conditions:
     link_length: tuple = None                           # (min, max)
     link_radius: float = None
     tolerance: float = None
+    # what the fit above m minimises within the other conditions (solver/fit.py):
+    # "error" (the poses'), or "travel" (the steps' squares, the RMS error <= tolerance)
+    optimize: str = "error"
 
     def __bool__(self) -> bool:
-        return bool(self.joint_ranges) or any(v is not None for v in (
-            self.max_step, self.min_sigma, self.link_length, self.link_radius, self.tolerance))
+        return bool(self.joint_ranges) or self.optimize != "error" or any(
+            v is not None for v in (self.max_step, self.min_sigma, self.link_length,
+                                    self.link_radius, self.tolerance))
 
     def to_dict(self) -> dict:
         out = {}
@@ -65,6 +69,8 @@ class Conditions:
                 out[key] = getattr(self, key)
         if self.link_length is not None:
             out["link_length"] = list(self.link_length)
+        if self.optimize != "error":
+            out["optimize"] = self.optimize
         return out
 
     def describe(self) -> str:
@@ -79,6 +85,8 @@ class Conditions:
             parts.append(f"capsules of radius {self.link_radius:g} apart")
         if self.tolerance is not None:
             parts.append(f"every pose within {self.tolerance:g}")
+        if self.optimize != "error":
+            parts.append(f"the least {self.optimize} (RMS error <= {self.tolerance:g})")
         return ", ".join(parts)
 
 
@@ -90,8 +98,11 @@ def _finite(v, what: str, where: str, low=None) -> float:
     return float(v)
 
 
+OBJECTIVES = ("error", "travel")
+
+
 def make(joint_ranges=(), max_step=None, min_sigma=None, link_length=None, link_radius=None,
-         joints=None, where: str = "", tolerance=None) -> Conditions:
+         joints=None, where: str = "", tolerance=None, optimize: str = "error") -> Conditions:
     """Conditions checked: numbers finite, ranges ordered, joints those of the topology
     (``joints``: their names) or ``all``."""
     ranges = []
@@ -125,6 +136,12 @@ def make(joint_ranges=(), max_step=None, min_sigma=None, link_length=None, link_
         out.link_radius = _finite(link_radius, "the radius", f"{where}link radius", 0.0)
     if tolerance is not None:
         out.tolerance = _finite(tolerance, "the distance", f"{where}tolerance", 0.0)
+    if optimize not in OBJECTIVES:
+        raise ConditionError(f"{where}optimize: one of {', '.join(OBJECTIVES)}, not {optimize!r}")
+    if optimize == "travel" and out.tolerance is None:
+        raise ConditionError(f"{where}optimize travel: give the tolerance, the RMS position "
+                             "error the least travel may cost")
+    out.optimize = optimize
     return out
 
 
@@ -132,7 +149,8 @@ def from_dict(data, joints=None, where: str = "") -> Conditions:
     """A task file's ``"conditions"`` object (the keys of :meth:`Conditions.to_dict`)."""
     if not isinstance(data, dict):
         raise ConditionError(f"{where}'conditions' must be an object")
-    known = {"joint_ranges", "max_step", "min_sigma", "link_length", "link_radius", "tolerance"}
+    known = {"joint_ranges", "max_step", "min_sigma", "link_length", "link_radius", "tolerance",
+             "optimize"}
     extra = sorted(set(data) - known)
     if extra:
         raise ConditionError(f"{where}conditions: no key {extra[0]!r} (the keys: "
@@ -141,7 +159,8 @@ def from_dict(data, joints=None, where: str = "") -> Conditions:
     if not isinstance(ranges, list):
         raise ConditionError(f"{where}conditions: 'joint_ranges' must be a list")
     return make(ranges, data.get("max_step"), data.get("min_sigma"), data.get("link_length"),
-                data.get("link_radius"), joints, f"{where}conditions: ", data.get("tolerance"))
+                data.get("link_radius"), joints, f"{where}conditions: ", data.get("tolerance"),
+                data.get("optimize", "error"))
 
 
 def margins(conditions: Conditions, joints: list, crit: dict, size: float,

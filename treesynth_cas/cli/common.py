@@ -197,8 +197,8 @@ def _conditions(args, task):
                 [j, _number(lo, f"--joint-range {j}"), _number(hi, f"--joint-range {j}")])
         if args.link_length:
             given["link_length"] = [_number(v, "--link-length") for v in args.link_length]
-        for key in ("max_step", "min_sigma", "link_radius", "tolerance"):
-            if getattr(args, key) is not None:
+        for key in ("max_step", "min_sigma", "link_radius", "tolerance", "optimize"):
+            if getattr(args, key, None) is not None:
                 given[key] = getattr(args, key)
         if not given:
             return None

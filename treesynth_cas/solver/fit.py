@@ -110,7 +110,11 @@ class FitProgram:
             steps.append(z[int(idx[0])])
             steps += [z[int(b)] - z[int(a)] for a, b in zip(idx[:-1], idx[1:])]
         self.n_hard, self.n_steps = r.numel() - nd, len(steps)
-        g = ca.vertcat(r[nd:], *steps)
+        # the objective: a * the error + b * the travel; the error also a row (<= its budget)
+        a, b = ca.SX.sym("a"), ca.SX.sym("b")
+        error = 0.5 * ca.sumsqr(rd)
+        travel = 0.5 * ca.sumsqr(ca.vertcat(*steps)) if steps else ca.SX(0)
+        g = ca.vertcat(r[nd:], *steps, error)
         opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
                 "ipopt.max_iter": ITERATIONS, "ipopt.tol": 1e-10,
                 # a fit whose objective has stopped moving is done: its error is not zero
@@ -120,12 +124,24 @@ class FitProgram:
                 # default 1e-2 there let a start end off them); the bounds not relaxed
                 "ipopt.constr_viol_tol": 1e-10, "ipopt.acceptable_constr_viol_tol": 1e-8,
                 "ipopt.bound_relax_factor": 0.0}
-        p = ca.vertcat(task, size, weight)
+        p = ca.vertcat(task, size, weight, a, b)
         # a signal or the time limit ends a start inside Ipopt too (it is seconds long)
         self.watch = _Watch(L.n_x, g.numel(), p.numel())
         opts["iteration_callback"] = self.watch
-        self.solver = ca.nlpsol("fit", "ipopt", {"x": z, "p": p, "f": 0.5 * ca.sumsqr(rd),
+        self.solver = ca.nlpsol("fit", "ipopt", {"x": z, "p": p, "f": a * error + b * travel,
                                                  "g": g}, opts)
+
+    def error_budget(self, conditions, size: float, upto: int = None) -> float:
+        """``--optimize travel``: the largest fit error (the objective of ``error``) that
+        an RMS position error of ``tolerance`` allows -- a translation error d gives a
+        translational row of d / 2 (over the task's size here), and the orientations get
+        as much, a radian weighing as the task's size."""
+        if conditions is None or conditions.optimize != "travel":
+            return np.inf
+        rows = (self.translational if upto is None else
+                self.translational & (self.row_position <= upto))
+        poses = rows.sum() / 3
+        return 0.5 * 2 * poses * (conditions.tolerance / (2 * size)) ** 2
 
     def bounds(self, conditions, size: float) -> tuple:
         """(lbx, ubx, lbg, ubg) in the unit frame for ``conditions`` (a
@@ -145,8 +161,8 @@ class FitProgram:
             # a hair inside, so that the end point, moved onto the lines by about Ipopt's
             # constraint tolerance, still keeps them
             lbx, ubx, step = lbx + MARGIN, ubx - MARGIN, step - MARGIN
-        lbg = np.concatenate((np.zeros(self.n_hard), np.full(self.n_steps, -step)))
-        ubg = np.concatenate((np.zeros(self.n_hard), np.full(self.n_steps, step)))
+        lbg = np.concatenate((np.zeros(self.n_hard), np.full(self.n_steps, -step), [-np.inf]))
+        ubg = np.concatenate((np.zeros(self.n_hard), np.full(self.n_steps, step), [np.inf]))
         return lbx, ubx, lbg, ubg
 
     def within(self, x, conditions, size: float, tol: float = 1e-9) -> bool:
@@ -158,21 +174,27 @@ class FitProgram:
         steps = np.concatenate([np.concatenate(([z[i[0]]], np.diff(z[i])))
                                 for _, _, _, i in self.tracks]) if self.tracks else np.zeros(0)
         return bool(np.all(z >= lbx - tol) and np.all(z <= ubx + tol) and
-                    np.all(steps >= lbg[self.n_hard:] - tol) and
-                    np.all(steps <= ubg[self.n_hard:] + tol))
+                    np.all(steps >= lbg[self.n_hard:-1] - tol) and
+                    np.all(steps <= ubg[self.n_hard:-1] + tol))
 
-    def __call__(self, task, size: float, x0, conditions=None, upto: int = None) -> tuple:
+    def __call__(self, task, size: float, x0, conditions=None, upto: int = None,
+                 objective: str = "error") -> tuple:
         """(x, Ipopt's status) from ``x0`` (in task units); ``upto``: only the design
-        rows of positions 2..upto weigh (the continuation's stage)."""
+        rows of positions 2..upto weigh (the continuation's stage); ``objective``: error,
+        or travel within :meth:`error_budget`."""
         scale = np.where(self.lengths, size, 1.0)
         lbx, ubx, lbg, ubg = self.bounds(conditions, size)
+        travel = objective == "travel"
+        if travel:
+            ubg[-1] = self.error_budget(conditions, size, upto)
         weight = np.where(self.translational, 1.0 / size, 1.0)
         if upto is not None:
             weight = weight * (self.row_position <= upto)
         z0 = np.clip(np.asarray(x0, dtype=float) / scale, lbx, ubx)
         self.watch.stopped = None
-        sol = self.solver(x0=z0, p=np.concatenate((task, [size], weight)), lbx=lbx, ubx=ubx,
-                          lbg=lbg, ubg=ubg)
+        sol = self.solver(x0=z0, p=np.concatenate((task, [size], weight,
+                                                   [0.0, 1.0] if travel else [1.0, 0.0])),
+                          lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         if self.watch.stopped is not None:
             raise self.watch.stopped
         return np.asarray(sol["x"]).ravel() * scale, self.solver.stats()["return_status"]
@@ -285,6 +307,8 @@ def _fit(problem, x0, stages) -> list:
             x = extrapolated(program, x, upto)
     if not np.all(np.isfinite(x)):
         return []
+    if cond is not None and cond.optimize == "travel":
+        return [_least_travel(problem, program, size, cond, x)]
     x, r = onto_lines(problem, x)
     # Gauss-Newton on the KKT system from there: to rounding where the fit is exact (a
     # consistent task), kept only where it stays within the bounds
@@ -294,6 +318,16 @@ def _fit(problem, x0, stages) -> list:
             and program.within(y, cond, size):
         x, r = y, ry
     return [(x, r)]
+
+
+def _least_travel(problem, program, size, cond, x) -> tuple:
+    """``--optimize travel`` from the error fit's end ``x``: the least squared steps within
+    the error budget; the error fit's own design where it is over budget (the travel
+    program could not be met), so that it is judged, and reported, as it is."""
+    y, status = program(problem.task, size, x, cond, objective="travel")
+    if np.all(np.isfinite(y)) and status in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
+        x = y
+    return onto_lines(problem, x)
 
 
 def _poses_of(problem) -> dict:
