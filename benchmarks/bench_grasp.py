@@ -15,9 +15,15 @@ analytic), the joints' own rows weighted 1e3 and penalties for the ranges and st
 random structures at rest (the fit's own starts), in the task's units: what a designer
 would write outside the package.  Its fits counted the same way.
 
-    python benchmarks/bench_grasp.py TREE FRAMES HAND_SEEDS SECONDS BASELINE_SEEDS FITS
+The exact designs of m of the frames (`--exact SEEDS`): the m frames spread over the grasp
+(the first among them) solved exactly with the same conditions (256 starts), each design
+judged, then taken to every frame -- its axes held, its joint values fitted by the package's
+fit program (no bounds: as well as it can) -- and its RMS error and largest step there.
 
-Writes benchmarks/results/grasp.json.
+    python benchmarks/bench_grasp.py TREE FRAMES HAND_SEEDS SECONDS BASELINE_SEEDS FITS
+    python benchmarks/bench_grasp.py --exact TREE FRAMES HAND_SEEDS
+
+Writes benchmarks/results/grasp.json (grasp_exact.json).
 """
 import json
 import subprocess
@@ -162,7 +168,69 @@ def baseline(tree, task_path, fits: int, seed: int) -> dict:
     return {"fits": out, "cpu_s": cpu, "counted": n, "cpu_s_per_counted": cpu / n if n else None}
 
 
+def exact_designs(tree, frames, seed, tmp) -> dict:
+    from treesynth_cas import compile
+    from treesynth_cas.solver.approximate import lift, pose_errors, spread_frames
+    from treesynth_cas.solver.fit import FitProgram
+    from treesynth_cas.solver.problem import prepare
+    from treesynth_cas.task import load_task, task_dict, task_size
+    full_path = tmp / f"grasp{seed}.json"
+    subprocess.run(CLI + ["task", tree, "-m", str(frames), "--grasp", "--seed", str(seed),
+                          "-o", str(full_path)], check=True, capture_output=True)
+    task = load_task(full_path)
+    sub_m = compile(tree).m
+    chosen = spread_frames(frames, sub_m)
+    sub_path = tmp / f"grasp{seed}_m.json"
+    sub_path.write_text(json.dumps(task_dict(tree, {e: [ps[f] for f in chosen]
+                                                    for e, ps in task.poses.items()})))
+    out = tmp / f"exact{seed}.json"
+    before, t0 = children_cpu(), time.perf_counter()
+    subprocess.run(CLI + ["solve", tree, str(sub_path), "--joint-range", "all", str(-RANGE),
+                          str(RANGE), "--max-step", str(STEP), "--starts", "256", "--jobs", "2",
+                          "-o", str(out)], capture_output=True, text=True)
+    cpu = children_cpu() - before
+    data = json.loads(out.read_text())
+    small = compile(tree, sub_m)
+    full = compile(tree, frames)
+    program = FitProgram(full)
+    t, size = full.task_vector(task.poses), task_size(task.poses)
+    fitted = []
+    for e in data["solutions"]:
+        x = lift(small, small.x_from_mechanism(e["joints"]), full, chosen)
+        y, _ = program(t, size, x, hold_structure=True)
+        err = pose_errors(full, y, task.poses)["all"]
+        # on the shortest turn, as the criteria count them
+        steps = max(float(np.max(np.abs(np.angle(np.exp(1j * np.diff(np.concatenate(
+            ([0.0], y[idx])))))))) for _, _, _, idx in program.tracks)
+        fitted.append({"meets": e["meets"], "failed": [k for k, v in e["margins"].items()
+                                                       if v["margin"] < 0],
+                       "rms_cm_all_frames": err["position_rms"],
+                       "worst_cm_all_frames": err["position_worst"], "largest_step": steps})
+    rms = [f["rms_cm_all_frames"] for f in fitted]
+    return {"seed": seed, "frames": chosen, "cpu_s": cpu, "designs": len(fitted),
+            "meet_conditions": sum(f["meets"] for f in fitted),
+            "failed": {k: sum(k in f["failed"] for f in fitted)
+                       for k in {k for f in fitted for k in f["failed"]}},
+            "rms_cm_all_frames": {"min": min(rms), "median": float(np.median(rms)),
+                                  "max": max(rms)} if rms else None,
+            "largest_step_median": float(np.median([f["largest_step"] for f in fitted]))
+            if fitted else None}
+
+
+def main_exact():
+    tree, frames, seeds = sys.argv[2], int(sys.argv[3]), ints(sys.argv[4])
+    result = {**header("human grasps: the exact designs of m frames, at every frame"),
+              "tree": tree, "frames": frames, "hands": []}
+    tmp = Path(tempfile.mkdtemp(prefix="grasp-exact-"))
+    for seed in seeds:
+        result["hands"].append(exact_designs(tree, frames, seed, tmp))
+        print(json.dumps(result["hands"][-1]), flush=True)
+        write_results("grasp_exact", result)
+
+
 def main():
+    if sys.argv[1] == "--exact":
+        return main_exact()
     tree, frames, seeds, seconds = sys.argv[1], int(sys.argv[2]), ints(sys.argv[3]), float(sys.argv[4])
     base_seeds, fits = ints(sys.argv[5]), int(sys.argv[6])
     result = {**header("human grasps: designs meeting +-120 deg, 0.3 rad steps, RMS <= 0.7 %"),

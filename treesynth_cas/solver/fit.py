@@ -178,12 +178,18 @@ class FitProgram:
                     np.all(steps <= ubg[self.n_hard:-1] + tol))
 
     def __call__(self, task, size: float, x0, conditions=None, upto: int = None,
-                 objective: str = "error") -> tuple:
+                 objective: str = "error", hold_structure: bool = False) -> tuple:
         """(x, Ipopt's status) from ``x0`` (in task units); ``upto``: only the design
         rows of positions 2..upto weigh (the continuation's stage); ``objective``: error,
-        or travel within :meth:`error_budget`."""
+        or travel within :meth:`error_budget`; ``hold_structure``: the joint axes of
+        ``x0`` kept, only the joint values fitted (how a design does at other frames)."""
         scale = np.where(self.lengths, size, 1.0)
         lbx, ubx, lbg, ubg = self.bounds(conditions, size)
+        if hold_structure:
+            n = self.layout.n_structural
+            lbx[:n] = ubx[:n] = np.asarray(x0, dtype=float)[:n] / scale[:n]
+            lbg[:self.n_hard] = -np.inf         # the held axes' own rows: as they are
+            ubg[:self.n_hard] = np.inf
         travel = objective == "travel"
         if travel:
             ubg[-1] = self.error_budget(conditions, size, upto)
