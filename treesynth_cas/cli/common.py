@@ -139,28 +139,17 @@ def _whole(lo: int, hi: int, what: str):
     return parse
 
 
-def _positive(hi: float, what: str):
-    """An argparse type: a finite number > 0 and at most hi."""
+def _positive(hi: float, what: str, zero: bool = False):
+    """An argparse type: a finite number > 0 (``zero``: >= 0) and at most hi."""
     def parse(text: str) -> float:
         try:
             v = float(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-        if not (math.isfinite(v) and 0 < v <= hi):
-            raise argparse.ArgumentTypeError(f"{what} above 0 and at most {hi:g}, not {text!r}")
-        return v
-    return parse
-
-
-def _nonnegative(hi: float, what: str):
-    """An argparse type: a finite number >= 0 and at most hi."""
-    def parse(text: str) -> float:
-        try:
-            v = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-        if not (math.isfinite(v) and 0 <= v <= hi):
-            raise argparse.ArgumentTypeError(f"{what} from 0 to {hi:g}, not {text!r}")
+        if not (math.isfinite(v) and (0 <= v if zero else 0 < v) and v <= hi):
+            raise argparse.ArgumentTypeError(f"{what} {'from' if zero else 'above'} 0 "
+                                             f"{'to' if zero else 'and at most'} {hi:g}, "
+                                             f"not {text!r}")
         return v
     return parse
 

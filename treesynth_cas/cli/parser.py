@@ -6,7 +6,7 @@ import argparse
 
 from . import design, results
 from . import solve as solve_command
-from .common import EXAMPLE_TOPOLOGY, _nonempty, _nonnegative, _Parser, _positive, _whole
+from .common import EXAMPLE_TOPOLOGY, _nonempty, _Parser, _positive, _whole
 
 
 # the orders of criteria.ORDERS (not imported: it brings numpy and the geometry to every
@@ -101,7 +101,7 @@ def _task(sub) -> None:
                          "index, middle, ring, little and the thumb last, as many as the tree "
                          "has branches) closing a grasp through the -m frames, its fingertip "
                          "frames with --noise; the hand written beside the task")
-    st.add_argument("--noise", type=_nonnegative(10.0, "a noise"), metavar="CM",
+    st.add_argument("--noise", type=_positive(10.0, "a noise", zero=True), metavar="CM",
                     help="--grasp: each recorded position's noise, cm a coordinate (default "
                          "0.02; orientations noise/5 rad)")
     st.add_argument("-o", "--output", type=output, required=True, help="task file to write")

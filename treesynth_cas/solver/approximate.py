@@ -86,16 +86,26 @@ def constrained_polish(problem, x, iterations: int = 40):
             mu *= 100
             if mu > 1e6:
                 break
-    # the last bits onto the manifold: minimum-norm Newton steps on the hard rows alone
-    for _ in range(3):
+    # the last bits onto the manifold
+    return onto_hard_rows(problem, x, r, J, 3)
+
+
+def onto_hard_rows(problem, x, r=None, J=None, iterations: int = 4):
+    """(x, r, J): minimum-norm Newton steps on the hard rows alone, each taken while it
+    lowers their largest value, until they are at rounding (1e-14)."""
+    nd = problem.system.layout.n_design
+    if r is None:
+        r, J = _dense_rj(problem, x)
+    hard = float(np.max(np.abs(r[nd:]), initial=0.0))
+    for _ in range(iterations):
         if not hard > 1e-14:
             break
         step = np.linalg.lstsq(J[nd:], -r[nd:], rcond=None)[0]
         ry, Jy = _dense_rj(problem, x + step)
-        c2, h2 = merit(ry)
+        h2 = float(np.max(np.abs(ry[nd:]), initial=0.0))
         if not (np.all(np.isfinite(ry)) and h2 < hard):
             break
-        x, r, J, cost, hard = x + step, ry, Jy, c2, h2
+        x, r, J, hard = x + step, ry, Jy, h2
     return x, r, J
 
 

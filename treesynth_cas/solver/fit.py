@@ -266,23 +266,6 @@ def extrapolated(program, x, upto: int) -> np.ndarray:
     return x
 
 
-def onto_lines(problem, x, iterations: int = 4):
-    """(x, r): minimum-norm Newton steps on the hard rows alone, to rounding."""
-    from .approximate import _dense_rj
-    nd = problem.system.layout.n_design
-    r, J = _dense_rj(problem, x)
-    for _ in range(iterations):
-        hard = np.max(np.abs(r[nd:]), initial=0.0)
-        if not hard > 1e-14:
-            break
-        step = np.linalg.lstsq(J[nd:], -r[nd:], rcond=None)[0]
-        ry, Jy = _dense_rj(problem, x + step)
-        if not (np.all(np.isfinite(ry)) and np.max(np.abs(ry[nd:]), initial=0.0) < hard):
-            break
-        x, r, J = x + step, ry, Jy
-    return x, r
-
-
 def fit(problem, x0) -> list:
     """The local method: one start's conditioned fit (the module's docstring)."""
     return _fit(problem, x0, [])
@@ -301,7 +284,7 @@ def fit_continued(problem, x0) -> list:
 
 def _fit(problem, x0, stages) -> list:
     from ..task import task_size
-    from .approximate import HARD_TOL, constrained_polish, hard_residual
+    from .approximate import HARD_TOL, constrained_polish, hard_residual, onto_hard_rows
     program = problem.memo("fit", lambda: FitProgram(problem.graph or problem.system))
     problem.conditioned = True
     size = problem.memo("fit_size", lambda: task_size(_poses_of(problem)))
@@ -315,7 +298,7 @@ def _fit(problem, x0, stages) -> list:
         return []
     if cond is not None and cond.optimize == "travel":
         return [_least_travel(problem, program, size, cond, x)]
-    x, r = onto_lines(problem, x)
+    x, r, _ = onto_hard_rows(problem, x)
     # Gauss-Newton on the KKT system from there: to rounding where the fit is exact (a
     # consistent task), kept only where it stays within the bounds
     y, ry, _ = constrained_polish(problem, x)
@@ -330,10 +313,11 @@ def _least_travel(problem, program, size, cond, x) -> tuple:
     """``--optimize travel`` from the error fit's end ``x``: the least squared steps within
     the error budget; the error fit's own design where it is over budget (the travel
     program could not be met), so that it is judged, and reported, as it is."""
+    from .approximate import onto_hard_rows
     y, status = program(problem.task, size, x, cond, objective="travel")
     if np.all(np.isfinite(y)) and status in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
         x = y
-    return onto_lines(problem, x)
+    return onto_hard_rows(problem, x)[:2]
 
 
 def _poses_of(problem) -> dict:
