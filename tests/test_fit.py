@@ -135,3 +135,64 @@ def test_optimize_travel_needs_a_tolerance(tmp_path, capsys):
     code = main(["solve", "--optimize", "travel", "--starts", "1"])
     err = capsys.readouterr().err
     assert code == 2 and "optimize travel: give the tolerance" in err
+
+
+def _sigma(system, x, poses) -> float:
+    """The smallest singular value along the motion as the judge measures it: numpy,
+    from the written design's geometry (criteria), refined between samples."""
+    from treesynth_cas.criteria import criteria
+    return criteria(system.topology, system.mechanism(x), poses)["smallest_singular_value"]
+
+
+@pytest.fixture(scope="module")
+def grasp10():
+    poses = grasp.grasp_task("RR-(RR,R,R)", 10, seed=5)[0]
+    s = compile("RR-(RR,R,R)", 10)
+    plain = solve(s, poses, starts=1, jobs=1, seed=0, method="fit").solutions[0]
+    return s, poses, plain
+
+
+def test_the_fits_jacobian_is_the_judges(grasp10):
+    """The program's end-effector Jacobians (CasADi, derivatives of E = Q_k P_1 in the
+    joint values) against the judge's (numpy, the joints' twists moved along the paths
+    and taken at the tip): the same smallest singular value along the motion (the
+    judge refines between samples, so it is at most the program's)."""
+    from treesynth_cas.solver.fit import FitProgram
+    from treesynth_cas.task import task_size
+    s, poses, plain = grasp10
+    program = FitProgram(s, sigma=True)
+    ours = program.margin(plain.x, s.task_vector(poses), task_size(poses))
+    judge = _sigma(s, plain.x, poses)
+    assert judge <= ours * (1 + 1e-9) and ours == pytest.approx(judge, rel=0.05)
+
+
+def test_min_sigma_is_held_inside_the_fit(grasp10):
+    """--min-sigma above m: the error fit's design passes closer to a singularity than
+    asked; the conditioned fit's keeps the margin along the whole motion (as the judge
+    measures it) for a small rise in the error."""
+    s, poses, plain = grasp10
+    before = _sigma(s, plain.x, poses)
+    ask = 4 * before
+    out = solve(s, poses, starts=1, jobs=1, seed=0, method="fit",
+                conditions=make(min_sigma=ask)).solutions[0]
+    assert _sigma(s, out.x, poses) >= ask * (1 - 1e-3)
+    e0 = pose_errors(s, plain.x, poses)["all"]["position_rms"]
+    assert pose_errors(s, out.x, poses)["all"]["position_rms"] <= 1.5 * e0
+    assert out.residual > 0 and np.max(np.abs(np.asarray(
+        s.residual(out.x, s.task_vector(poses))).ravel()[s.layout.n_design:])) <= HARD_TOL
+
+
+def test_optimize_sigma_widens_the_margin_within_the_tolerance(grasp10):
+    """--optimize sigma --tolerance: a larger margin than the error fit's, its RMS
+    position error within (about) what was allowed."""
+    s, poses, plain = grasp10
+    e0 = pose_errors(s, plain.x, poses)["all"]["position_rms"]
+    out = solve(s, poses, starts=1, jobs=1, seed=0, method="fit",
+                conditions=make(tolerance=2 * e0, optimize="sigma")).solutions[0]
+    assert _sigma(s, out.x, poses) > 2 * _sigma(s, plain.x, poses)
+    assert pose_errors(s, out.x, poses)["all"]["position_rms"] <= 1.3 * 2 * e0
+
+
+def test_optimize_sigma_needs_a_tolerance(capsys):
+    code = main(["solve", "--optimize", "sigma", "--starts", "1"])
+    assert code == 2 and "optimize sigma: give the tolerance" in capsys.readouterr().err

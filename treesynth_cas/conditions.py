@@ -52,7 +52,8 @@ class Conditions:
     link_radius: float = None
     tolerance: float = None
     # what the fit above m minimises within the other conditions (solver/fit.py):
-    # "error" (the poses'), or "travel" (the steps' squares, the RMS error <= tolerance)
+    # "error" (the poses'), "travel" (the steps' squares, the RMS error <= tolerance) or
+    # "sigma" (the largest singularity margin, the RMS error <= tolerance)
     optimize: str = "error"
 
     def __bool__(self) -> bool:
@@ -86,7 +87,8 @@ class Conditions:
         if self.tolerance is not None:
             parts.append(f"every pose within {self.tolerance:g}")
         if self.optimize != "error":
-            parts.append(f"the least {self.optimize} (RMS error <= {self.tolerance:g})")
+            what = "the largest sigma" if self.optimize == "sigma" else f"the least {self.optimize}"
+            parts.append(f"{what} (RMS error <= {self.tolerance:g})")
         return ", ".join(parts)
 
 
@@ -98,7 +100,7 @@ def _finite(v, what: str, where: str, low=None) -> float:
     return float(v)
 
 
-OBJECTIVES = ("error", "travel")
+OBJECTIVES = ("error", "travel", "sigma")
 
 
 def make(joint_ranges=(), max_step=None, min_sigma=None, link_length=None, link_radius=None,
@@ -138,9 +140,10 @@ def make(joint_ranges=(), max_step=None, min_sigma=None, link_length=None, link_
         out.tolerance = _finite(tolerance, "the distance", f"{where}tolerance", 0.0)
     if optimize not in OBJECTIVES:
         raise ConditionError(f"{where}optimize: one of {', '.join(OBJECTIVES)}, not {optimize!r}")
-    if optimize == "travel" and out.tolerance is None:
-        raise ConditionError(f"{where}optimize travel: give the tolerance, the RMS position "
-                             "error the least travel may cost")
+    if optimize in ("travel", "sigma") and out.tolerance is None:
+        raise ConditionError(f"{where}optimize {optimize}: give the tolerance, the RMS position "
+                             f"error the {'least travel' if optimize == 'travel' else 'largest sigma'}"
+                             " may cost")
     out.optimize = optimize
     return out
 

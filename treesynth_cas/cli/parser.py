@@ -197,10 +197,11 @@ def _solve(sub) -> None:
     cond.add_argument("--tolerance", type=_positive(1e6, "a distance"), metavar="D",
                       help="more positions than m: every pose reached within D (a design's "
                            "worst position error, task units)")
-    cond.add_argument("--optimize", choices=["error", "travel"],
+    cond.add_argument("--optimize", choices=["error", "travel", "sigma"],
                       help="more positions than m: what the fit minimises within the conditions "
-                           "(default error, the poses'; travel: the squared steps' sum with the "
-                           "RMS position error at most --tolerance)")
+                           "(default error, the poses'; travel: the squared steps' sum, sigma: "
+                           "the smallest singular value along the motion, maximised, each with "
+                           "the RMS position error at most --tolerance)")
     so.add_argument("--criteria", action="store_true",
                     help="write every solution's criteria (link lengths, joint travel, smallest "
                          "singular value and clearance along the motion) into the file")

@@ -19,11 +19,13 @@ that is continuous from the first frame, on one assembly branch, which the step 
 keeps.
 
 The end point is moved onto the hard rows to rounding (minimum-norm Newton steps, a
-move of order Ipopt's constraint tolerance) and verified as every least-squares design
-is; it is not polished further, which would leave the bounds
-(:func:`~.verify.verified`).  Link lengths, the singularity margin and the capsules'
-clearance are not rows of this program: they are judged on each design afterwards
-(:func:`~treesynth_cas.conditions.judge`), which reports the best margin reached.
+move of order Ipopt's constraint tolerance), then polished by the constrained
+Gauss-Newton where that keeps the bounds, and verified as every least-squares design is
+(:func:`~.verify.verified`).  ``--min-sigma`` and ``--optimize sigma`` add the
+singularity margin's rows (:mod:`.fit_margins`) in a second program from the error
+fit's end; link lengths and the capsules' clearance are not rows of this program: they
+are judged on each design afterwards (:func:`~treesynth_cas.conditions.judge`), which
+reports the best margin reached.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ import math
 import numpy as np
 
 from ..joints import JOINTS
+from .fit_margins import MarginRows, with_margin
 
 ITERATIONS = 300            # Ipopt iterations a start (see the module's docstring)
 MARGIN = 1e-7               # rad (or task size): the bounds given to Ipopt are this inside
@@ -74,17 +77,36 @@ def translational_rows(layout) -> np.ndarray:
     return np.array(out, dtype=bool)
 
 
+def position_error(sx, x, task, size):
+    """The mean over the end-effectors' positions 2..m of the squared distance between
+    ``Q_k P_1``'s origin and ``P_k``'s, over the size squared (SX; the positions' RMS
+    error as :func:`~.approximate.pose_errors` gives it, squared, over the size's)."""
+    import casadi as ca
+    from .. import dualquat as dq
+    L = sx.layout
+    m, Q = L.m, sx.fk(x)
+    total, count = 0, 0
+    for i in range(len(L.end_effectors)):
+        P1 = [task[8 * m * i + c] for c in range(8)]
+        for k in range(2, m + 1):
+            E = dq.dqmul([Q[c, i * (m - 1) + k - 2] for c in range(8)], P1)
+            Pk = [task[8 * (m * i + k - 1) + c] for c in range(8)]
+            d = ca.vertcat(*dq.translation(E)) - ca.vertcat(*dq.translation(Pk))
+            total, count = total + ca.sumsqr(d), count + 1
+    return total / (count * size ** 2)
+
+
 class NoGraph(Exception):
     """The fit was asked of a system without its CasADi graph (a library loaded from the
     cache): a fault of the caller, not a start that failed."""
 
 
-class FitProgram:
+class FitProgram(MarginRows):
     """The Ipopt program of one system, built once per problem (5-6 s of CasADi's SX
     Hessian for 3R-(3R,3R,3R) at 33 positions); its parameters are the task and its size,
     so that every start and every task of that system reuse it."""
 
-    def __init__(self, system):
+    def __init__(self, system, sigma: bool = False):
         import casadi as ca
         if not hasattr(system.residual, "expand"):
             raise NoGraph(f"the fit of {system.topology} needs its CasADi graph (compile it; "
@@ -111,10 +133,18 @@ class FitProgram:
             steps += [z[int(b)] - z[int(a)] for a, b in zip(idx[:-1], idx[1:])]
         self.n_hard, self.n_steps = r.numel() - nd, len(steps)
         # the objective: a * the error + b * the travel; the error also a row (<= its budget)
-        a, b = ca.SX.sym("a"), ca.SX.sym("b")
+        a, b, c = ca.SX.sym("a"), ca.SX.sym("b"), ca.SX.sym("c")
+        moving = ca.DM(self.translational.astype(float))
         error = 0.5 * ca.sumsqr(rd)
+        # the budget of --optimize travel|sigma: the positions' squared errors (over the
+        # size) and the orientations' rows, each a row of its own (the translational
+        # design rows are not the position error: they lever the orientation error by
+        # where the task's origin is -- an RMS 1.3x the tolerance on a grasp)
+        error_r = 0.5 * ca.sumsqr(rd * (1 - moving))
+        error_t = position_error(sx, x, task, size)
         travel = 0.5 * ca.sumsqr(ca.vertcat(*steps)) if steps else ca.SX(0)
-        g = ca.vertcat(r[nd:], *steps, error)
+        g = ca.vertcat(r[nd:], *steps, error_t, error_r)
+        self.sigma = sigma
         opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
                 "ipopt.max_iter": ITERATIONS, "ipopt.tol": 1e-10,
                 # a fit whose objective has stopped moving is done: its error is not zero
@@ -124,24 +154,29 @@ class FitProgram:
                 # default 1e-2 there let a start end off them); the bounds not relaxed
                 "ipopt.constr_viol_tol": 1e-10, "ipopt.acceptable_constr_viol_tol": 1e-8,
                 "ipopt.bound_relax_factor": 0.0}
-        p = ca.vertcat(task, size, weight, a, b)
+        p = ca.vertcat(task, size, weight, a, b, c)
+        f = a * error + b * travel
+        if sigma:
+            unknowns, p, f, g = self._margin_rows(sx, z, p, f, g, task, size, c)
+        else:
+            unknowns = z
         # a signal or the time limit ends a start inside Ipopt too (it is seconds long)
-        self.watch = _Watch(L.n_x, g.numel(), p.numel())
+        self.watch = _Watch(unknowns.numel(), g.numel(), p.numel())
         opts["iteration_callback"] = self.watch
-        self.solver = ca.nlpsol("fit", "ipopt", {"x": z, "p": p, "f": a * error + b * travel,
-                                                 "g": g}, opts)
+        self.solver = ca.nlpsol("fit", "ipopt", {"x": unknowns, "p": p, "f": f, "g": g}, opts)
 
-    def error_budget(self, conditions, size: float, upto: int = None) -> float:
-        """``--optimize travel``: the largest fit error (the objective of ``error``) that
-        an RMS position error of ``tolerance`` allows -- a translation error d gives a
-        translational row of d / 2 (over the task's size here), and the orientations get
-        as much, a radian weighing as the task's size."""
-        if conditions is None or conditions.optimize != "travel":
-            return np.inf
+    def error_budget(self, conditions, size: float, upto: int = None) -> np.ndarray:
+        """``--optimize travel|sigma``: the largest (mean squared position error over the
+        size squared, orientations' error) that an RMS position error of ``tolerance``
+        allows, the orientations as much, a radian weighing as the task's size (a
+        rotational row is half the angle)."""
+        if conditions is None or conditions.optimize not in ("travel", "sigma"):
+            return np.array([np.inf, np.inf])
         rows = (self.translational if upto is None else
                 self.translational & (self.row_position <= upto))
         poses = rows.sum() / 3
-        return 0.5 * 2 * poses * (conditions.tolerance / (2 * size)) ** 2
+        rel = conditions.tolerance / size
+        return np.array([rel ** 2, 0.5 * poses * (rel / 2) ** 2])
 
     def bounds(self, conditions, size: float) -> tuple:
         """(lbx, ubx, lbg, ubg) in the unit frame for ``conditions`` (a
@@ -161,8 +196,8 @@ class FitProgram:
             # a hair inside, so that the end point, moved onto the lines by about Ipopt's
             # constraint tolerance, still keeps them
             lbx, ubx, step = lbx + MARGIN, ubx - MARGIN, step - MARGIN
-        lbg = np.concatenate((np.zeros(self.n_hard), np.full(self.n_steps, -step), [-np.inf]))
-        ubg = np.concatenate((np.zeros(self.n_hard), np.full(self.n_steps, step), [np.inf]))
+        lbg = np.concatenate((np.zeros(self.n_hard), np.full(self.n_steps, -step), [-np.inf] * 2))
+        ubg = np.concatenate((np.zeros(self.n_hard), np.full(self.n_steps, step), [np.inf] * 2))
         return lbx, ubx, lbg, ubg
 
     def within(self, x, conditions, size: float, tol: float = 1e-9) -> bool:
@@ -174,15 +209,20 @@ class FitProgram:
         steps = np.concatenate([np.concatenate(([z[i[0]]], np.diff(z[i])))
                                 for _, _, _, i in self.tracks]) if self.tracks else np.zeros(0)
         return bool(np.all(z >= lbx - tol) and np.all(z <= ubx + tol) and
-                    np.all(steps >= lbg[self.n_hard:-1] - tol) and
-                    np.all(steps <= ubg[self.n_hard:-1] + tol))
+                    np.all(steps >= lbg[self.n_hard:-2] - tol) and
+                    np.all(steps <= ubg[self.n_hard:-2] + tol))
 
     def __call__(self, task, size: float, x0, conditions=None, upto: int = None,
-                 objective: str = "error", hold_structure: bool = False) -> tuple:
+                 objective: str = "error", hold_structure: bool = False,
+                 points: list = None) -> tuple:
         """(x, Ipopt's status) from ``x0`` (in task units); ``upto``: only the design
         rows of positions 2..upto weigh (the continuation's stage); ``objective``: error,
-        or travel within :meth:`error_budget`; ``hold_structure``: the joint axes of
-        ``x0`` kept, only the joint values fitted (how a design does at other frames)."""
+        or travel or sigma within :meth:`error_budget`; ``hold_structure``: the joint
+        axes of ``x0`` kept, only the joint values fitted (how a design does at other
+        frames).  A program built with ``sigma`` keeps every sample's margin at least
+        ``conditions.min_sigma`` (or 0) at ``points`` (per end-effector, ``SLOTS`` points
+        of the motion, 1..m; where its margin is lowest at ``x0`` if not given), and its
+        objective ``sigma`` maximises it."""
         scale = np.where(self.lengths, size, 1.0)
         lbx, ubx, lbg, ubg = self.bounds(conditions, size)
         if hold_structure:
@@ -190,21 +230,24 @@ class FitProgram:
             lbx[:n] = ubx[:n] = np.asarray(x0, dtype=float)[:n] / scale[:n]
             lbg[:self.n_hard] = -np.inf         # the held axes' own rows: as they are
             ubg[:self.n_hard] = np.inf
-        travel = objective == "travel"
-        if travel:
-            ubg[-1] = self.error_budget(conditions, size, upto)
+        if objective in ("travel", "sigma"):
+            ubg[-2:] = self.error_budget(conditions, size, upto)
         weight = np.where(self.translational, 1.0 / size, 1.0)
         if upto is not None:
             weight = weight * (self.row_position <= upto)
         z0 = np.clip(np.asarray(x0, dtype=float) / scale, lbx, ubx)
+        mix = {"error": [1.0, 0.0, 0.0], "travel": [0.0, 1.0, 0.0],
+               "sigma": [0.0, 0.0, 1.0]}[objective]
+        p = np.concatenate((task, [size], weight, mix))
+        if self.sigma:
+            z0, lbx, ubx, lbg, ubg, p = self._with_margin(z0, lbx, ubx, lbg, ubg, task, size,
+                                                          p, conditions, points)
         self.watch.stopped = None
-        sol = self.solver(x0=z0, p=np.concatenate((task, [size], weight,
-                                                   [0.0, 1.0] if travel else [1.0, 0.0])),
-                          lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        sol = self.solver(x0=z0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         if self.watch.stopped is not None:
             raise self.watch.stopped
-        return np.asarray(sol["x"]).ravel() * scale, self.solver.stats()["return_status"]
-
+        out = np.asarray(sol["x"]).ravel()[:self.n] * scale
+        return out, self.solver.stats()["return_status"]
 
 def _Watch(n_x: int, n_g: int, n_p: int):
     """Ipopt's iteration callback: asks :func:`~treesynth_cas.interrupt.check` each
@@ -298,6 +341,10 @@ def _fit(problem, x0, stages) -> list:
         return []
     if cond is not None and cond.optimize == "travel":
         return [_least_travel(problem, program, size, cond, x)]
+    if cond is not None and (cond.min_sigma or cond.optimize == "sigma"):
+        sigma = problem.memo("fit_sigma", lambda: FitProgram(problem.graph or problem.system,
+                                                             sigma=True))
+        return [with_margin(problem, sigma, size, cond, x)]
     x, r, _ = onto_hard_rows(problem, x)
     # Gauss-Newton on the KKT system from there: to rounding where the fit is exact (a
     # consistent task), kept only where it stays within the bounds
