@@ -104,18 +104,25 @@ _FITS = ("fit", "fit-continued")
 _RUNS = [(m, j) for m in METHODS for j in (1, 2) if (m, j) != ("staged", 2) and m not in _FITS]
 
 
+def _interrupted(proc, out, before: dict, limit: float, what: str) -> tuple:
+    """(stdout, the file after) of a run stopped by Ctrl-C within ``limit`` seconds,
+    which kept what it had found and said so without a traceback."""
+    stdout, stderr, took = _finish(proc)
+    assert proc.returncode == 130, stderr
+    assert took < limit, f"{what}: {took:.1f} s to stop"
+    after = json.loads(out.read_text())
+    assert after["search"]["stopped"] == "interrupted" and _kept(before, after)
+    assert "Traceback" not in stderr and "stopped by SIGINT" in stderr
+    return stdout, after
+
+
 @pytest.mark.parametrize("method,jobs", _RUNS)
 def test_ctrl_c_keeps_what_was_found(method, jobs, tmp_path):
     proc, out = _start(tmp_path, "--method", method, "--jobs", str(jobs), "--starts", "100000")
     before = json.loads(out.read_text())
     time.sleep(0.3)
     os.killpg(proc.pid, signal.SIGINT)          # a terminal sends Ctrl-C to the whole group
-    stdout, stderr, took = _finish(proc)
-    assert proc.returncode == 130, stderr
-    assert took < 15, f"{method}, jobs {jobs}: {took:.1f} s to stop"
-    after = json.loads(out.read_text())
-    assert after["search"]["stopped"] == "interrupted" and _kept(before, after)
-    assert "Traceback" not in stderr and "stopped by SIGINT" in stderr
+    stdout, after = _interrupted(proc, out, before, 15, f"{method}, jobs {jobs}")
     assert f"{len(after['solutions'])} distinct solution(s)" in stdout
 
 
@@ -132,12 +139,7 @@ def test_ctrl_c_stops_the_fit_inside_ipopt(method, jobs, tmp_path):
                        "--starts", "100000")
     before = json.loads(out.read_text())
     os.killpg(proc.pid, signal.SIGINT)
-    stdout, stderr, took = _finish(proc)
-    assert proc.returncode == 130, stderr
-    assert took < 3, f"{method}, jobs {jobs}: {took:.1f} s to stop"
-    after = json.loads(out.read_text())
-    assert after["search"]["stopped"] == "interrupted" and _kept(before, after)
-    assert "Traceback" not in stderr and "stopped by SIGINT" in stderr
+    _interrupted(proc, out, before, 3, f"{method}, jobs {jobs}")
 
 
 @pytest.mark.parametrize("method,jobs", _RUNS)

@@ -106,7 +106,7 @@ class FitProgram(MarginRows):
     Hessian for 3R-(3R,3R,3R) at 33 positions); its parameters are the task and its size,
     so that every start and every task of that system reuse it."""
 
-    def __init__(self, system, sigma: bool = False):
+    def __init__(self, system, sigma: bool = False, budget: bool = False):
         import casadi as ca
         if not hasattr(system.residual, "expand"):
             raise NoGraph(f"the fit of {system.topology} needs its CasADi graph (compile it; "
@@ -139,9 +139,11 @@ class FitProgram(MarginRows):
         # the budget of --optimize travel|sigma: the positions' squared errors (over the
         # size) and the orientations' rows, each a row of its own (the translational
         # design rows are not the position error: they lever the orientation error by
-        # where the task's origin is -- an RMS 1.3x the tolerance on a grasp)
+        # where the task's origin is -- an RMS 1.3x the tolerance on a grasp).  Only in
+        # a program that needs them: their kinematics more than doubled the build of
+        # 3R-(3R,3R,3R) at 33 positions (7.0 s to 16.7 s)
         error_r = 0.5 * ca.sumsqr(rd * (1 - moving))
-        error_t = position_error(sx, x, task, size)
+        error_t = position_error(sx, x, task, size) if budget or sigma else ca.SX(0)
         travel = 0.5 * ca.sumsqr(ca.vertcat(*steps)) if steps else ca.SX(0)
         g = ca.vertcat(r[nd:], *steps, error_t, error_r)
         self.sigma = sigma
@@ -240,7 +242,7 @@ class FitProgram(MarginRows):
                "sigma": [0.0, 0.0, 1.0]}[objective]
         p = np.concatenate((task, [size], weight, mix))
         if self.sigma:
-            z0, lbx, ubx, lbg, ubg, p = self._with_margin(z0, lbx, ubx, lbg, ubg, task, size,
+            z0, lbx, ubx, lbg, ubg, p = self._margin_start(z0, lbx, ubx, lbg, ubg, task, size,
                                                           p, conditions, points)
         self.watch.stopped = None
         sol = self.solver(x0=z0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
@@ -248,6 +250,7 @@ class FitProgram(MarginRows):
             raise self.watch.stopped
         out = np.asarray(sol["x"]).ravel()[:self.n] * scale
         return out, self.solver.stats()["return_status"]
+
 
 def _Watch(n_x: int, n_g: int, n_p: int):
     """Ipopt's iteration callback: asks :func:`~treesynth_cas.interrupt.check` each
@@ -328,11 +331,13 @@ def fit_continued(problem, x0) -> list:
 def _fit(problem, x0, stages) -> list:
     from ..task import task_size
     from .approximate import HARD_TOL, constrained_polish, hard_residual, onto_hard_rows
-    program = problem.memo("fit", lambda: FitProgram(problem.graph or problem.system))
+    cond = problem.conditions
+    budget = cond is not None and cond.optimize == "travel"    # sigma: its own program
+    program = problem.memo("fit_budget" if budget else "fit",
+                           lambda: FitProgram(problem.graph or problem.system, budget=budget))
     problem.conditioned = True
     size = problem.memo("fit_size", lambda: task_size(_poses_of(problem)))
     x = at_rest(problem.system.layout, x0)
-    cond = problem.conditions
     for upto in stages + [problem.system.m]:
         x, _ = program(problem.task, size, x, cond, upto)
         if upto < problem.system.m:

@@ -33,6 +33,11 @@ import math
 
 import numpy as np
 
+MARGIN_ROUNDS = 4    # the points moved to where the margin is lowest, at most
+MARGIN_SLACK = 1e-6  # the sampled motion keeps --min-sigma to this
+SLOTS = 4            # constrained points of the motion an end-effector (the module's docstring)
+SAMPLES = 16         # a step, where the points are looked for (as the judge samples)
+
 
 def path_tracks(system, tracks: list) -> list:
     """Per end-effector, the numbers (into :func:`~.fit.value_tracks`' list) of the joint
@@ -44,13 +49,7 @@ def path_tracks(system, tracks: list) -> list:
             for ee in system.topology.end_effectors]
 
 
-MARGIN_ROUNDS = 4    # the points moved to where the margin is lowest, at most
-MARGIN_SLACK = 1e-6  # the sampled motion keeps --min-sigma to this
-SLOTS = 4            # constrained points of the motion an end-effector (the module's docstring)
-SAMPLES = 16         # a step, where the points are looked for (as the judge samples)
-
-
-def slot_values(tracks: list, z, C) -> list:
+def slot_values(tracks: list, z, C):
     """The joint values (a column, one entry a track, unit frame) at a point of the
     motion whose values are ``C`` (m - 1 coefficients) times the values at positions
     2..m (position 1's are 0)."""
@@ -94,8 +93,8 @@ def lowest_points(points: np.ndarray, sigma: np.ndarray, count: int) -> list:
     """The ``count`` points of the lowest local minima of ``sigma`` (the lowest samples
     where it has fewer), lowest first."""
     interior = np.r_[True, sigma[1:] <= sigma[:-1]] & np.r_[sigma[:-1] <= sigma[1:], True]
-    order = [int(i) for i in np.argsort(sigma) if interior[i]]
-    order += [int(i) for i in np.argsort(sigma) if int(i) not in order]
+    by = np.argsort(sigma, kind="stable")
+    order = np.concatenate((by[interior[by]], by[~interior[by]]))
     return [float(points[i]) for i in order[:count]]
 
 
@@ -196,7 +195,7 @@ class MarginRows:
         self.jtj = ca.Function("jtj", [z, task, size, C], [ca.mtimes(J.T, J) for J in Js])
         return ca.vertcat(z, factors, t), ca.vertcat(p, C), f - c * t, ca.vertcat(g, rows)
 
-    def _with_margin(self, z0, lbx, ubx, lbg, ubg, task, size, p, conditions, points) -> tuple:
+    def _margin_start(self, z0, lbx, ubx, lbg, ubg, task, size, p, conditions, points) -> tuple:
         """The sigma program's unknowns, rows and parameters past the design's: each
         point's factor started at the Cholesky factor where the start is
         (:func:`.fit_margins.psd_start`), the margin at ``--min-sigma`` (or half the
@@ -205,7 +204,7 @@ class MarginRows:
             points = self.lowest_points(z0, task, size)
         C = self.slot_coefficients(points)
         JtJ = [np.asarray(A) for A in self.jtj(z0, task, size, C)]
-        least = min(math.sqrt(max(np.linalg.eigvalsh(A)[0], 0.0)) for A in JtJ)
+        least = math.sqrt(max(min(np.linalg.eigvalsh(A)[0] for A in JtJ), 0.0))
         lo = conditions.min_sigma if conditions is not None and conditions.min_sigma else 0.0
         t0 = max(lo, 0.5 * least)
         z0 = np.concatenate((z0, psd_start(JtJ, t0), [t0]))
