@@ -105,3 +105,48 @@ def test_tips_and_link_lengths():
     last = geo.axes[-1]
     assert abs((geo.tip_foot - [1, 0, 0]) @ last.s) < 1e-12
     assert geo.link_lengths == [geo.normals[0].length]
+
+
+@pytest.mark.parametrize("degrees", [0.5, 2.0, 5.0])
+def test_nearly_parallel_axes_are_laid_out_as_a_phalanx(degrees):
+    """A planar finger whose second flexion axis leans ``degrees`` toward the first (the
+    human hand model's axes are a few degrees apart): the true normal meets the first
+    axis 4 / tan(angle) away, which the Denavit-Hartenberg tables keep; the bodies' layout
+    (``reach``) takes the phalanx, the distance from the first axis' foot to the second
+    axis, 4 cos(angle) (the foot of the origin on a line through (4, 0, 0))."""
+    from treesynth_cas import dualquat as dq
+    from treesynth_cas.topology import parse
+    a = math.radians(degrees)
+    s2 = np.array([math.sin(a), 0.0, math.cos(a)])
+    joints = [{"name": n, "type": "R", "screws": [{"kind": "R", "s": list(s), "s0": list(
+        np.cross(p, s)), "values": [0.1]}]} for n, s, p in
+        (("R1", [0, 0, 1.0], [0, 0, 0.0]), ("R2", s2, [4.0, 0, 0]))]
+    tips = {"E1": np.array(dq.screw_motion([0, 0, 1], [0, 0, 0], 1.0, 0.0, None), dtype=float)}
+    tips["E1"] = np.array(dq.dqmul(tips["E1"], dq.screw_motion((1.0, 0, 0), (0, 0, 0), 1.0,
+                                                                0.0, 8.0)), dtype=float)
+    topo = parse("RR")
+    exact = path_geometry(topo, joints, tips=tips)[0].normals[0]
+    assert abs(exact.foot_a[2]) == pytest.approx(4 / math.tan(a), rel=1e-6)
+    body = path_geometry(topo, joints, tips=tips, reach=1.0)[0].normals[0]
+    assert body.parallel and np.allclose(body.foot_a, 0, atol=1e-12)
+    assert body.length == pytest.approx(4 * math.cos(a), rel=1e-9)
+    assert np.linalg.norm(np.cross(body.foot_b - [4, 0, 0], s2)) < 1e-9      # on axis 2
+
+
+@pytest.mark.parametrize("topology", ["RR-(RR,R,R)", "3R-(3R,3R,3R)"])
+def test_the_bodies_change_only_nearly_parallel_normals(topology):
+    """On 40 random tasks the bodies' layout (reach: the task's size, as the criteria
+    take it) keeps the true normal of every pair of axes more than 15 degrees apart
+    (60 tasks each: it moved 4 of 420 and 4 of 900 normals, at 1.9-11.6 degrees)."""
+    from treesynth_cas.task import feasible_task, task_size
+    s = compile(topology)
+    for seed in range(40):
+        x, poses = feasible_task(s, seed)
+        joints, tips = s.mechanism(x), {ee: p[0] for ee, p in poses.items()}
+        exact = path_geometry(s.topology, joints, tips=tips)
+        body = path_geometry(s.topology, joints, tips=tips, reach=task_size(poses))
+        for g, h in zip(exact, body):
+            for n, b in zip(g.normals, h.normals):
+                apart = math.degrees(math.acos(min(1.0, abs(float(n.a.s @ n.b.s)))))
+                if apart > 15:
+                    assert np.allclose(n.foot_a, b.foot_a) and np.allclose(n.foot_b, b.foot_b)

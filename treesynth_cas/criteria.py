@@ -172,7 +172,8 @@ def criteria(topology, joints: list, poses: dict, samples: int = 16) -> dict:
     tips = {ee: p[0] for ee, p in poses.items()}
     L = task_size(poses)
     normals = {}
-    geos = path_geometry(topology, joints, tips=tips)      # the reference, once
+    # the reference, once; nearly parallel axes laid out as bodies are (geometry)
+    geos = path_geometry(topology, joints, tips=tips, reach=L)
     posed = PosedPaths(topology, joints, tips, geos)
     pairs, table = _apart(posed.links()), screw_table(posed, joints)
     for geo in geos:

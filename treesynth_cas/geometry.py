@@ -18,6 +18,15 @@ Degenerate pairs are handled without dividing by a vanishing cross product:
 * a prismatic axis is a direction only (its ``s0`` is ignored): it is placed
   through the foot already on the axis before it, the nearest choice;
 * primitives of one joint on one line (the R and the P of a C joint) are one axis.
+
+Nearly parallel axes have a true common normal whose feet run off along the axes (the
+index finger of the human hand model of ``treesynth task --grasp``: flexion axes a few
+degrees apart, their normals 60 cm and 164 cm long on a 17 cm hand).  That normal is
+what the Denavit-Hartenberg tables need (:mod:`~treesynth_cas.export.dh` takes it), not a
+body anyone would build: :func:`path_geometry` given a ``reach`` (the bodies' layout of
+the criteria and the pictures, :mod:`~treesynth_cas.motion`) takes the pair as parallel
+where a foot would lie far outside the path's reach about its tip, so that the link runs
+from the last foot on the path square to the next axis, as a phalanx does.
 """
 
 from __future__ import annotations
@@ -30,6 +39,7 @@ from . import dualquat as dq
 from .records import field, record
 
 TOL = 1e-9
+REACH_MARGIN = 1.5      # the bodies' ball about a tip, over the farthest axis (path_geometry)
 
 
 @record(frozen=True)
@@ -100,19 +110,27 @@ def perpendicular(s) -> np.ndarray:
     return _unit(cross(s, e))
 
 
-def common_normal(a: Axis, b: Axis, near=None, tol: float = TOL) -> CommonNormal:
+def common_normal(a: Axis, b: Axis, near=None, tol: float = TOL,
+                  within: tuple = None) -> CommonNormal:
     """The common normal from ``a`` to ``b``; for parallel axes the one through the
-    point of ``a`` nearest to ``near`` (default: ``a.point``)."""
+    point of ``a`` nearest to ``near`` (default: ``a.point``); with ``within`` (a
+    centre, a radius), also for axes whose normal has a foot outside that ball (the
+    module's docstring: then ``parallel`` is set and the segment is square to ``b``
+    only)."""
     n = cross(a.s, b.s)
     nn = float(np.linalg.norm(n))
     w = b.point - a.point
+    fa = None
     if nn > tol:
         # the feet minimise |a.point + ta s_a - b.point - tb s_b|
         ta = float(cross(w, b.s) @ n) / nn ** 2
         tb = float(cross(w, a.s) @ n) / nn ** 2
         fa, fb = a.point + ta * a.s, b.point + tb * b.s
         parallel = False
-    else:
+        if within is not None and max(np.linalg.norm(fa - within[0]),
+                                      np.linalg.norm(fb - within[0])) > within[1]:
+            fa = None
+    if fa is None:
         fa = closest_point(a.s, a.point, a.point if near is None else near)
         fb = closest_point(b.s, b.point, fa)
         parallel = True
@@ -154,23 +172,36 @@ def joint_axes(joint: dict) -> list:
     return axes
 
 
-def path_geometry(topology, joints: list, tips: dict = None, base=(0.0, 0.0, 0.0)) -> list:
+def path_geometry(topology, joints: list, tips: dict = None, base=(0.0, 0.0, 0.0),
+                  reach: float = None) -> list:
     """The geometry of every path root -> Ei of ``topology`` for the joints of one
     solution (solutions format).  ``tips`` (end-effector -> pose 1 as a dual
     quaternion) adds the tip frames.  Prismatic axes are placed through the foot
-    already on the axis before them (``base`` for the first)."""
+    already on the axis before them (``base`` for the first).  ``reach`` (with
+    ``tips``): the bodies' layout (the module's docstring), nearly parallel axes taken
+    as parallel where a normal's foot lies farther from the path's tip than
+    ``REACH_MARGIN`` times the larger of ``reach`` and the farthest of the path's axes
+    from the tip (on the human hand of ``treesynth task --grasp --seed 1`` the true
+    feet of the wrist's and knuckles' normals are within 1.08x that, those of the
+    nearly parallel flexion axes at 1.65-6.8x)."""
     by_name = {j["name"]: j for j in joints}
     per_joint = {name: joint_axes(j) for name, j in by_name.items()}
     out = []
     for ee in topology.end_effectors:
         axes, normals, offsets = [], [], []
         here = np.asarray(base, dtype=float)      # the last foot along the path
+        ball = None
+        if reach is not None and tips and ee.name in tips:
+            tip = np.asarray(dq.translation(tips[ee.name]), dtype=float)
+            far = max([float(np.linalg.norm(cross(ax.s, tip - ax.point))) for j in ee.joints
+                       for ax in per_joint[j.name] if ax.point is not None] + [reach])
+            ball = (tip, REACH_MARGIN * far)
         for j in ee.joints:
             for ax in per_joint[j.name]:
                 if ax.point is None:
                     ax = Axis(ax.joint, ax.label, ax.kinds, ax.s, closest_point(ax.s, here, here))
                 if axes:
-                    nrm = common_normal(axes[-1], ax, near=here)
+                    nrm = common_normal(axes[-1], ax, near=here, within=ball)
                     if len(normals):
                         offsets.append(float(axes[-1].s @ (nrm.foot_a - normals[-1].foot_b)))
                     normals.append(nrm)

@@ -35,14 +35,15 @@ class PosedPaths:
     change along a motion, only the transforms before and after each axis do, and
     paths share those of their common part."""
 
-    def __init__(self, topology, joints: list, tips: dict, geos=None):
+    def __init__(self, topology, joints: list, tips: dict, geos=None, reach: float = None):
         self.by_name = {j["name"]: j for j in joints}
         self.frames = {(): None}    # the axes moved through -> the last one's (joint, screws)
         self.screws = {}            # end-effector -> (frame before it, joint, index) per screw
         self.tip_points = {}        # end-effector -> (its frame, its origin at position 1)
         self._points, self._on = [], []
-        self.paths = [self._layout(geo) for geo in (geos or path_geometry(topology, joints,
-                                                                            tips=tips))]
+        # reach: the bodies' layout of nearly parallel axes (geometry's docstring)
+        self.paths = [self._layout(geo) for geo in (geos or path_geometry(
+            topology, joints, tips=tips, reach=reach))]
         self.reference = np.array(self._points).reshape(-1, 3)
         keys = list(self.frames)
         self.index = {k: n for n, k in enumerate(keys)}
@@ -141,9 +142,10 @@ class PosedPaths:
         return out
 
 
-def posed_segments(topology, joints: list, tips: dict, values: dict, geos=None) -> list:
+def posed_segments(topology, joints: list, tips: dict, values: dict, geos=None,
+                   reach: float = None) -> list:
     """:meth:`PosedPaths.at` for one configuration."""
-    return PosedPaths(topology, joints, tips, geos).at(values)
+    return PosedPaths(topology, joints, tips, geos, reach).at(values)
 
 
 def shortest_turn(d: float) -> float:

@@ -23,6 +23,7 @@ from .draw import PlotError, picture_format, pyplot, save
 from .export.dh import matrix_of
 from .files import write_bytes
 from .motion import PosedPaths, values_at
+from .task import task_size
 
 COLOURS = {"R": "#2e86c1", "P": "#e67e22", "H": "#8e44ad", "RP": "#16a085"}
 
@@ -83,7 +84,8 @@ def mechanism_figure(topology, joints: list, poses: dict, title: str = ""):
     """The mechanism at every task position (position 1 solid), with every task frame."""
     plt = pyplot()
     m = len(next(iter(poses.values())))
-    posed = PosedPaths(topology, joints, {ee: p[0] for ee, p in poses.items()})
+    posed = PosedPaths(topology, joints, {ee: p[0] for ee, p in poses.items()},
+                       reach=task_size(poses))
     centre, radius = _extent(posed, joints, poses, m)
     fig, ax = _frame_axes(plt, title or f"{topology} at its {m} task positions")
     for k in range(m, 0, -1):
@@ -111,7 +113,8 @@ def animate_mechanism(topology, joints: list, poses: dict, path, frames_per_step
     plt = pyplot()
     from matplotlib.animation import FuncAnimation, PillowWriter
     m = len(next(iter(poses.values())))
-    posed = PosedPaths(topology, joints, {ee: p[0] for ee, p in poses.items()})
+    posed = PosedPaths(topology, joints, {ee: p[0] for ee, p in poses.items()},
+                       reach=task_size(poses))
     centre, radius = _extent(posed, joints, poses, m)
     ks = [1 + i / frames_per_step for i in range((m - 1) * frames_per_step + 1)]
     fig, ax = _frame_axes(plt, title or f"{topology}: positions 1 to {m}")
