@@ -39,7 +39,14 @@ from .task import task_size
 
 def segment_distances(p, q, r, s) -> np.ndarray:
     """The distances between the segments p_i q_i and r_i s_i, rows of (N, 3) arrays
-    (capsules of radius 0): the closest points by Ericson's clamped parameters."""
+    (capsules of radius 0)."""
+    return segment_closest(p, q, r, s)[2]
+
+
+def segment_closest(p, q, r, s) -> tuple:
+    """(t, u, distances): the closest points ``p + t (q - p)`` and ``r + u (s - r)`` of
+    the segments p_i q_i and r_i s_i (rows of (N, 3) arrays) by Ericson's clamped
+    parameters, and their distances."""
     p, q, r, s = (np.atleast_2d(np.asarray(v, dtype=float)) for v in (p, q, r, s))
     d1, d2, w = q - p, s - r, p - r
     a, e = np.einsum("ij,ij->i", d1, d1), np.einsum("ij,ij->i", d2, d2)
@@ -58,7 +65,7 @@ def segment_distances(p, q, r, s) -> np.ndarray:
     t = np.where(a <= tiny, 0.0, np.where(only_s, np.clip(-c / a_, 0, 1), t))
     u = np.where(e <= tiny, 0.0, np.where(only_q, np.clip(f / e_, 0, 1), u))
     gap = (p + t[:, None] * d1) - (r + u[:, None] * d2)
-    return np.sqrt(np.einsum("ij,ij->i", gap, gap))
+    return t, u, np.sqrt(np.einsum("ij,ij->i", gap, gap))
 
 
 def segment_distance(p, q, r, s) -> float:
@@ -152,7 +159,22 @@ def _first_smallest(v: np.ndarray) -> int:
         else 0
 
 
-def _apart(links: list) -> np.ndarray:
+def pair_distances(posed: PosedPaths, pairs: np.ndarray, T: np.ndarray) -> tuple:
+    """(distances, t, u), each (samples, pairs): the links' ``pairs`` (rows of
+    :func:`apart`) at every sample of the motion (``T``, a stack of
+    :meth:`PosedPaths.transforms`), with their closest points' parameters
+    (:func:`segment_closest`).  A link of no length at a sample is no link there (a
+    slide not yet extended): its distances are inf."""
+    moved = np.array([posed.points(None, t) for t in T])
+    ends = [moved[:, pairs[:, c]] for c in range(4)]     # (samples, pairs, 3) each
+    real = ((np.linalg.norm(ends[1] - ends[0], axis=-1) > 1e-9)
+            & (np.linalg.norm(ends[3] - ends[2], axis=-1) > 1e-9)).ravel()
+    t, u, d = segment_closest(*(e.reshape(-1, 3) for e in ends))
+    shape = (len(T), len(pairs))
+    return np.where(real, d, np.inf).reshape(shape), t.reshape(shape), u.reshape(shape)
+
+
+def apart(links: list) -> np.ndarray:
     """The pairs of links that are not adjacent, as rows (p, q, r, s) of indices of
     their ends (a link pq, a link rs) among the moved points."""
     return np.array([(*links[i][:2], *links[j][:2]) for i in range(len(links))
@@ -175,7 +197,7 @@ def criteria(topology, joints: list, poses: dict, samples: int = 16) -> dict:
     # the reference, once; nearly parallel axes laid out as bodies are (geometry)
     geos = path_geometry(topology, joints, tips=tips, reach=L)
     posed = PosedPaths(topology, joints, tips, geos)
-    pairs, table = _apart(posed.links()), screw_table(posed, joints)
+    pairs, table = apart(posed.links()), screw_table(posed, joints)
     for geo in geos:
         for n in geo.normals:
             normals[(n.a.label, n.b.label)] = n.length
@@ -212,13 +234,7 @@ def criteria(topology, joints: list, poses: dict, samples: int = 16) -> dict:
     clear, where_clear = math.inf, None
     if len(pairs):
         def distances(T):
-            moved = np.array([posed.points(None, t) for t in T])
-            ends = [moved[:, pairs[:, c]] for c in range(4)]     # (samples, pairs, 3) each
-            # a link of no length at a sample is no link there (a slide not yet extended)
-            real = ((np.linalg.norm(ends[1] - ends[0], axis=-1) > 1e-9)
-                    & (np.linalg.norm(ends[3] - ends[2], axis=-1) > 1e-9)).ravel()
-            d = np.where(real, segment_distances(*(e.reshape(-1, 3) for e in ends)), np.inf)
-            return d.reshape(len(T), len(pairs))
+            return pair_distances(posed, pairs, T)[0]
         d = distances(Ts).ravel()
         n = _first_smallest(d)
         if np.isfinite(d[n]):

@@ -41,18 +41,23 @@ class PosedPaths:
         self.screws = {}            # end-effector -> (frame before it, joint, index) per screw
         self.tip_points = {}        # end-effector -> (its frame, its origin at position 1)
         self._points, self._on = [], []
+        # what each link end is: (end-effector, i, "a" | "b"), a foot of the path's normal
+        # i; (end-effector, "tip foot") or (end-effector, "tip"); None for the ends of the
+        # axes as drawn (the fit's clearance rows write the link ends so: fit_clearance)
+        self.end_on = []
         # reach: the bodies' layout of nearly parallel axes (geometry's docstring)
-        self.paths = [self._layout(geo) for geo in (geos or path_geometry(
-            topology, joints, tips=tips, reach=reach))]
+        self.geos = geos or path_geometry(topology, joints, tips=tips, reach=reach)
+        self.paths = [self._layout(geo) for geo in self.geos]
         self.reference = np.array(self._points).reshape(-1, 3)
         keys = list(self.frames)
         self.index = {k: n for n, k in enumerate(keys)}
         self._keys, self._parent = keys, [self.index.get(k[:-1], 0) for k in keys]
         self.on = np.array([self.index[k] for k in self._on], dtype=np.intp)
 
-    def _end(self, p, frame: tuple) -> int:
+    def _end(self, p, frame: tuple, on: tuple = None) -> int:
         self._points.append(np.asarray(p, dtype=float))
         self._on.append(frame)
+        self.end_on.append(on)
         return len(self._points) - 1
 
     def _layout(self, geo):
@@ -78,21 +83,25 @@ class PosedPaths:
                          self._end(centre + half * ax.s, before)))
             # along the axis from the foot of the normal that comes in to the one that goes
             # out (or to the foot of the tip's), then along the normal to the next axis
-            out_foot = (geo.normals[i].foot_a if i < len(geo.normals) else geo.tip_foot)
+            ee = geo.end_effector
+            out_foot, out_on = ((geo.normals[i].foot_a, (ee, i, "a")) if i < len(geo.normals)
+                                else (geo.tip_foot, (ee, "tip foot")))
             if i and out_foot is not None:
-                links.append((self._end(geo.normals[i - 1].foot_b, before),
-                              self._end(out_foot, after)))
+                links.append((self._end(geo.normals[i - 1].foot_b, before, (ee, i - 1, "b")),
+                              self._end(out_foot, after, out_on)))
                 bodies.append(after)
             if i < len(geo.normals):
                 n = geo.normals[i]
-                links.append((self._end(n.foot_a, after), self._end(n.foot_b, after)))
+                links.append((self._end(n.foot_a, after, (ee, i, "a")),
+                              self._end(n.foot_b, after, (ee, i, "b"))))
                 bodies.append(after)
         if geo.tip is not None:
             self.tip_points[geo.end_effector] = (labels, np.asarray(dq.translation(geo.tip),
                                                                     dtype=float))
         tip = None
         if geo.tip_foot is not None and geo.axes:
-            tip = (self._end(geo.tip_foot, labels), self._end(dq.translation(geo.tip), labels))
+            tip = (self._end(geo.tip_foot, labels, (geo.end_effector, "tip foot")),
+                   self._end(dq.translation(geo.tip), labels, (geo.end_effector, "tip")))
         return geo.end_effector, axes, links, tip, bodies + [labels]
 
     def transforms(self, values: dict) -> np.ndarray:

@@ -22,10 +22,11 @@ The end point is moved onto the hard rows to rounding (minimum-norm Newton steps
 move of order Ipopt's constraint tolerance), then polished by the constrained
 Gauss-Newton where that keeps the bounds, and verified as every least-squares design is
 (:func:`~.verify.verified`).  ``--min-sigma`` and ``--optimize sigma`` add the
-singularity margin's rows (:mod:`.fit_margins`) in a second program from the error
-fit's end; link lengths and the capsules' clearance are not rows of this program: they
-are judged on each design afterwards (:func:`~treesynth_cas.conditions.judge`), which
-reports the best margin reached.
+singularity margin's rows (:mod:`.fit_margins`), ``--link-radius`` the capsules'
+clearance rows (:mod:`.fit_clearance`, revolute trees), in a second program from the
+error fit's end, in rounds (:mod:`.fit_rounds`); link lengths are not rows: they are
+judged on each design afterwards (:func:`~treesynth_cas.conditions.judge`), which
+reports the best margin reached, as it does for every condition.
 """
 
 from __future__ import annotations
@@ -35,7 +36,8 @@ import math
 import numpy as np
 
 from ..joints import JOINTS
-from .fit_margins import MarginRows, with_margin
+from .fit_clearance import ClearanceRows, revolute_only
+from .fit_margins import MarginRows
 
 ITERATIONS = 300            # Ipopt iterations a start (see the module's docstring)
 MARGIN = 1e-7               # rad (or task size): the bounds given to Ipopt are this inside
@@ -101,19 +103,21 @@ class NoGraph(Exception):
     cache): a fault of the caller, not a start that failed."""
 
 
-class FitProgram(MarginRows):
+class FitProgram(MarginRows, ClearanceRows):
     """The Ipopt program of one system, built once per problem (5-6 s of CasADi's SX
     Hessian for 3R-(3R,3R,3R) at 33 positions); its parameters are the task and its size,
-    so that every start and every task of that system reuse it."""
+    so that every start and every task of that system reuse it.  ``sigma`` and
+    ``clearance`` add the rows of :mod:`.fit_margins` and :mod:`.fit_clearance`."""
 
-    def __init__(self, system, sigma: bool = False, budget: bool = False):
+    def __init__(self, system, sigma: bool = False, budget: bool = False,
+                 clearance: bool = False):
         import casadi as ca
         if not hasattr(system.residual, "expand"):
             raise NoGraph(f"the fit of {system.topology} needs its CasADi graph (compile it; "
                           "a system loaded from the cache has none)")
         sx = system.expand()
         L = sx.layout
-        self.layout, self.n = L, L.n_x
+        self.layout, self.n, self.topology = L, L.n_x, system.topology
         self.lengths = length_columns(L)
         self.tracks = value_tracks(L)
         nd = L.n_design
@@ -146,7 +150,7 @@ class FitProgram(MarginRows):
         error_t = position_error(sx, x, task, size) if budget or sigma else ca.SX(0)
         travel = 0.5 * ca.sumsqr(ca.vertcat(*steps)) if steps else ca.SX(0)
         g = ca.vertcat(r[nd:], *steps, error_t, error_r)
-        self.sigma = sigma
+        self.sigma, self.clearance = sigma, clearance
         opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
                 "ipopt.max_iter": ITERATIONS, "ipopt.tol": 1e-10,
                 # a fit whose objective has stopped moving is done: its error is not zero
@@ -162,6 +166,9 @@ class FitProgram(MarginRows):
             unknowns, p, f, g = self._margin_rows(sx, z, p, f, g, task, size, c)
         else:
             unknowns = z
+        if clearance:
+            W, p, f, g = self._clearance_rows(sx, z, x, p, f, g, task, size)
+            unknowns = ca.vertcat(unknowns, W)
         # a signal or the time limit ends a start inside Ipopt too (it is seconds long)
         self.watch = _Watch(unknowns.numel(), g.numel(), p.numel())
         opts["iteration_callback"] = self.watch
@@ -216,7 +223,7 @@ class FitProgram(MarginRows):
 
     def __call__(self, task, size: float, x0, conditions=None, upto: int = None,
                  objective: str = "error", hold_structure: bool = False,
-                 points: list = None) -> tuple:
+                 points: list = None, clear: tuple = None, box: float = None) -> tuple:
         """(x, Ipopt's status) from ``x0`` (in task units); ``upto``: only the design
         rows of positions 2..upto weigh (the continuation's stage); ``objective``: error,
         or travel or sigma within :meth:`error_budget`; ``hold_structure``: the joint
@@ -224,7 +231,10 @@ class FitProgram(MarginRows):
         frames).  A program built with ``sigma`` keeps every sample's margin at least
         ``conditions.min_sigma`` (or 0) at ``points`` (per end-effector, ``SLOTS`` points
         of the motion, 1..m; where its margin is lowest at ``x0`` if not given), and its
-        objective ``sigma`` maximises it."""
+        objective ``sigma`` maximises it.  A program built with ``clearance`` holds the
+        pairs of links of ``clear`` (parameters, slots in use, the radius:
+        :meth:`~.fit_clearance.ClearanceRows.worst_pairs`) at least twice the
+        radius apart."""
         scale = np.where(self.lengths, size, 1.0)
         lbx, ubx, lbg, ubg = self.bounds(conditions, size)
         if hold_structure:
@@ -238,18 +248,34 @@ class FitProgram(MarginRows):
         if upto is not None:
             weight = weight * (self.row_position <= upto)
         z0 = np.clip(np.asarray(x0, dtype=float) / scale, lbx, ubx)
+        if box is not None:
+            lbx, ubx = np.maximum(lbx, z0 - box), np.minimum(ubx, z0 + box)
         mix = {"error": [1.0, 0.0, 0.0], "travel": [0.0, 1.0, 0.0],
                "sigma": [0.0, 0.0, 1.0]}[objective]
         p = np.concatenate((task, [size], weight, mix))
         if self.sigma:
             z0, lbx, ubx, lbg, ubg, p = self._margin_start(z0, lbx, ubx, lbg, ubg, task, size,
                                                           p, conditions, points)
+        if self.clearance:
+            z0, lbx, ubx, lbg, ubg, p = self._clearance_start(
+                z0, lbx, ubx, lbg, ubg, p, *clear, size)
         self.watch.stopped = None
         sol = self.solver(x0=z0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         if self.watch.stopped is not None:
             raise self.watch.stopped
+        if self.clearance:      # each held pair's squared distance (unit frame) at the end
+            self.gaps = np.asarray(sol["g"]).ravel()[-self.n_gap:][:min(len(clear[0]),
+                                                                       self.n_gap)]
         out = np.asarray(sol["x"]).ravel()[:self.n] * scale
         return out, self.solver.stats()["return_status"]
+
+
+    def travel(self, x, size: float) -> float:
+        """Half the sum of the squared steps of ``x`` (task units) in the unit frame: the
+        objective of ``--optimize travel``."""
+        z = np.asarray(x, dtype=float) / np.where(self.lengths, size, 1.0)
+        return 0.5 * sum(float(z[i[0]] ** 2 + np.sum(np.diff(z[i]) ** 2))
+                         for _, _, _, i in self.tracks)
 
 
 def _Watch(n_x: int, n_g: int, n_p: int):
@@ -331,6 +357,7 @@ def fit_continued(problem, x0) -> list:
 def _fit(problem, x0, stages) -> list:
     from ..task import task_size
     from .approximate import HARD_TOL, constrained_polish, hard_residual, onto_hard_rows
+    from .fit_rounds import with_rows
     cond = problem.conditions
     budget = cond is not None and cond.optimize == "travel"    # sigma: its own program
     program = problem.memo("fit_budget" if budget else "fit",
@@ -344,12 +371,17 @@ def _fit(problem, x0, stages) -> list:
             x = extrapolated(program, x, upto)
     if not np.all(np.isfinite(x)):
         return []
-    if cond is not None and cond.optimize == "travel":
+    clearance = bool(cond is not None and cond.link_radius and
+                     revolute_only(problem.system.layout))
+    sigma = bool(cond is not None and (cond.min_sigma or cond.optimize == "sigma"))
+    if cond is not None and cond.optimize == "travel" and not clearance:
         return [_least_travel(problem, program, size, cond, x)]
-    if cond is not None and (cond.min_sigma or cond.optimize == "sigma"):
-        sigma = problem.memo("fit_sigma", lambda: FitProgram(problem.graph or problem.system,
-                                                             sigma=True))
-        return [with_margin(problem, sigma, size, cond, x)]
+    if sigma or clearance:
+        key = "fit" + ("_sigma" if sigma else "") + ("_clearance" if clearance else "")
+        rows = problem.memo(key, lambda: FitProgram(
+            problem.graph or problem.system, sigma=sigma, budget=cond.optimize != "error",
+            clearance=clearance))
+        return [with_rows(problem, rows, size, cond, x)]
     x, r, _ = onto_hard_rows(problem, x)
     # Gauss-Newton on the KKT system from there: to rounding where the fit is exact (a
     # consistent task), kept only where it stays within the bounds

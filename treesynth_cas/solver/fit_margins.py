@@ -33,8 +33,6 @@ import math
 
 import numpy as np
 
-MARGIN_ROUNDS = 4    # the points moved to where the margin is lowest, at most
-MARGIN_SLACK = 1e-6  # the sampled motion keeps --min-sigma to this
 SLOTS = 4            # constrained points of the motion an end-effector (the module's docstring)
 SAMPLES = 16         # a step, where the points are looked for (as the judge samples)
 
@@ -235,27 +233,3 @@ class MarginRows:
         as the points are looked for."""
         z = np.asarray(x, dtype=float) / np.where(self.lengths, size, 1.0)
         return float(min(v.min() for v in self.motion_margins(z, task, size)[1]))
-
-
-def with_margin(problem, program, size, cond, x) -> tuple:
-    """``--min-sigma`` / ``--optimize sigma`` from the error fit's end ``x``: ``program``
-    (a FitProgram with the margin's rows), its points moved to where the motion's
-    margin is lowest, up to ``MARGIN_ROUNDS`` times or until the whole sampled motion
-    keeps ``--min-sigma``.  Where a round ends without a design (Ipopt found the margin
-    out of reach, or stopped off the rows), the last design it had is kept and judged
-    as it is: its margin, the best reached, is in the file."""
-    from .approximate import onto_hard_rows
-    objective = "sigma" if cond.optimize == "sigma" else "error"
-    best, best_margin = x, program.margin(x, problem.task, size)
-    for _ in range(MARGIN_ROUNDS):
-        if objective == "error" and best_margin >= cond.min_sigma - MARGIN_SLACK:
-            break
-        y, status = program(problem.task, size, best, cond, objective=objective)
-        if not (np.all(np.isfinite(y)) and
-                status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")):
-            break
-        margin = program.margin(y, problem.task, size)
-        if margin <= best_margin:
-            break                               # the rounds no longer gain
-        best, best_margin = y, margin
-    return onto_hard_rows(problem, best)[:2]

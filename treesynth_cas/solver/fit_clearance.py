@@ -1,0 +1,332 @@
+"""The capsules' clearance as rows of the fit (issue 30: ``--link-radius`` inside the
+synthesis above m, not a filter after it).
+
+The measure is the one :func:`~treesynth_cas.criteria.criteria` judges designs by: the
+links laid out as the pictures draw them (:class:`~treesynth_cas.motion.PosedPaths`:
+along each axis between the feet of its normals, along the normals, the tip lines),
+and the smallest distance along the motion between two of them not joined by a joint.
+Capsules of radius r stay apart where that distance is at least 2 r.
+
+That distance is not smooth in the design (which points are closest, which pair is
+closest, jump), but at a fixed pair, fixed parameters along the two links and a fixed
+point of the motion it is.  Each link end is a foot of a normal between consecutive
+axes of a path, ``F = p_j + tau s_j`` (``p_j = s_j x s0_j``, the axis' foot from the
+origin), the foot of the tip's origin on the last axis, or the tip's origin.  The feet's
+tau are unknowns of the program, held on the design's axes by rows without a division
+(:func:`feet_rows`): ``(F_a - F_b) . s_b = 0`` and ``(F_a - F_b) . s_a = 0`` for a
+common normal, or ``(F_a - F_prev) . s_a = 0`` where the bodies' layout takes the pair
+as parallel (:mod:`~treesynth_cas.geometry`, a parameter of the program), which stays
+well conditioned where the normal is not.  So each of ``SLOTS`` rows is
+``(A - B) . n >= 2 r`` (over the task's size) for the closest points A, B of a pair of
+links (held stationary along them by rows of their own), each link's ends a
+combination of the feet moved by the joints before its body, and n the direction they
+were apart in when the pair was chosen (their common normal where they crossed): at
+most their distance, so a row met keeps them apart, and with a gradient where they
+touch, which ``|A - B|^2`` has not; every choice (the pair,
+the combinations, the point of the motion, the joints that move each body) is a
+parameter of the program, which is then built once.  (With the feet's tau held instead
+of unknowns, Ipopt met every row by sliding the axes under the held points: on a
+10-frame RR-(RR,R,R) grasp the rows said 0.78 and the links were 0.39 apart.)  The fit puts the rows at the closest pairs of the motion sampled
+``SAMPLES`` times a step, solves, samples again and moves them, a few rounds (an active
+set over pairs and motion, as :mod:`.fit_margins` does for the singularity margin);
+each round adds the ``NEW`` closest pairs of its design to those held (up to ``SLOTS``,
+the oldest let go), every solve from the same design (an outer approximation of the
+motion's clearance: a pair pushed apart stays held while others come close); the judge
+then measures the clearance itself.
+
+A point of the motion's joint values are unknowns of their own (``w - C z = 0``, linear
+rows): written as ``C z`` inside each row, every row's Hessian would join every
+position's values (384 x 384 a row on 3R-(3R,3R,3R) at 33 positions).
+
+Revolute joints only: a slide's link changes length along the motion and a prismatic
+axis has no place of its own (:mod:`~treesynth_cas.geometry`); on other trees the
+capsules are judged after the fit, not held inside it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .fit_margins import SAMPLES, coefficients
+
+SLOTS = 48         # pairs of links held apart at once (the module's docstring)
+NEW = 8            # of them, the closest pairs of the latest round's design
+CLEARANCE_SLACK = 1e-3  # the rows ask this much more than 2 r (the judge refines between samples)
+INSIDE = 1e-9      # a closest point this far from a link's end is inside it
+ELASTIC = 50.0     # the objective's price of a row's shortfall (unit frame; under 100,
+                   # Ipopt's largest gradient before it scales the objective down)
+
+
+def revolute_only(layout) -> bool:
+    """Every joint a revolute: the capsules can be rows (the module's docstring)."""
+    return all(b.type == "R" for b in layout.blocks)
+
+
+def feet_table(topology) -> tuple:
+    """(feet, normals): the link ends of every path that lie on an axis, as
+    (end-effector, i, "a" | "b") for the feet of its normal i and (end-effector, "tip
+    foot"), each with the joint it lies on; the normals as (end-effector, i)."""
+    feet, normals = [], []
+    for ee in topology.end_effectors:
+        path = [j.name for j in ee.joints]
+        for i in range(len(path) - 1):
+            normals.append((ee.name, i))
+            feet += [((ee.name, i, "a"), path[i]), ((ee.name, i, "b"), path[i + 1])]
+        if path:
+            feet.append(((ee.name, "tip foot"), path[-1]))
+    return feet, normals
+
+
+def feet_rows(topology, s: dict, p: dict, tips: dict, T, lam) -> list:
+    """The rows that put the feet ``T`` (SX, one a foot of :func:`feet_table`, along its
+    axis from ``p``) where the bodies' layout has them; ``lam`` per normal: 1 a common
+    normal, 0 taken as between parallel axes."""
+    import casadi as ca
+    from .. import dualquat as dq
+    feet, normals = feet_table(topology)
+    index = {key: n for n, (key, _) in enumerate(feet)}
+
+    def F(key):
+        joint = feet[index[key]][1]
+        return ca.vertcat(*p[joint]) + T[index[key]] * ca.vertcat(*s[joint])
+
+    rows = []
+    for n, (ee, i) in enumerate(normals):
+        path = [j.name for j in topology.end_effector(ee).joints]
+        a, b = F((ee, i, "a")), F((ee, i, "b"))
+        sa, sb = ca.vertcat(*s[path[i]]), ca.vertcat(*s[path[i + 1]])
+        prev = F((ee, i - 1, "b")) if i else ca.vertcat(*p[path[0]])
+        rows.append(lam[n] * ca.dot(a - b, sa) + (1 - lam[n]) * ca.dot(a - prev, sa))
+        rows.append(ca.dot(a - b, sb))
+    for ee in topology.end_effectors:
+        if ee.joints:
+            last = ee.joints[-1].name
+            rows.append(ca.dot(F((ee.name, "tip foot")) - ca.vertcat(*tips[ee.name]),
+                               ca.vertcat(*s[last])))
+    return rows
+
+
+def body_frames(topology) -> list:
+    """Every body's frame: the joints it rides on, root first (the paths' prefixes, each
+    once, parents before children)."""
+    out = []
+    for ee in topology.end_effectors:
+        path = tuple(j.name for j in ee.joints)
+        for i in range(1, len(path) + 1):
+            if path[:i] not in out:
+                out.append(path[:i])
+    return out
+
+
+def apart_along(posed, T: np.ndarray, pair, t: float, u: float) -> np.ndarray:
+    """The unit direction from the second link's closest point to the first's, at the
+    motion's frames ``T``; where they meet, the links' common normal (either way)."""
+    moved = posed.points(None, T)
+    p, q, r, s = (moved[int(i)] for i in pair)
+    gap = (p + t * (q - p)) - (r + u * (s - r))
+    n = np.linalg.norm(gap)
+    if n > 1e-9 * max(1.0, float(np.abs(moved).max())):
+        return gap / n
+    normal = np.cross(q - p, s - r)
+    k = np.linalg.norm(normal)
+    if k > 1e-12:
+        return normal / k
+    from ..geometry import perpendicular
+    return perpendicular((q - p) / max(np.linalg.norm(q - p), 1e-300))
+
+
+class ClearanceRows:
+    """The fit program's clearance rows (:class:`~.fit.FitProgram` with ``clearance``)."""
+
+    def _clearance_rows(self, sx, z, x, p, f, g, task, size) -> tuple:
+        """The motion points' values and the feet's tau as unknowns after the others, the
+        rows ``w - C z``, the feet's and ``|A - B|^2 / size^2`` after the others, each
+        slot's choices and each normal's layout as parameters after the others."""
+        import casadi as ca
+        from .. import dualquat as dq
+        from ..joints import JOINTS
+        L, topology = self.layout, self.topology
+        m, ne, nt = L.m, len(L.end_effectors), len(self.tracks)
+        cols = {b.joint: {name: start for name, start, _ in b.structural} for b in L.blocks}
+        s = {j: [x[c["s"] + k] for k in range(3)] for j, c in cols.items()}
+        foot = {j: dq.cross(s[j], [x[c["s0"] + k] for k in range(3)]) for j, c in cols.items()}
+        tips = {ee: dq.translation([task[8 * m * i + c] for c in range(8)])
+                for i, ee in enumerate(L.end_effectors)}
+        self.feet, self.normals = feet_table(topology)
+        self.frames = frames = body_frames(topology)
+        nf, nb = len(self.feet), len(frames)
+        T = ca.SX.sym("feet", nf)
+        lam = ca.SX.sym("lam", len(self.normals))
+        # tau over the task's size, as every length of the unit frame
+        F = [ca.vertcat(*foot[j]) + size * T[n] * ca.vertcat(*s[j])
+             for n, (_, j) in enumerate(self.feet)]
+        ends_w = nf + ne                       # an end: weights of the feet, the tips
+        side = nb + 2 * ends_w                 # the body's frame, its link's two ends
+        self.clear_side, self.clear_width = side, m - 1 + 2 * side + 7
+        self.n_clear_params = SLOTS * self.clear_width + len(self.normals)
+        P = ca.SX.sym("clear", SLOTS * self.clear_width)
+        W = ca.SX.sym("w", SLOTS * nt)
+        TU = ca.SX.sym("tu", 2 * SLOTS)        # where along each link its closest point is
+        track_of = {joint: k for k, (joint, _, _, _) in enumerate(self.tracks)}
+        points = F + [ca.vertcat(*tips[ee]) for ee in L.end_effectors]
+        lift, where, rows = [], [], []
+        for n in range(SLOTS):
+            at = n * self.clear_width
+            C = P[at:at + m - 1]
+            w = W[n * nt:(n + 1) * nt]
+            lift += [w[k] - ca.dot(C, z[[int(i) for i in idx]])
+                     for k, (_, _, _, idx) in enumerate(self.tracks)]
+            # every body's motion at this point of the motion, one pass down the tree
+            D = {(): (1, 0, 0, 0, 0, 0, 0, 0)}
+            for body in frames:
+                b = L.block(body[-1])
+                u = {name: [x[start + k] for k in range(size_)] if size_ > 1 else x[start]
+                     for name, start, size_ in b.structural}
+                D[body] = dq.dqmul(D[body[:-1]], JOINTS[b.type].model.motion(
+                    u, [w[track_of[body[-1]]]], ca.cos, ca.sin))
+            segments = []
+            for h in range(2):
+                q = P[at + m - 1 + h * side:at + m - 1 + (h + 1) * side]
+                E = [sum(q[k] * D[body][r] for k, body in enumerate(frames)) for r in range(8)]
+                ends = []
+                for e in range(2):
+                    wt = q[nb + e * ends_w:nb + (e + 1) * ends_w]
+                    c = sum((wt[k] * points[k] for k in range(ends_w)), ca.SX.zeros(3))
+                    ends.append(ca.vertcat(*dq.translation(dq.dqmul(
+                        E, dq.from_rotation_translation((1, 0, 0, 0), [c[0], c[1], c[2]])))))
+                segments.append(ends)
+            flags = P[at + m - 1 + 2 * side:at + m - 1 + 2 * side + 7]
+            t, u = TU[2 * n], TU[2 * n + 1]
+            d1 = segments[0][1] - segments[0][0]
+            d2 = segments[1][1] - segments[1][0]
+            gap = (segments[0][0] + t * d1) - (segments[1][0] + u * d2)
+            # the closest points: stationary along a link where they are inside it (the
+            # flag 1), held at its end where they are there
+            where += [(flags[0] * ca.dot(gap, d1) + (1 - flags[0]) * (t - flags[2])) / size,
+                      (flags[1] * ca.dot(gap, d2) + (1 - flags[1]) * (u - flags[3])) / size]
+            # along the direction the links were apart in (their normal where they met):
+            # at most their distance, and a gradient where they cross, which |gap|^2 has not
+            rows.append(ca.dot(gap, flags[4:7]) / size)
+        on_axes = [r / size for r in feet_rows(topology, s, foot, tips, size * T, lam)]
+        self.n_lift, self.n_feet, self.n_gap = len(lift) + len(where), len(on_axes), len(rows)
+        self._feet_index = {key: n for n, (key, _) in enumerate(self.feet)}
+        # each row elastic: its shortfall an unknown >= 0, paid ELASTIC a unit in the
+        # objective, so that a round asked more than it can reach still ends with the
+        # pairs as far apart as it could take them
+        short = ca.SX.sym("short", SLOTS)
+        rows = [r + short[n] for n, r in enumerate(rows)]
+        return (ca.vertcat(W, TU, T, short), ca.vertcat(p, P, lam), f + ELASTIC * ca.sum1(short),
+                ca.vertcat(g, *lift, *where, *on_axes, *rows))
+
+    def worst_pairs(self, system, x, task, size: float) -> tuple:
+        """(blocks, the sampled clearance, the feet and layout) of the design ``x`` (task
+        units): for each of the ``NEW`` pairs of links closest along its motion, at its
+        closest sample, the parameters of one slot (:meth:`clearance_params`); the feet's
+        tau and each normal's layout where ``x`` has them."""
+        from ..criteria import _refined, apart, pair_distances
+        from ..motion import PosedPaths, values_at
+        L = self.layout
+        m = L.m
+        joints = system.mechanism(x)
+        t = np.asarray(task, dtype=float)
+        tips = {ee: t[8 * m * i:8 * m * i + 8] for i, ee in enumerate(L.end_effectors)}
+        posed = PosedPaths(system.topology, joints, tips, reach=size)
+        layout = self._layout_of(posed, joints)
+        links = posed.links()
+        pairs = apart(links)
+        if not len(pairs):
+            return [], np.inf, layout
+        ks = np.linspace(1.0, m, SAMPLES * (m - 1) + 1)
+        Ts = np.array([posed.transforms(values_at(joints, k)) for k in ks])
+        d, tt, uu = pair_distances(posed, pairs, Ts)
+        lowest = d.min(axis=0)
+        # the closest pairs' minima refined between samples as the judge refines them
+        # (a link sweeping past another crosses it between two samples)
+        refined = {}
+        for n in [n for n in np.argsort(lowest, kind="stable") if np.isfinite(lowest[n])][
+                :2 * NEW]:
+            one = pairs[[n]]
+            refined[n] = _refined(lambda grid, one=one: pair_distances(posed, one, np.array(
+                [posed.transforms(values_at(joints, k)) for k in grid]))[0][:, 0],
+                list(ks), d[:, n], int(np.argmin(d[:, n])))
+        order = sorted(refined, key=lambda n: refined[n][0])[:NEW]
+        body_of = {}
+        for a, b, body in links:
+            body_of[a] = body_of[b] = body
+        blocks = []
+        for n in order:
+            k = refined[n][1]
+            T = posed.transforms(values_at(joints, k))
+            _, tt, uu = pair_distances(posed, pairs[[n]], T[None])
+            sides = [self._side(posed, body_of[int(e0)], (int(e0), int(e1)))
+                     for e0, e1 in ((pairs[n, 0], pairs[n, 1]), (pairs[n, 2], pairs[n, 3]))]
+            t, u = float(tt[0, 0]), float(uu[0, 0])
+            inside = [float(INSIDE < v < 1 - INSIDE) for v in (t, u)]
+            blocks.append(np.concatenate([coefficients(float(k), m)] + sides +
+                                         [inside, [t, u], apart_along(posed, T, pairs[n],
+                                                                      t, u)]))
+        return blocks, float(refined[order[0]][0]) if order else np.inf, layout
+
+    def _layout_of(self, posed, joints: list) -> tuple:
+        """(each foot's tau, each normal's layout: 1 a common normal, 0 as parallel)."""
+        by_joint = {j["name"]: j["screws"][0] for j in joints}
+        geos = {g.end_effector: g for g in posed.geos}
+        tau = np.zeros(len(self.feet))
+        for n, (key, joint) in enumerate(self.feet):
+            g = geos[key[0]]
+            point = g.tip_foot if key[1] == "tip foot" else \
+                (g.normals[key[1]].foot_a if key[2] == "a" else g.normals[key[1]].foot_b)
+            sv = np.asarray(by_joint[joint]["s"], dtype=float)
+            tau[n] = float(sv @ (point - np.cross(sv, np.asarray(by_joint[joint]["s0"]))))
+        lam = np.array([0.0 if geos[ee].normals[i].parallel else 1.0 for ee, i in self.normals])
+        return tau, lam
+
+    def clearance_params(self, blocks: list, lam: np.ndarray) -> np.ndarray:
+        """The program's parameters for up to ``SLOTS`` slots (the rest unused) and the
+        normals' layout."""
+        out = np.zeros(self.n_clear_params)
+        if blocks:
+            flat = np.concatenate(blocks[:SLOTS])
+            out[:len(flat)] = flat
+        out[len(out) - len(lam):] = lam
+        return out
+
+    def _side(self, posed, body: tuple, ends: tuple) -> np.ndarray:
+        """One side of a slot: the frame of ``body``, and each of its link's two ``ends``
+        as the foot or the tip's origin it is."""
+        L = self.layout
+        nb, nf, ne = len(self.frames), len(self.feet), len(L.end_effectors)
+        out = np.zeros(self.clear_side)
+        out[self.frames.index(tuple(body))] = 1.0
+        for h, e in enumerate(ends):
+            on = posed.end_on[e]
+            at = nb + h * (nf + ne)
+            out[at + (nf + L.end_effectors.index(on[0]) if on[-1] == "tip"
+                      else self._feet_index[on])] = 1.0
+        return out
+
+    def _clearance_start(self, z0, lbx, ubx, lbg, ubg, p, blocks, layout, radius,
+                         size) -> tuple:
+        """The clearance rows' unknowns (each slot's values where the start's motion is,
+        its closest points where they were found, the feet where ``layout`` has them),
+        bounds (the lifting, closest-point and feet rows = 0, each used slot's distance at
+        least 2 r, the others free) and parameters."""
+        m, nt = self.layout.m, len(self.tracks)
+        tau, lam = layout
+        params, used = self.clearance_params(blocks, lam), min(len(blocks), SLOTS)
+        w0, tu0 = [], []
+        for n in range(SLOTS):
+            at = n * self.clear_width
+            C = params[at:at + m - 1]
+            w0 += [float(C @ z0[idx]) for _, _, _, idx in self.tracks]
+            tu0 += list(params[at + self.clear_width - 5:at + self.clear_width - 3])
+        gap = np.full(SLOTS, -np.inf)
+        gap[:used] = 2 * (1 + CLEARANCE_SLACK) * radius / size
+        z0 = np.concatenate((z0, w0, tu0, np.asarray(tau) / size, np.zeros(SLOTS)))
+        lbx = np.concatenate((lbx, np.full(len(w0), -np.inf), np.zeros(len(tu0)),
+                              np.full(len(tau), -np.inf), np.zeros(SLOTS)))
+        ubx = np.concatenate((ubx, np.full(len(w0), np.inf), np.ones(len(tu0)),
+                              np.full(len(tau), np.inf), np.full(SLOTS, np.inf)))
+        lbg = np.concatenate((lbg, np.zeros(self.n_lift + self.n_feet), gap))
+        ubg = np.concatenate((ubg, np.zeros(self.n_lift + self.n_feet), np.full(SLOTS, np.inf)))
+        return z0, lbx, ubx, lbg, ubg, np.concatenate((p, params))
