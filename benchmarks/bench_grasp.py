@@ -172,7 +172,6 @@ def exact_designs(tree, frames, seed, tmp) -> dict:
     from treesynth_cas import compile
     from treesynth_cas.solver.approximate import lift, pose_errors, spread_frames
     from treesynth_cas.solver.fit import FitProgram
-    from treesynth_cas.solver.problem import prepare
     from treesynth_cas.task import load_task, task_dict, task_size
     full_path = tmp / f"grasp{seed}.json"
     subprocess.run(CLI + ["task", tree, "-m", str(frames), "--grasp", "--seed", str(seed),
@@ -184,7 +183,7 @@ def exact_designs(tree, frames, seed, tmp) -> dict:
     sub_path.write_text(json.dumps(task_dict(tree, {e: [ps[f] for f in chosen]
                                                     for e, ps in task.poses.items()})))
     out = tmp / f"exact{seed}.json"
-    before, t0 = children_cpu(), time.perf_counter()
+    before = children_cpu()
     subprocess.run(CLI + ["solve", tree, str(sub_path), "--joint-range", "all", str(-RANGE),
                           str(RANGE), "--max-step", str(STEP), "--starts", "256", "--jobs", "2",
                           "-o", str(out)], capture_output=True, text=True)

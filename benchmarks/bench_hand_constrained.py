@@ -17,7 +17,8 @@ distance of each axis from the point nearest all of them), and each planar run's
 Writes benchmarks/results/hand_constrained.json (finger_constrained.json: the 5R finger alone,
 ``5R`` with ``perpendicular R2 R3``, ``parallel R3 R4 R5``, m = 10; anatomical_constrained.json:
 the hand on tasks that ``anatomical_hand_task.py`` writes without the package, a palm and
-fingers of human proportions).
+fingers of human proportions, each design then judged as a hand designer would: every joint
+within +-100 degrees, capsules of 2 % of the task's size apart, :func:`designer`).
 """
 
 from __future__ import annotations
@@ -96,6 +97,31 @@ def check(sol, task, paths) -> dict:
     return {"pose_error": pose_err, "constraint_error": cons_err, "links": links}
 
 
+def designer(data: dict, task_file: Path) -> dict:
+    """How the written designs do as a hand designer judges them (issue 30): every joint
+    within +-100 degrees of its position-1 value along the motion, capsules of 2 % of the
+    task's size apart; per condition the designs that meet it and the shortfalls of those
+    that do not (the package's criteria and conditions)."""
+    from treesynth_cas.conditions import failed, make, margins
+    from treesynth_cas.criteria import criteria
+    from treesynth_cas.task import load_task, task_size
+    from treesynth_cas.topology import parse
+    task = load_task(task_file)
+    topology, size = parse(data["topology"]), task_size(task.poses)
+    cond = make(joint_ranges=[("all", -100.0, 100.0)], link_radius=0.02 * size)
+    fails = []
+    for sol in data["solutions"]:
+        crit = criteria(topology, sol["joints"], task.poses)
+        fails.append(failed(margins(cond, sol["joints"], crit, size)))
+    out = {"designs": len(fails), "meet_both": sum(not f for f in fails)}
+    for key in ("range all", "link radius"):
+        short = sorted(f[key] for f in fails if key in f)
+        out[key] = {"meet": len(fails) - len(short),
+                    "shortfall": [round(short[0], 4), round(short[len(short) // 2], 4),
+                                  round(short[-1], 4)] if short else None}
+    return out
+
+
 def main(seeds: list, jobs: int, tree: str):
     topology, constraints, paths = TREES[tree]
     rows = []
@@ -131,7 +157,8 @@ def main(seeds: list, jobs: int, tree: str):
                 "worst_pose_error": max((c["pose_error"] for c in checks), default=None),
                 "worst_constraint_error": max((c["constraint_error"] for c in checks), default=None),
                 "flexion_links": [round(min(links), 3), round(max(links), 3)] if links else None,
-                "solutions_per_cpu_minute": round(60 * len(data["solutions"]) / cpu, 2)})
+                "solutions_per_cpu_minute": round(60 * len(data["solutions"]) / cpu, 2),
+                **({"designer": designer(data, task_file)} if tree == "anatomical" else {})})
             print(json.dumps(rows[-1]), flush=True)
     found = [r["solutions"] for r in rows]
     result = header(f"{topology} with its constraints, treesynth solve TASK --jobs {jobs} "

@@ -7,36 +7,38 @@ along each axis between the feet of its normals, along the normals, the tip line
 and the smallest distance along the motion between two of them not joined by a joint.
 Capsules of radius r stay apart where that distance is at least 2 r.
 
-That distance is not smooth in the design (which points are closest, which pair is
-closest, jump), but at a fixed pair, fixed parameters along the two links and a fixed
-point of the motion it is.  Each link end is a foot of a normal between consecutive
-axes of a path, ``F = p_j + tau s_j`` (``p_j = s_j x s0_j``, the axis' foot from the
-origin), the foot of the tip's origin on the last axis, or the tip's origin.  The feet's
-tau are unknowns of the program, held on the design's axes by rows without a division
+That distance is not smooth in the design (which pair is closest, and where along the
+two links, jump), but one pair at one point of the motion, with its closest points held
+stationary along the links, is.  Each link end is a foot of a normal between
+consecutive axes of a path, ``F = p_j + tau s_j`` (``p_j = s_j x s0_j``, the axis' foot
+from the origin), the foot of the tip's origin on the last axis, or the tip's origin.
+The feet's tau are unknowns, held on the design's axes by rows without a division
 (:func:`feet_rows`): ``(F_a - F_b) . s_b = 0`` and ``(F_a - F_b) . s_a = 0`` for a
-common normal, or ``(F_a - F_prev) . s_a = 0`` where the bodies' layout takes the pair
-as parallel (:mod:`~treesynth_cas.geometry`, a parameter of the program), which stays
-well conditioned where the normal is not.  So each of ``SLOTS`` rows is
-``(A - B) . n >= 2 r`` (over the task's size) for the closest points A, B of a pair of
-links (held stationary along them by rows of their own), each link's ends a
-combination of the feet moved by the joints before its body, and n the direction they
-were apart in when the pair was chosen (their common normal where they crossed): at
-most their distance, so a row met keeps them apart, and with a gradient where they
-touch, which ``|A - B|^2`` has not; every choice (the pair,
-the combinations, the point of the motion, the joints that move each body) is a
-parameter of the program, which is then built once.  (With the feet's tau held instead
-of unknowns, Ipopt met every row by sliding the axes under the held points: on a
-10-frame RR-(RR,R,R) grasp the rows said 0.78 and the links were 0.39 apart.)  The fit puts the rows at the closest pairs of the motion sampled
-``SAMPLES`` times a step, solves, samples again and moves them, a few rounds (an active
-set over pairs and motion, as :mod:`.fit_margins` does for the singularity margin);
-each round adds the ``NEW`` closest pairs of its design to those held (up to ``SLOTS``,
-the oldest let go), every solve from the same design (an outer approximation of the
-motion's clearance: a pair pushed apart stays held while others come close); the judge
-then measures the clearance itself.
+common normal, ``(F_a - F_prev) . s_a = 0`` where the bodies' layout takes a nearly
+parallel pair as parallel (:mod:`~treesynth_cas.geometry`; a parameter of the program),
+which stays well conditioned where the normal is not.  Each body is moved by the joints
+before it, one pass down the tree at the row's point of the motion, whose joint values
+are unknowns of their own tied to the positions' by linear rows (``w - C z``; written
+inside each row, every row's Hessian would join every position's values).  A row is
 
-A point of the motion's joint values are unknowns of their own (``w - C z = 0``, linear
-rows): written as ``C z`` inside each row, every row's Hessian would join every
-position's values (384 x 384 a row on 3R-(3R,3R,3R) at 33 positions).
+    (A - B) . n + short >= 2 r        (over the task's size; short >= 0, paid ELASTIC)
+
+with A, B the closest points of the pair (stationary along their links by rows of their
+own, or held at a link's end), n the direction they were apart in when the pair was
+chosen (their common normal where they met): at most their distance, so a met row keeps
+them apart, and with a gradient where they touch, which ``|A - B|^2`` has not.  Every
+choice (the pair, its ends, the point of the motion, the bodies' frames) is a parameter,
+so the program is built once.
+
+The rows go where the motion is worst (:meth:`ClearanceRows.worst_pairs`): the closest
+pairs sampled ``SAMPLES`` times a step and refined between samples as the judge refines
+(a link sweeping past another crosses it between two samples), ``NEW`` of them added
+each round to those held, up to ``SLOTS`` (:mod:`.fit_rounds`).  Tried first and
+dropped: points held at fixed places along the axes (Ipopt met every row by sliding the
+axes under them: the rows said 0.78 cm, the links were 0.39 apart on a 10-frame
+RR-(RR,R,R) grasp); closest points at fixed fractions along the links (the contact slid
+along them, round after round); ``|A - B|^2 >= 4 r^2`` (a design that starts crossed
+stays so).
 
 Revolute joints only: a slide's link changes length along the motion and a prismatic
 axis has no place of its own (:mod:`~treesynth_cas.geometry`); on other trees the
@@ -82,7 +84,6 @@ def feet_rows(topology, s: dict, p: dict, tips: dict, T, lam) -> list:
     axis from ``p``) where the bodies' layout has them; ``lam`` per normal: 1 a common
     normal, 0 taken as between parallel axes."""
     import casadi as ca
-    from .. import dualquat as dq
     feet, normals = feet_table(topology)
     index = {key: n for n, (key, _) in enumerate(feet)}
 
@@ -311,7 +312,7 @@ class ClearanceRows:
         its closest points where they were found, the feet where ``layout`` has them),
         bounds (the lifting, closest-point and feet rows = 0, each used slot's distance at
         least 2 r, the others free) and parameters."""
-        m, nt = self.layout.m, len(self.tracks)
+        m = self.layout.m
         tau, lam = layout
         params, used = self.clearance_params(blocks, lam), min(len(blocks), SLOTS)
         w0, tu0 = [], []

@@ -20,7 +20,7 @@ MAX_ITER = 500          # accepted steps of one solve
 # final cosines: 1e-11 to 1e-6).  Along 640 converging starts of 6 tasks on 4 topologies
 # the smallest cosine seen was 3.2e-5 (a Table 5 task; the others 1.3e-4 and up), so
 # 1e-6 keeps a margin of 30: it cut 0-16 % of the iterations there and stopped no
-# converging start (2026-12-17, docs/speed.md; benchmarks/bench_gtol.py on other tasks).
+# converging start (2026-12-17, docs/speed.md; benchmarks/results/gtol.json on other tasks).
 # Not used in the staged method's last stage, whose roots have conditions to 1e7,
 # nor in least squares (more positions than m), whose answer is that stationary point.
 GTOL = 1e-6

@@ -59,8 +59,8 @@ STAGE_TRIES = 3        # fits and paths per stage before the start is given up
 SWEEP_STEPS = 300      # pseudo-arclength steps along the last stage's curve, each way
 SWEEP_STEP = 0.2       # largest step along it (unknowns are angles and O(1) lines)
 # Levenberg-Marquardt attempts where the last stage's sweep finds nothing, all made whether
-# or not one reaches a root.  Chosen on bench_hand's tasks 0-4 (bench_hand_attempts.py,
-# 2026-12-17, docs/hand.md): of 6 starts x 30 attempts 12 reached a root, all distinct
+# or not one reaches a root.  Chosen on bench_hand's tasks 0-4 (an experiment,
+# benchmarks/results/hand_attempts.json, 2026-12-17, docs/hand.md): of 6 starts x 30 attempts 12 reached a root, all distinct
 # (one in 15; a seventh start's sweep gave 8); an attempt costs 3.3 CPU-s against 35-40
 # for the stages before it, so a start's cost a root falls from about 100 CPU-s at 10
 # attempts to about 70 at 30 (and stays above 50 with any number)
