@@ -71,15 +71,18 @@ def test_the_rows_are_the_judges_distances(grasp10):
     s, poses, plain = grasp10
     size, task = task_size(poses), s.task_vector(poses)
     program = FitProgram(s, clearance=True)
-    blocks, clear, layout = program.worst_pairs(s, plain.x, task, size)
+    posed, joints = program.posed(s, plain.x, task, size)
+    blocks, clear = program.worst_pairs(posed, joints)
     assert len(blocks) == 8 and clear == pytest.approx(
         criteria(s.topology, s.mechanism(plain.x), poses)["clearance"], rel=1e-9)
     cond = make(link_radius=0.01)
     lbx, ubx, lbg, ubg = program.bounds(cond, size)
     scale = np.where(program.lengths, size, 1.0)
-    p = np.concatenate((task, [size], np.where(program.translational, 1 / size, 1.0), [1, 0, 0]))
-    z0, *_, pe = program._clearance_start(plain.x / scale, lbx, ubx, lbg, ubg, p, blocks,
-                                          layout, 0.01, size)
+    p = np.concatenate((task, [size], np.where(program.translational, 1 / size, 1.0),
+                        [1, 0, 0, 0]))
+    start = program._body_start(plain.x / scale, lbx, ubx, lbg, ubg, p,
+                                program.body_layout(posed, joints), cond, size)
+    z0, *_, pe = program._clearance_start(*start, blocks, 0.01, size)
     g = np.asarray(program.solver.get_function("nlp_g")(z0, pe)).ravel()
     gaps = g[-SLOTS:][:len(blocks)] * size
     extra = g[-SLOTS - program.n_lift - program.n_feet:-SLOTS]
@@ -117,3 +120,33 @@ def test_link_radius_is_held_inside_the_fit(grasp10):
     assert pose_errors(s, out.x, poses)["all"]["position_rms"] <= 1.5 * e0
     assert np.max(np.abs(np.asarray(s.residual(out.x, s.task_vector(poses))).ravel()[
         s.layout.n_design:])) <= HARD_TOL
+
+
+def _links(s, x, poses) -> tuple:
+    c = criteria(s.topology, s.mechanism(x), poses)
+    return c["shortest_link"], c["largest_link"], c["total_link_length"]
+
+
+def test_link_length_is_held_inside_the_fit(grasp10):
+    """--link-length above m: asked at most 0.8x the error fit's longest link (6.4 cm),
+    the fit keeps every normal within it as the judge measures it, for a small rise in
+    the error (seeds 1-5: met on all five at 1.06-1.36x the error)."""
+    s, poses, plain = grasp10
+    longest = _links(s, plain.x, poses)[1]
+    hi = 0.8 * longest
+    out = solve(s, poses, starts=1, jobs=1, seed=0, method="fit",
+                conditions=make(link_length=(0.0, hi))).solutions[0]
+    assert _links(s, out.x, poses)[1] <= hi * (1 + 1e-6)
+    e0 = pose_errors(s, plain.x, poses)["all"]["position_rms"]
+    assert pose_errors(s, out.x, poses)["all"]["position_rms"] <= 1.5 * e0
+
+
+def test_optimize_size_shortens_the_links_within_the_tolerance(grasp10):
+    """--optimize size --tolerance: shorter links than the error fit's (their squared
+    lengths' sum, as the judge lays them out), the RMS error within about the tolerance."""
+    s, poses, plain = grasp10
+    e0 = pose_errors(s, plain.x, poses)["all"]["position_rms"]
+    out = solve(s, poses, starts=1, jobs=1, seed=0, method="fit",
+                conditions=make(tolerance=1.5 * e0, optimize="size")).solutions[0]
+    assert _links(s, out.x, poses)[2] < 0.9 * _links(s, plain.x, poses)[2]
+    assert pose_errors(s, out.x, poses)["all"]["position_rms"] <= 1.3 * 1.5 * e0

@@ -87,7 +87,8 @@ class Conditions:
         if self.tolerance is not None:
             parts.append(f"every pose within {self.tolerance:g}")
         if self.optimize != "error":
-            what = "the largest sigma" if self.optimize == "sigma" else f"the least {self.optimize}"
+            what = {"sigma": "the largest sigma", "size": "the shortest links"}.get(
+                self.optimize, f"the least {self.optimize}")
             parts.append(f"{what} (RMS error <= {self.tolerance:g})")
         return ", ".join(parts)
 
@@ -100,7 +101,7 @@ def _finite(v, what: str, where: str, low=None) -> float:
     return float(v)
 
 
-OBJECTIVES = ("error", "travel", "sigma")
+OBJECTIVES = ("error", "travel", "sigma", "size")
 
 
 def make(joint_ranges=(), max_step=None, min_sigma=None, link_length=None, link_radius=None,
@@ -140,10 +141,11 @@ def make(joint_ranges=(), max_step=None, min_sigma=None, link_length=None, link_
         out.tolerance = _finite(tolerance, "the distance", f"{where}tolerance", 0.0)
     if optimize not in OBJECTIVES:
         raise ConditionError(f"{where}optimize: one of {', '.join(OBJECTIVES)}, not {optimize!r}")
-    if optimize in ("travel", "sigma") and out.tolerance is None:
+    if optimize in ("travel", "sigma", "size") and out.tolerance is None:
+        what = {"travel": "least travel", "sigma": "largest sigma",
+                "size": "shortest links"}[optimize]
         raise ConditionError(f"{where}optimize {optimize}: give the tolerance, the RMS position "
-                             f"error the {'least travel' if optimize == 'travel' else 'largest sigma'}"
-                             " may cost")
+                             f"error the {what} may cost")
     out.optimize = optimize
     return out
 

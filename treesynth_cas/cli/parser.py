@@ -197,11 +197,12 @@ def _solve(sub) -> None:
     cond.add_argument("--tolerance", type=_positive(1e6, "a distance"), metavar="D",
                       help="more positions than m: every pose reached within D (a design's "
                            "worst position error, task units)")
-    cond.add_argument("--optimize", choices=["error", "travel", "sigma"],
+    cond.add_argument("--optimize", choices=["error", "travel", "sigma", "size"],
                       help="more positions than m: what the fit minimises within the conditions "
                            "(default error, the poses'; travel: the squared steps' sum, sigma: "
-                           "the smallest singular value along the motion, maximised, each with "
-                           "the RMS position error at most --tolerance)")
+                           "the smallest singular value along the motion, maximised, size: the "
+                           "links' squared lengths' sum (revolute trees), each with the RMS "
+                           "position error at most --tolerance)")
     so.add_argument("--criteria", action="store_true",
                     help="write every solution's criteria (link lengths, joint travel, smallest "
                          "singular value and clearance along the motion) into the file")

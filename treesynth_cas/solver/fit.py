@@ -106,11 +106,14 @@ class NoGraph(Exception):
 class FitProgram(MarginRows, ClearanceRows):
     """The Ipopt program of one system, built once per problem (5-6 s of CasADi's SX
     Hessian for 3R-(3R,3R,3R) at 33 positions); its parameters are the task and its size,
-    so that every start and every task of that system reuse it.  ``sigma`` and
-    ``clearance`` add the rows of :mod:`.fit_margins` and :mod:`.fit_clearance`."""
+    so that every start and every task of that system reuse it.  ``sigma`` adds the
+    rows of :mod:`.fit_margins`; ``clearance``, ``link_lengths`` and ``least_size`` (the
+    ``--optimize size`` objective) the bodies' feet and their rows of
+    :mod:`.fit_clearance`."""
 
     def __init__(self, system, sigma: bool = False, budget: bool = False,
-                 clearance: bool = False):
+                 clearance: bool = False, link_lengths: bool = False,
+                 least_size: bool = False):
         import casadi as ca
         if not hasattr(system.residual, "expand"):
             raise NoGraph(f"the fit of {system.topology} needs its CasADi graph (compile it; "
@@ -137,7 +140,7 @@ class FitProgram(MarginRows, ClearanceRows):
             steps += [z[int(b)] - z[int(a)] for a, b in zip(idx[:-1], idx[1:])]
         self.n_hard, self.n_steps = r.numel() - nd, len(steps)
         # the objective: a * the error + b * the travel; the error also a row (<= its budget)
-        a, b, c = ca.SX.sym("a"), ca.SX.sym("b"), ca.SX.sym("c")
+        a, b, c, d = (ca.SX.sym(v) for v in "abcd")
         moving = ca.DM(self.translational.astype(float))
         error = 0.5 * ca.sumsqr(rd)
         # the budget of --optimize travel|sigma: the positions' squared errors (over the
@@ -150,7 +153,8 @@ class FitProgram(MarginRows, ClearanceRows):
         error_t = position_error(sx, x, task, size) if budget or sigma else ca.SX(0)
         travel = 0.5 * ca.sumsqr(ca.vertcat(*steps)) if steps else ca.SX(0)
         g = ca.vertcat(r[nd:], *steps, error_t, error_r)
-        self.sigma, self.clearance = sigma, clearance
+        self.sigma, self.clearance, self.link_lengths = sigma, clearance, link_lengths
+        self.bodies = clearance or link_lengths or least_size
         opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
                 "ipopt.max_iter": ITERATIONS, "ipopt.tol": 1e-10,
                 # a fit whose objective has stopped moving is done: its error is not zero
@@ -160,13 +164,16 @@ class FitProgram(MarginRows, ClearanceRows):
                 # default 1e-2 there let a start end off them); the bounds not relaxed
                 "ipopt.constr_viol_tol": 1e-10, "ipopt.acceptable_constr_viol_tol": 1e-8,
                 "ipopt.bound_relax_factor": 0.0}
-        p = ca.vertcat(task, size, weight, a, b, c)
+        p = ca.vertcat(task, size, weight, a, b, c, d)
         f = a * error + b * travel
         if sigma:
             unknowns, p, f, g = self._margin_rows(sx, z, p, f, g, task, size, c)
         else:
             unknowns = z
-        if clearance:
+        if self.bodies:
+            T, p, f, g = self._body_rows(x, p, f, g, task, size, d)
+            unknowns = ca.vertcat(unknowns, T)
+        if clearance:           # its rows last: the held pairs' distances are read there
             W, p, f, g = self._clearance_rows(sx, z, x, p, f, g, task, size)
             unknowns = ca.vertcat(unknowns, W)
         # a signal or the time limit ends a start inside Ipopt too (it is seconds long)
@@ -179,7 +186,7 @@ class FitProgram(MarginRows, ClearanceRows):
         size squared, orientations' error) that an RMS position error of ``tolerance``
         allows, the orientations as much, a radian weighing as the task's size (a
         rotational row is half the angle)."""
-        if conditions is None or conditions.optimize not in ("travel", "sigma"):
+        if conditions is None or conditions.optimize not in ("travel", "sigma", "size"):
             return np.array([np.inf, np.inf])
         rows = (self.translational if upto is None else
                 self.translational & (self.row_position <= upto))
@@ -223,7 +230,8 @@ class FitProgram(MarginRows, ClearanceRows):
 
     def __call__(self, task, size: float, x0, conditions=None, upto: int = None,
                  objective: str = "error", hold_structure: bool = False,
-                 points: list = None, clear: tuple = None, box: float = None) -> tuple:
+                 points: list = None, clear: tuple = None, box: float = None,
+                 bodies: tuple = None) -> tuple:
         """(x, Ipopt's status) from ``x0`` (in task units); ``upto``: only the design
         rows of positions 2..upto weigh (the continuation's stage); ``objective``: error,
         or travel or sigma within :meth:`error_budget`; ``hold_structure``: the joint
@@ -231,10 +239,13 @@ class FitProgram(MarginRows, ClearanceRows):
         frames).  A program built with ``sigma`` keeps every sample's margin at least
         ``conditions.min_sigma`` (or 0) at ``points`` (per end-effector, ``SLOTS`` points
         of the motion, 1..m; where its margin is lowest at ``x0`` if not given), and its
-        objective ``sigma`` maximises it.  A program built with ``clearance`` holds the
-        pairs of links of ``clear`` (parameters, slots in use, the radius:
-        :meth:`~.fit_clearance.ClearanceRows.worst_pairs`) at least twice the
-        radius apart."""
+        objective ``sigma`` maximises it.  A program with the bodies' feet starts them
+        where ``bodies`` (:meth:`~.fit_clearance.ClearanceRows.body_layout` of ``x0``)
+        has them and keeps each normal within ``--link-length``; one built with
+        ``clearance`` holds the pairs of links of ``clear`` (the slots, the radius:
+        :meth:`~.fit_clearance.ClearanceRows.worst_pairs`) at least twice the radius
+        apart; ``box``: every unknown within that of ``x0`` (unit frame, the rounds'
+        trust region)."""
         scale = np.where(self.lengths, size, 1.0)
         lbx, ubx, lbg, ubg = self.bounds(conditions, size)
         if hold_structure:
@@ -242,7 +253,7 @@ class FitProgram(MarginRows, ClearanceRows):
             lbx[:n] = ubx[:n] = np.asarray(x0, dtype=float)[:n] / scale[:n]
             lbg[:self.n_hard] = -np.inf         # the held axes' own rows: as they are
             ubg[:self.n_hard] = np.inf
-        if objective in ("travel", "sigma"):
+        if objective in ("travel", "sigma", "size"):
             ubg[-2:] = self.error_budget(conditions, size, upto)
         weight = np.where(self.translational, 1.0 / size, 1.0)
         if upto is not None:
@@ -250,12 +261,15 @@ class FitProgram(MarginRows, ClearanceRows):
         z0 = np.clip(np.asarray(x0, dtype=float) / scale, lbx, ubx)
         if box is not None:
             lbx, ubx = np.maximum(lbx, z0 - box), np.minimum(ubx, z0 + box)
-        mix = {"error": [1.0, 0.0, 0.0], "travel": [0.0, 1.0, 0.0],
-               "sigma": [0.0, 0.0, 1.0]}[objective]
+        mix = {"error": [1.0, 0.0, 0.0, 0.0], "travel": [0.0, 1.0, 0.0, 0.0],
+               "sigma": [0.0, 0.0, 1.0, 0.0], "size": [0.0, 0.0, 0.0, 1.0]}[objective]
         p = np.concatenate((task, [size], weight, mix))
         if self.sigma:
             z0, lbx, ubx, lbg, ubg, p = self._margin_start(z0, lbx, ubx, lbg, ubg, task, size,
                                                           p, conditions, points)
+        if self.bodies:
+            z0, lbx, ubx, lbg, ubg, p = self._body_start(z0, lbx, ubx, lbg, ubg, p, bodies,
+                                                        conditions, size)
         if self.clearance:
             z0, lbx, ubx, lbg, ubg, p = self._clearance_start(
                 z0, lbx, ubx, lbg, ubg, p, *clear, size)
@@ -371,16 +385,20 @@ def _fit(problem, x0, stages) -> list:
             x = extrapolated(program, x, upto)
     if not np.all(np.isfinite(x)):
         return []
-    clearance = bool(cond is not None and cond.link_radius and
-                     revolute_only(problem.system.layout))
+    revolute = revolute_only(problem.system.layout)
+    clearance = bool(cond is not None and cond.link_radius and revolute)
+    lengths = bool(cond is not None and cond.link_length is not None and revolute)
+    least_size = bool(cond is not None and cond.optimize == "size" and revolute)
     sigma = bool(cond is not None and (cond.min_sigma or cond.optimize == "sigma"))
-    if cond is not None and cond.optimize == "travel" and not clearance:
+    if cond is not None and cond.optimize == "travel" and not (clearance or lengths):
         return [_least_travel(problem, program, size, cond, x)]
-    if sigma or clearance:
-        key = "fit" + ("_sigma" if sigma else "") + ("_clearance" if clearance else "")
+    if sigma or clearance or lengths or least_size:
+        asked = (("sigma", sigma), ("clearance", clearance), ("lengths", lengths),
+                 ("size", least_size))
+        key = "fit_rows" + "".join(f"_{k}" for k, on in asked if on)
         rows = problem.memo(key, lambda: FitProgram(
             problem.graph or problem.system, sigma=sigma, budget=cond.optimize != "error",
-            clearance=clearance))
+            clearance=clearance, link_lengths=lengths, least_size=least_size))
         return [with_rows(problem, rows, size, cond, x)]
     x, r, _ = onto_hard_rows(problem, x)
     # Gauss-Newton on the KKT system from there: to rounding where the fit is exact (a

@@ -139,32 +139,53 @@ def apart_along(posed, T: np.ndarray, pair, t: float, u: float) -> np.ndarray:
 class ClearanceRows:
     """The fit program's clearance rows (:class:`~.fit.FitProgram` with ``clearance``)."""
 
-    def _clearance_rows(self, sx, z, x, p, f, g, task, size) -> tuple:
-        """The motion points' values and the feet's tau as unknowns after the others, the
-        rows ``w - C z``, the feet's and ``|A - B|^2 / size^2`` after the others, each
-        slot's choices and each normal's layout as parameters after the others."""
+    def _body_rows(self, x, p, f, g, task, size, d) -> tuple:
+        """The bodies' feet (their tau, unknowns after the others) on the design's axes by
+        rows after the others, each normal's layout a parameter after the others; with
+        ``--link-length`` a row for each normal's squared length (over the size's), with
+        ``--optimize size`` their sum in the objective, times ``d``."""
         import casadi as ca
         from .. import dualquat as dq
-        from ..joints import JOINTS
         L, topology = self.layout, self.topology
-        m, ne, nt = L.m, len(L.end_effectors), len(self.tracks)
+        m = L.m
         cols = {b.joint: {name: start for name, start, _ in b.structural} for b in L.blocks}
         s = {j: [x[c["s"] + k] for k in range(3)] for j, c in cols.items()}
         foot = {j: dq.cross(s[j], [x[c["s0"] + k] for k in range(3)]) for j, c in cols.items()}
-        tips = {ee: dq.translation([task[8 * m * i + c] for c in range(8)])
-                for i, ee in enumerate(L.end_effectors)}
+        self.tips = tips = {ee: dq.translation([task[8 * m * i + c] for c in range(8)])
+                            for i, ee in enumerate(L.end_effectors)}
         self.feet, self.normals = feet_table(topology)
-        self.frames = frames = body_frames(topology)
-        nf, nb = len(self.feet), len(frames)
-        T = ca.SX.sym("feet", nf)
+        self._feet_index = index = {key: n for n, (key, _) in enumerate(self.feet)}
+        T = ca.SX.sym("feet", len(self.feet))
         lam = ca.SX.sym("lam", len(self.normals))
         # tau over the task's size, as every length of the unit frame
-        F = [ca.vertcat(*foot[j]) + size * T[n] * ca.vertcat(*s[j])
-             for n, (_, j) in enumerate(self.feet)]
+        self.F = F = [ca.vertcat(*foot[j]) + size * T[n] * ca.vertcat(*s[j])
+                      for n, (_, j) in enumerate(self.feet)]
+        rows = [r / size for r in feet_rows(topology, s, foot, tips, size * T, lam)]
+        lengths = [ca.sumsqr(F[index[(ee, i, "a")]] - F[index[(ee, i, "b")]]) / size ** 2
+                   for ee, i in self.normals]
+        self.n_feet, self.n_lengths = len(rows), len(lengths) if self.link_lengths else 0
+        if self.link_lengths:
+            rows += lengths
+        f = f + d * sum(lengths, ca.SX(0))
+        return T, ca.vertcat(p, lam), f, ca.vertcat(g, *rows)
+
+    def _clearance_rows(self, sx, z, x, p, f, g, task, size) -> tuple:
+        """The motion points' values, their closest points and the rows' shortfalls as
+        unknowns after the others, the rows ``w - C z``, the closest points' and
+        ``(A - B) . n`` after the others, each slot's choices as parameters after the
+        others (the module's docstring)."""
+        import casadi as ca
+        from .. import dualquat as dq
+        from ..joints import JOINTS
+        L = self.layout
+        m, ne, nt = L.m, len(L.end_effectors), len(self.tracks)
+        self.frames = frames = body_frames(self.topology)
+        nf, nb = len(self.feet), len(frames)
+        F, tips = self.F, self.tips
         ends_w = nf + ne                       # an end: weights of the feet, the tips
         side = nb + 2 * ends_w                 # the body's frame, its link's two ends
         self.clear_side, self.clear_width = side, m - 1 + 2 * side + 7
-        self.n_clear_params = SLOTS * self.clear_width + len(self.normals)
+        self.n_clear_params = SLOTS * self.clear_width
         P = ca.SX.sym("clear", SLOTS * self.clear_width)
         W = ca.SX.sym("w", SLOTS * nt)
         TU = ca.SX.sym("tu", 2 * SLOTS)        # where along each link its closest point is
@@ -208,35 +229,35 @@ class ClearanceRows:
             # along the direction the links were apart in (their normal where they met):
             # at most their distance, and a gradient where they cross, which |gap|^2 has not
             rows.append(ca.dot(gap, flags[4:7]) / size)
-        on_axes = [r / size for r in feet_rows(topology, s, foot, tips, size * T, lam)]
-        self.n_lift, self.n_feet, self.n_gap = len(lift) + len(where), len(on_axes), len(rows)
-        self._feet_index = {key: n for n, (key, _) in enumerate(self.feet)}
+        self.n_lift, self.n_gap = len(lift) + len(where), len(rows)
         # each row elastic: its shortfall an unknown >= 0, paid ELASTIC a unit in the
         # objective, so that a round asked more than it can reach still ends with the
         # pairs as far apart as it could take them
         short = ca.SX.sym("short", SLOTS)
         rows = [r + short[n] for n, r in enumerate(rows)]
-        return (ca.vertcat(W, TU, T, short), ca.vertcat(p, P, lam), f + ELASTIC * ca.sum1(short),
-                ca.vertcat(g, *lift, *where, *on_axes, *rows))
+        return (ca.vertcat(W, TU, short), ca.vertcat(p, P), f + ELASTIC * ca.sum1(short),
+                ca.vertcat(g, *lift, *where, *rows))
 
-    def worst_pairs(self, system, x, task, size: float) -> tuple:
-        """(blocks, the sampled clearance, the feet and layout) of the design ``x`` (task
-        units): for each of the ``NEW`` pairs of links closest along its motion, at its
-        closest sample, the parameters of one slot (:meth:`clearance_params`); the feet's
-        tau and each normal's layout where ``x`` has them."""
-        from ..criteria import _refined, apart, pair_distances
-        from ..motion import PosedPaths, values_at
-        L = self.layout
-        m = L.m
+    def posed(self, system, x, task, size: float) -> tuple:
+        """(the design ``x``'s bodies laid out as the judge lays them out, its joints)."""
+        from ..motion import PosedPaths
+        m = self.layout.m
         joints = system.mechanism(x)
         t = np.asarray(task, dtype=float)
-        tips = {ee: t[8 * m * i:8 * m * i + 8] for i, ee in enumerate(L.end_effectors)}
-        posed = PosedPaths(system.topology, joints, tips, reach=size)
-        layout = self._layout_of(posed, joints)
+        tips = {ee: t[8 * m * i:8 * m * i + 8] for i, ee in enumerate(self.layout.end_effectors)}
+        return PosedPaths(system.topology, joints, tips, reach=size), joints
+
+    def worst_pairs(self, posed, joints: list) -> tuple:
+        """(blocks, the clearance) of a design (:meth:`posed`): for each of the ``NEW``
+        pairs of links closest along its motion, at its closest point of the motion, the
+        parameters of one slot (:meth:`clearance_params`)."""
+        from ..criteria import _refined, apart, pair_distances
+        from ..motion import values_at
+        m = self.layout.m
         links = posed.links()
         pairs = apart(links)
         if not len(pairs):
-            return [], np.inf, layout
+            return [], np.inf
         ks = np.linspace(1.0, m, SAMPLES * (m - 1) + 1)
         Ts = np.array([posed.transforms(values_at(joints, k)) for k in ks])
         d, tt, uu = pair_distances(posed, pairs, Ts)
@@ -266,10 +287,11 @@ class ClearanceRows:
             blocks.append(np.concatenate([coefficients(float(k), m)] + sides +
                                          [inside, [t, u], apart_along(posed, T, pairs[n],
                                                                       t, u)]))
-        return blocks, float(refined[order[0]][0]) if order else np.inf, layout
+        return blocks, float(refined[order[0]][0]) if order else np.inf
 
-    def _layout_of(self, posed, joints: list) -> tuple:
-        """(each foot's tau, each normal's layout: 1 a common normal, 0 as parallel)."""
+    def body_layout(self, posed, joints: list) -> tuple:
+        """(each foot's tau, each normal's layout: 1 a common normal, 0 as parallel, each
+        normal's length) of a design (:meth:`posed`)."""
         by_joint = {j["name"]: j["screws"][0] for j in joints}
         geos = {g.end_effector: g for g in posed.geos}
         tau = np.zeros(len(self.feet))
@@ -280,16 +302,14 @@ class ClearanceRows:
             sv = np.asarray(by_joint[joint]["s"], dtype=float)
             tau[n] = float(sv @ (point - np.cross(sv, np.asarray(by_joint[joint]["s0"]))))
         lam = np.array([0.0 if geos[ee].normals[i].parallel else 1.0 for ee, i in self.normals])
-        return tau, lam
+        return tau, lam, np.array([geos[ee].normals[i].length for ee, i in self.normals])
 
-    def clearance_params(self, blocks: list, lam: np.ndarray) -> np.ndarray:
-        """The program's parameters for up to ``SLOTS`` slots (the rest unused) and the
-        normals' layout."""
+    def clearance_params(self, blocks: list) -> np.ndarray:
+        """The program's parameters for up to ``SLOTS`` slots (the rest unused)."""
         out = np.zeros(self.n_clear_params)
         if blocks:
             flat = np.concatenate(blocks[:SLOTS])
             out[:len(flat)] = flat
-        out[len(out) - len(lam):] = lam
         return out
 
     def _side(self, posed, body: tuple, ends: tuple) -> np.ndarray:
@@ -306,15 +326,28 @@ class ClearanceRows:
                       else self._feet_index[on])] = 1.0
         return out
 
-    def _clearance_start(self, z0, lbx, ubx, lbg, ubg, p, blocks, layout, radius,
-                         size) -> tuple:
+    def _body_start(self, z0, lbx, ubx, lbg, ubg, p, layout, conditions, size) -> tuple:
+        """The feet's unknowns where ``layout`` (:meth:`body_layout`) has them, their rows
+        = 0, the normals' lengths within ``--link-length``, the layout as parameters."""
+        tau, lam, _ = layout
+        rows_lo, rows_hi = np.zeros(self.n_feet), np.zeros(self.n_feet)
+        if self.n_lengths:
+            lo, hi = conditions.link_length
+            rows_lo = np.concatenate((rows_lo, np.full(self.n_lengths, (lo / size) ** 2)))
+            rows_hi = np.concatenate((rows_hi, np.full(self.n_lengths, (hi / size) ** 2)))
+        return (np.concatenate((z0, np.asarray(tau) / size)),
+                np.concatenate((lbx, np.full(len(tau), -np.inf))),
+                np.concatenate((ubx, np.full(len(tau), np.inf))),
+                np.concatenate((lbg, rows_lo)), np.concatenate((ubg, rows_hi)),
+                np.concatenate((p, lam)))
+
+    def _clearance_start(self, z0, lbx, ubx, lbg, ubg, p, blocks, radius, size) -> tuple:
         """The clearance rows' unknowns (each slot's values where the start's motion is,
-        its closest points where they were found, the feet where ``layout`` has them),
-        bounds (the lifting, closest-point and feet rows = 0, each used slot's distance at
-        least 2 r, the others free) and parameters."""
+        its closest points where they were found, no shortfall), bounds (the lifting and
+        closest-point rows = 0, each used slot's distance at least 2 r, the others free)
+        and parameters."""
         m = self.layout.m
-        tau, lam = layout
-        params, used = self.clearance_params(blocks, lam), min(len(blocks), SLOTS)
+        params, used = self.clearance_params(blocks), min(len(blocks), SLOTS)
         w0, tu0 = [], []
         for n in range(SLOTS):
             at = n * self.clear_width
@@ -323,11 +356,11 @@ class ClearanceRows:
             tu0 += list(params[at + self.clear_width - 5:at + self.clear_width - 3])
         gap = np.full(SLOTS, -np.inf)
         gap[:used] = 2 * (1 + CLEARANCE_SLACK) * radius / size
-        z0 = np.concatenate((z0, w0, tu0, np.asarray(tau) / size, np.zeros(SLOTS)))
+        z0 = np.concatenate((z0, w0, tu0, np.zeros(SLOTS)))
         lbx = np.concatenate((lbx, np.full(len(w0), -np.inf), np.zeros(len(tu0)),
-                              np.full(len(tau), -np.inf), np.zeros(SLOTS)))
+                              np.zeros(SLOTS)))
         ubx = np.concatenate((ubx, np.full(len(w0), np.inf), np.ones(len(tu0)),
-                              np.full(len(tau), np.inf), np.full(SLOTS, np.inf)))
-        lbg = np.concatenate((lbg, np.zeros(self.n_lift + self.n_feet), gap))
-        ubg = np.concatenate((ubg, np.zeros(self.n_lift + self.n_feet), np.full(SLOTS, np.inf)))
+                              np.full(SLOTS, np.inf)))
+        lbg = np.concatenate((lbg, np.zeros(self.n_lift), gap))
+        ubg = np.concatenate((ubg, np.zeros(self.n_lift), np.full(SLOTS, np.inf)))
         return z0, lbx, ubx, lbg, ubg, np.concatenate((p, params))

@@ -1,7 +1,9 @@
 """The fit's rounds over the motion (issue 30): ``--min-sigma``, ``--optimize sigma`` and
 ``--link-radius`` held inside the fit as rows at a few points of the motion
 (:mod:`.fit_margins`, :mod:`.fit_clearance`), the points moved after each solve to where
-the sampled motion is worst -- an active set.
+the sampled motion is worst -- an active set; ``--link-length`` and ``--optimize size``
+on the bodies' normals, their layout (which pairs are taken as parallel) read again
+after each solve.
 
 Each round solves from the best design so far, with the singularity margin's points
 where the latest round's design is lowest and the clearance's pairs held from every
@@ -12,11 +14,12 @@ gain, a quarter after a loss): pushed apart in one step, the held pairs let othe
 collide (on 10-frame RR-(RR,R,R) grasps the first round's design often crossed links
 the start had 0.6 cm apart).  A round's design is kept only where it
 gains: less shortfall on the conditions asked for (the sampled singularity margin under
-``--min-sigma``, the sampled clearance under twice the radius, over the task's size), or
-as little and a better objective (a larger margin for ``--optimize sigma``, less travel
-for ``--optimize travel``).  Where a round ends without a design (Ipopt found the rows
-out of reach, or stopped off them) the rounds end, and the design kept is judged as it
-is: its margins, the best reached, are in the file.
+``--min-sigma``, the clearance under twice the radius, the links outside
+``--link-length``, over the task's size), or as little and a better objective (a larger
+margin for ``--optimize sigma``, less travel for ``--optimize travel``, shorter links for
+``--optimize size``).  Where a round ends without a design (Ipopt stopped off its rows),
+the next is a smaller step (with the clearance's trust region) or the rounds end; the
+design kept is judged as it is: its margins, the best reached, are in the file.
 """
 
 from __future__ import annotations
@@ -38,7 +41,7 @@ def with_rows(problem, program, size: float, cond, x) -> tuple:
 
     def score(y) -> tuple:
         """(shortfall, objective, the closest pairs' slots, the sampled motion's points
-        of lowest margin)"""
+        of lowest margin, the bodies' layout)"""
         short, value, pairs, points, layout = 0.0, 0.0, [], None, None
         if program.sigma:
             z = np.asarray(y, dtype=float) / np.where(program.lengths, size, 1.0)
@@ -48,8 +51,16 @@ def with_rows(problem, program, size: float, cond, x) -> tuple:
                 short += max(0.0, cond.min_sigma - SIGMA_SLACK - sigma)
             if objective == "sigma":
                 value = -sigma
+        if program.bodies:
+            posed, joints = program.posed(problem.system, y, task, size)
+            layout = program.body_layout(posed, joints)
+            if program.link_lengths:
+                lo, hi = cond.link_length
+                short += (max(0.0, lo - layout[2].min()) + max(0.0, layout[2].max() - hi)) / size
+            if objective == "size":
+                value = float(np.sum((layout[2] / size) ** 2))
         if program.clearance:
-            pairs, clear, layout = program.worst_pairs(problem.system, y, task, size)
+            pairs, clear = program.worst_pairs(posed, joints)
             short += max(0.0, 2 * cond.link_radius - clear) / size
         if objective == "travel":
             value = program.travel(y, size)
@@ -62,8 +73,8 @@ def with_rows(problem, program, size: float, cond, x) -> tuple:
             break
         held = (pairs + held)[:CLEARANCE_SLOTS]
         y, status = program(task, size, best, cond, objective=objective, points=points,
-                            clear=(held, layout, cond.link_radius) if program.clearance
-                            else None, box=box)
+                            clear=(held, cond.link_radius) if program.clearance else None,
+                            box=box, bodies=layout)
         solved = np.all(np.isfinite(y)) and status in ("Solve_Succeeded",
                                                        "Solved_To_Acceptable_Level")
         if solved:
@@ -77,5 +88,5 @@ def with_rows(problem, program, size: float, cond, x) -> tuple:
         elif box is not None:
             box = box / 4           # a smaller step from the best so far
         else:
-            break                   # the margin's points alone: the rounds no longer gain
+            break                   # the rounds no longer gain
     return onto_hard_rows(problem, best)[:2]
