@@ -11,6 +11,7 @@ the one asked, whether it is met, and the CPU seconds of the conditioned fit.  O
 per (seed, condition), two at a time.
 
     python benchmarks/bench_tradeoff.py [SEEDS] [TREE] [FRAMES]
+    python benchmarks/bench_tradeoff.py plot      # the picture again from the results
 
 Writes benchmarks/results/tradeoff.json and docs/tradeoff.png (needs the [plot] extra).
 """
@@ -75,33 +76,66 @@ def run_one(job) -> dict:
 
 
 def _plot(rows: list, path: Path) -> None:
+    """Error against margin, per design: the singularity margin (``--min-sigma`` and
+    ``--optimize sigma``) and the clearance (``--link-radius``), each over the error fit's;
+    filled where the condition is met, hollow where not."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(1, 3, figsize=(12, 3.8))
-    for ax, kind, xlabel in ((axes[0], "min_sigma", "sigma asked / error fit's sigma"),
-                             (axes[1], "link_radius", "radius asked (% of the task's size)"),
-                             (axes[2], "optimize_sigma", "tolerance / error fit's RMS")):
-        for met, colour, label in ((True, "tab:green", "met"), (False, "tab:red", "not met")):
-            pts = [(r["factor"] * (100 if kind == "link_radius" else 1), r["error_ratio"])
-                   for r in rows if r["condition"] == kind and r.get("design") and
-                   r["met"] == met]
-            if pts:
-                ax.scatter(*zip(*pts), c=colour, label=label, s=22, alpha=0.75)
-        ax.set_xlabel(xlabel)
-        ax.set_ylabel("RMS error / error fit's")
-        ax.axhline(1.0, color="grey", lw=0.6)
+    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.2))
+    colours = {1.5: "tab:purple", 2.0: "tab:blue", 4.0: "tab:orange", 8.0: "tab:red",
+               0.01: "tab:blue", 0.02: "tab:orange", 0.03: "tab:red"}
+    for r in rows:
+        if not r.get("design"):
+            continue
+        base, got = r["error_fit"], r["design"]
+        x = r["error_ratio"]
+        colour = colours.get(r["factor"], "grey")
+        face = colour if r["met"] else "none"
+        if r["condition"] == "link_radius":
+            y = (got["clearance"] or 0.0) / r["size"] * 100
+            right.scatter(x, max(y, 1e-4), marker="o", s=30, edgecolors=colour, facecolors=face)
+        else:
+            y = got["sigma"] / base["sigma"]
+            left.scatter(x, y, marker="o" if r["condition"] == "min_sigma" else "^", s=30,
+                         edgecolors=colour, facecolors=face)
+    for factor in (2.0, 4.0, 8.0):
+        left.axhline(factor, color=colours[factor], lw=0.7, ls="--")
+    for radius in (0.01, 0.02, 0.03):
+        right.axhline(2 * radius * 100, color=colours[radius], lw=0.7, ls="--")
+    handles = [plt.Line2D([], [], marker="o", ls="", color=colours[f], label=f"--min-sigma {f:g}x")
+               for f in (2.0, 4.0, 8.0)] + \
+        [plt.Line2D([], [], marker="^", ls="", color=colours[f],
+                    label=f"--optimize sigma, tolerance {f:g}x") for f in (1.5, 2.0)] + \
+        [plt.Line2D([], [], marker="o", ls="", mfc="none", color="grey", label="not met")]
+    left.legend(handles=handles, fontsize=7, loc="upper right")
+    left.set_yscale("log")
+    left.set_xlabel("RMS position error / the error fit's")
+    left.set_ylabel("sigma along the motion / the error fit's")
+    left.set_title("singularity margin (dashed: asked)", fontsize=10)
+    right.legend(handles=[plt.Line2D([], [], marker="o", ls="", color=colours[f],
+                                     label=f"--link-radius {f:.0%} of the size")
+                          for f in (0.01, 0.02, 0.03)] +
+                 [plt.Line2D([], [], marker="o", ls="", mfc="none", color="grey",
+                             label="not met")], fontsize=7, loc="lower right")
+    right.set_yscale("log")
+    right.set_xlabel("RMS position error / the error fit's")
+    right.set_ylabel("clearance along the motion (% of the task's size)")
+    right.set_title("capsules apart (dashed: 2 r asked)", fontsize=10)
+    for ax in (left, right):
+        ax.axvline(1.0, color="grey", lw=0.6)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
-    axes[0].set_title("--min-sigma", fontsize=10)
-    axes[1].set_title("--link-radius", fontsize=10)
-    axes[2].set_title("--optimize sigma --tolerance", fontsize=10)
-    fig.suptitle("What a margin costs: 10-frame RR-(RR,R,R) grasps, one start each", fontsize=10)
+    fig.suptitle("What a margin costs: 10-frame RR-(RR,R,R) human grasps, one start each "
+                 "(benchmarks/bench_tradeoff.py)", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
 
 
 def main(argv) -> None:
+    if argv[:1] == ["plot"]:                # the picture again from the results file
+        data = json.loads((HERE / "results" / "tradeoff.json").read_text())
+        _plot(data["runs"], HERE.parent / "docs" / "tradeoff.png")
+        return
     seeds = [int(a) for a in argv[0].split(",")] if argv else list(range(1, 9))
     tree = argv[1] if len(argv) > 1 else "RR-(RR,R,R)"
     frames = int(argv[2]) if len(argv) > 2 else 10

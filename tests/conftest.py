@@ -37,3 +37,15 @@ def table5(shared_data):
 @pytest.fixture(scope="session")
 def table6(shared_data):
     return json.loads((shared_data / "table6_solution.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def grasp10():
+    """A 10-frame human grasp for RR-(RR,R,R) (``treesynth task --grasp --seed 5``), its
+    system and the error fit's design from one start: the fit's conditions start there."""
+    from treesynth_cas import compile, grasp
+    from treesynth_cas.solver import solve
+    poses = grasp.grasp_task("RR-(RR,R,R)", 10, seed=5)[0]
+    s = compile("RR-(RR,R,R)", 10)
+    plain = solve(s, poses, starts=1, jobs=1, seed=0, method="fit").solutions[0]
+    return s, poses, plain

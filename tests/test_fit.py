@@ -144,14 +144,6 @@ def _sigma(system, x, poses) -> float:
     return criteria(system.topology, system.mechanism(x), poses)["smallest_singular_value"]
 
 
-@pytest.fixture(scope="module")
-def grasp10():
-    poses = grasp.grasp_task("RR-(RR,R,R)", 10, seed=5)[0]
-    s = compile("RR-(RR,R,R)", 10)
-    plain = solve(s, poses, starts=1, jobs=1, seed=0, method="fit").solutions[0]
-    return s, poses, plain
-
-
 def test_the_fits_jacobian_is_the_judges(grasp10):
     """The program's end-effector Jacobians (CasADi, derivatives of E = Q_k P_1 in the
     joint values) against the judge's (numpy, the joints' twists moved along the paths

@@ -7,7 +7,6 @@ import math
 import numpy as np
 import pytest
 
-from treesynth_cas import compile, grasp
 from treesynth_cas.conditions import make
 from treesynth_cas.criteria import apart, criteria, pair_distances
 from treesynth_cas.solver import solve
@@ -52,14 +51,6 @@ def test_the_feet_rows_hold_at_the_layouts_feet(degrees, reach, common):
     lam = ca.DM([1.0 if common else 0.0])
     rows = feet_rows(topo, s, p, {"E1": dq.translation(tips["E1"])}, T, lam)
     assert np.max(np.abs([float(r) for r in rows])) < 1e-12
-
-
-@pytest.fixture(scope="module")
-def grasp10():
-    poses = grasp.grasp_task("RR-(RR,R,R)", 10, seed=5)[0]
-    s = compile("RR-(RR,R,R)", 10)
-    plain = solve(s, poses, starts=1, jobs=1, seed=0, method="fit").solutions[0]
-    return s, poses, plain
 
 
 def test_the_rows_are_the_judges_distances(grasp10):

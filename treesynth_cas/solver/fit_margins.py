@@ -33,6 +33,7 @@ import math
 
 import numpy as np
 
+SIGMA_MARGIN = 1e-2  # the rows ask this much more than --min-sigma (relative)
 SLOTS = 4            # constrained points of the motion an end-effector (the module's docstring)
 SAMPLES = 16         # a step, where the points are looked for (as the judge samples)
 
@@ -203,7 +204,10 @@ class MarginRows:
         C = self.slot_coefficients(points)
         JtJ = [np.asarray(A) for A in self.jtj(z0, task, size, C)]
         least = math.sqrt(max(min(np.linalg.eigvalsh(A)[0] for A in JtJ), 0.0))
-        lo = conditions.min_sigma if conditions is not None and conditions.min_sigma else 0.0
+        # a hair above --min-sigma: the rows hold sampled points, the judge refines between
+        # them (on 8 grasps, 3 of the misses were short by 1e-6 to 5e-3 of the margin)
+        lo = conditions.min_sigma * (1 + SIGMA_MARGIN) if conditions is not None and \
+            conditions.min_sigma else 0.0
         t0 = max(lo, 0.5 * least)
         z0 = np.concatenate((z0, psd_start(JtJ, t0), [t0]))
         lbx = np.concatenate((lbx, np.full(self.n_factors, -np.inf), [lo]))

@@ -8,18 +8,18 @@ after each solve.
 Each round solves from the best design so far, with the singularity margin's points
 where the latest round's design is lowest and the clearance's pairs held from every
 round (the latest round's closest added; where there are more than the program's
-slots, those the last solve left farthest apart let go).  With the clearance's rows a
-round moves each unknown at most ``TRUST`` from the best design (twice that after a
-gain, a quarter after a loss): pushed apart in one step, the held pairs let others
-collide (on 10-frame RR-(RR,R,R) grasps the first round's design often crossed links
-the start had 0.6 cm apart).  A round's design is kept only where it
+slots, those the last solve left farthest apart let go).  A round moves each unknown at
+most ``TRUST`` from the best design (twice that after a gain, a quarter after a loss):
+pushed apart in one step, the held pairs let others collide (on 10-frame RR-(RR,R,R)
+grasps the first round's design often crossed links the start had 0.6 cm apart), and a
+margin's first round, unbounded, ended at up to 23x the error fit's error on 2 of 24.  A round's design is kept only where it
 gains: less shortfall on the conditions asked for (the sampled singularity margin under
 ``--min-sigma``, the clearance under twice the radius, the links outside
 ``--link-length``, over the task's size), or as little and a better objective (a larger
 margin for ``--optimize sigma``, less travel for ``--optimize travel``, shorter links for
 ``--optimize size``).  Where a round ends without a design (Ipopt stopped off its rows),
-the next is a smaller step (with the clearance's trust region) or the rounds end; the
-design kept is judged as it is: its margins, the best reached, are in the file.
+the next is a smaller step; the design kept is judged as it is: its margins, the best
+reached, are in the file.
 """
 
 from __future__ import annotations
@@ -67,7 +67,7 @@ def with_rows(problem, program, size: float, cond, x) -> tuple:
         return short, value, pairs, points, layout
 
     best, (short, value, pairs, points, layout) = x, score(x)
-    held, box = [], TRUST if program.clearance else None
+    held, box = [], TRUST
     for _ in range(ROUNDS):
         if short <= 0 and objective == "error":
             break
@@ -84,9 +84,7 @@ def with_rows(problem, program, size: float, cond, x) -> tuple:
         if solved and (s < short - 1e-12 or (s <= short and
                                              v < value - 1e-12 * max(1.0, abs(value)))):
             best, short, value, layout = y, s, v, at_y
-            box = None if box is None else 2 * box
-        elif box is not None:
-            box = box / 4           # a smaller step from the best so far
+            box = 2 * box
         else:
-            break                   # the rounds no longer gain
+            box = box / 4           # a smaller step from the best so far
     return onto_hard_rows(problem, best)[:2]
