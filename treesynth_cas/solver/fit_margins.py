@@ -208,6 +208,10 @@ class MarginRows:
         # them (on 8 grasps, 3 of the misses were short by 1e-6 to 5e-3 of the margin)
         lo = conditions.min_sigma * (1 + SIGMA_MARGIN) if conditions is not None and \
             conditions.min_sigma else 0.0
+        # a round asks what its trust region can reach: at most twice the start's margin
+        # at its points (a quarter of the target at least); held at the whole target, 8x
+        # the error fit's margin was met on 1 of 8 grasps, every round infeasible
+        lo = min(lo, max(2 * least, 0.25 * lo))
         t0 = max(lo, 0.5 * least)
         z0 = np.concatenate((z0, psd_start(JtJ, t0), [t0]))
         lbx = np.concatenate((lbx, np.full(self.n_factors, -np.inf), [lo]))
