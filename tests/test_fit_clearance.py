@@ -121,7 +121,7 @@ def _links(s, x, poses) -> tuple:
 def test_link_length_is_held_inside_the_fit(grasp10):
     """--link-length above m: asked at most 0.8x the error fit's longest link (6.4 cm),
     the fit keeps every normal within it as the judge measures it, for a small rise in
-    the error (seeds 1-5: met on all five at 1.06-1.36x the error)."""
+    the error (seeds 1-5: met on all five at 1.07-1.72x the error)."""
     s, poses, plain = grasp10
     longest = _links(s, plain.x, poses)[1]
     hi = 0.8 * longest
