@@ -178,3 +178,17 @@ def test_a_tolerance_keeps_the_designs_that_reach_every_pose_within_it(tmp_path,
     assert "every pose within 1e-06" in text and "  FAILS tolerance by " in text
     m = margins(make(tolerance=0.1), [], {}, 1.0)
     assert m == {"tolerance": {"margin": 0.1}}
+
+
+@pytest.mark.parametrize("optimize,margin", [("error", -0.2), ("travel", 0.1), ("sigma", 0.1),
+                                             ("size", 0.1)])
+def test_the_tolerance_is_the_budget_the_objective_had(optimize, margin):
+    """--tolerance alone: every pose within it (the worst); with --optimize travel, sigma or
+    size, the RMS position error they were optimised within -- a design at its budget
+    meets it (it failed by its worst pose's excess before)."""
+    errors = {"all": {"position_rms": 0.2, "position_worst": 0.5},
+              "E1": {"position_rms": 0.2, "position_worst": 0.5}}
+    m = margins(make(tolerance=0.3, optimize=optimize), [], {}, 1.0, errors)
+    assert m["tolerance"]["margin"] == pytest.approx(margin)
+    assert make(tolerance=0.3, optimize=optimize).describe().count("every pose within") == (
+        optimize == "error")

@@ -84,7 +84,7 @@ class Conditions:
             parts.append(f"links in [{self.link_length[0]:g}, {self.link_length[1]:g}]")
         if self.link_radius is not None:
             parts.append(f"capsules of radius {self.link_radius:g} apart")
-        if self.tolerance is not None:
+        if self.tolerance is not None and self.optimize not in BUDGETED:
             parts.append(f"every pose within {self.tolerance:g}")
         if self.optimize != "error":
             what = {"sigma": "the largest sigma", "size": "the shortest links"}.get(
@@ -102,6 +102,9 @@ def _finite(v, what: str, where: str, low=None) -> float:
 
 
 OBJECTIVES = ("error", "travel", "sigma", "size")
+# the objectives optimised within an RMS position error of --tolerance: for them the
+# tolerance is that budget, and a design is judged on its RMS error, not its worst pose
+BUDGETED = ("travel", "sigma", "size")
 
 
 def make(joint_ranges=(), max_step=None, min_sigma=None, link_length=None, link_radius=None,
@@ -176,7 +179,11 @@ def margins(conditions: Conditions, joints: list, crit: dict, size: float,
     ``errors``: an approximate design's pose errors
     (:func:`~treesynth_cas.solver.approximate.pose_errors`; None: it reaches every pose)."""
     out = {}
-    if conditions.tolerance is not None:
+    if conditions.tolerance is not None and conditions.optimize in BUDGETED:
+        # the budget the objective was optimised within: the RMS position error
+        rms = (errors or {}).get("all", {}).get("position_rms", 0.0)
+        out["tolerance"] = {"margin": conditions.tolerance - rms, "measure": "RMS"}
+    elif conditions.tolerance is not None:
         worst, at = 0.0, None
         for ee, e in (errors or {}).items():
             if ee != "all" and e["position_worst"] > worst:

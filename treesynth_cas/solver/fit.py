@@ -191,7 +191,9 @@ class FitProgram(MarginRows, ClearanceRows):
         rows = (self.translational if upto is None else
                 self.translational & (self.row_position <= upto))
         poses = rows.sum() / 3
-        rel = conditions.tolerance / size
+        # a hair inside, so that the design judged on its RMS error meets it after the
+        # end point's move onto the lines (conditions.margins)
+        rel = conditions.tolerance / size * (1 - 1e-6)
         return np.array([rel ** 2, 0.5 * poses * (rel / 2) ** 2])
 
     def bounds(self, conditions, size: float) -> tuple:
