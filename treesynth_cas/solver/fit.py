@@ -24,9 +24,10 @@ Gauss-Newton where that keeps the bounds, and verified as every least-squares de
 (:func:`~.verify.verified`).  ``--min-sigma`` and ``--optimize sigma`` add the
 singularity margin's rows (:mod:`.fit_margins`), ``--link-radius`` the capsules'
 clearance rows (:mod:`.fit_clearance`, revolute trees), in a second program from the
-error fit's end, in rounds (:mod:`.fit_rounds`); link lengths are not rows: they are
-judged on each design afterwards (:func:`~treesynth_cas.conditions.judge`), which
-reports the best margin reached, as it does for every condition.
+error fit's end, in rounds (:mod:`.fit_rounds`), as ``--link-length`` and ``--optimize
+size`` add rows and an objective on the bodies' normals; each design is then judged
+(:func:`~treesynth_cas.conditions.judge`), which reports the margin reached on every
+condition.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ import numpy as np
 
 from ..joints import JOINTS
 from .fit_clearance import ClearanceRows, revolute_only
-from .fit_margins import MarginRows
+from .fit_margins import MarginRows, task_pose
 
 ITERATIONS = 300            # Ipopt iterations a start (see the module's docstring)
 MARGIN = 1e-7               # rad (or task size): the bounds given to Ipopt are this inside
@@ -89,10 +90,10 @@ def position_error(sx, x, task, size):
     m, Q = L.m, sx.fk(x)
     total, count = 0, 0
     for i in range(len(L.end_effectors)):
-        P1 = [task[8 * m * i + c] for c in range(8)]
+        P1 = task_pose(task, m, i)
         for k in range(2, m + 1):
             E = dq.dqmul([Q[c, i * (m - 1) + k - 2] for c in range(8)], P1)
-            Pk = [task[8 * (m * i + k - 1) + c] for c in range(8)]
+            Pk = task_pose(task, m, i, k)
             d = ca.vertcat(*dq.translation(E)) - ca.vertcat(*dq.translation(Pk))
             total, count = total + ca.sumsqr(d), count + 1
     return total / (count * size ** 2)

@@ -49,7 +49,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .fit_margins import SAMPLES, coefficients
+from .fit_margins import SAMPLES, coefficients, task_pose
 
 SLOTS = 48         # pairs of links held apart at once (the module's docstring)
 NEW = 8            # of them, the closest pairs of the latest round's design
@@ -151,7 +151,7 @@ class ClearanceRows:
         cols = {b.joint: {name: start for name, start, _ in b.structural} for b in L.blocks}
         s = {j: [x[c["s"] + k] for k in range(3)] for j, c in cols.items()}
         foot = {j: dq.cross(s[j], [x[c["s0"] + k] for k in range(3)]) for j, c in cols.items()}
-        self.tips = tips = {ee: dq.translation([task[8 * m * i + c] for c in range(8)])
+        self.tips = tips = {ee: dq.translation(task_pose(task, m, i))
                             for i, ee in enumerate(L.end_effectors)}
         self.feet, self.normals = feet_table(topology)
         self._feet_index = index = {key: n for n, (key, _) in enumerate(self.feet)}
@@ -244,7 +244,7 @@ class ClearanceRows:
         m = self.layout.m
         joints = system.mechanism(x)
         t = np.asarray(task, dtype=float)
-        tips = {ee: t[8 * m * i:8 * m * i + 8] for i, ee in enumerate(self.layout.end_effectors)}
+        tips = {ee: np.array(task_pose(t, m, i)) for i, ee in enumerate(self.layout.end_effectors)}
         return PosedPaths(system.topology, joints, tips, reach=size), joints
 
     def worst_pairs(self, posed, joints: list) -> tuple:

@@ -38,6 +38,13 @@ SLOTS = 4            # constrained points of the motion an end-effector (the mod
 SAMPLES = 16         # a step, where the points are looked for (as the judge samples)
 
 
+def task_pose(task, m: int, i: int, k: int = 1) -> list:
+    """End-effector ``i``'s pose at position ``k`` (1..m) in the task vector (SX or
+    numbers; the layout's order: each end-effector's m poses, 8 numbers each)."""
+    at = 8 * (m * i + k - 1)
+    return [task[at + c] for c in range(8)]
+
+
 def path_tracks(system, tracks: list) -> list:
     """Per end-effector, the numbers (into :func:`~.fit.value_tracks`' list) of the joint
     values on its path, root first."""
@@ -120,7 +127,7 @@ def tip_jacobians(sx, tracks: list, lengths: np.ndarray) -> list:
     Q = sx.fk(xw)
     out = []
     for i, on_path in enumerate(path_tracks(sx, tracks)):
-        P1 = [task[8 * m * i + c] for c in range(8)]
+        P1 = task_pose(task, m, i)
         E = dq.dqmul([Q[c, i * (m - 1)] for c in range(8)], P1)
         r = ca.vertcat(*E[:4])
         t = ca.vertcat(*dq.translation(E))

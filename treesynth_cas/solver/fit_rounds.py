@@ -12,8 +12,8 @@ slots, those the last solve left farthest apart let go).  A round moves each unk
 most ``TRUST`` from the best design (twice that after a gain, a quarter after a loss):
 pushed apart in one step, the held pairs let others collide (on 10-frame RR-(RR,R,R)
 grasps the first round's design often crossed links the start had 0.6 cm apart), and a
-margin's first round, unbounded, ended at up to 23x the error fit's error on 2 of 24.  A round's design is kept only where it
-gains: less shortfall on the conditions asked for (the sampled singularity margin under
+margin's first round, unbounded, ended at up to 23x the error fit's error on 2 of 24.
+A round's design is kept only where it gains: less shortfall on the conditions asked for (the sampled singularity margin under
 ``--min-sigma``, the clearance under twice the radius, the links outside
 ``--link-length``, over the task's size), or as little and a better objective (a larger
 margin for ``--optimize sigma``, less travel for ``--optimize travel``, shorter links for
