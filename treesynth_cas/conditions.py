@@ -89,7 +89,8 @@ class Conditions:
         if self.optimize != "error":
             what = {"sigma": "the largest sigma", "size": "the shortest links"}.get(
                 self.optimize, f"the least {self.optimize}")
-            parts.append(f"{what} (RMS error <= {self.tolerance:g})")
+            parts.append(f"{what} (RMS error <= {self.tolerance:g})" if self.tolerance is not None
+                         else f"{what} of the family (every design exact)")
         return ", ".join(parts)
 
 
@@ -144,13 +145,21 @@ def make(joint_ranges=(), max_step=None, min_sigma=None, link_length=None, link_
         out.tolerance = _finite(tolerance, "the distance", f"{where}tolerance", 0.0)
     if optimize not in OBJECTIVES:
         raise ConditionError(f"{where}optimize: one of {', '.join(OBJECTIVES)}, not {optimize!r}")
-    if optimize in ("travel", "sigma", "size") and out.tolerance is None:
-        what = {"travel": "least travel", "sigma": "largest sigma",
-                "size": "shortest links"}[optimize]
-        raise ConditionError(f"{where}optimize {optimize}: give the tolerance, the RMS position "
-                             f"error the {what} may cost")
     out.optimize = optimize
     return out
+
+
+def require_budget(conditions, below: bool, where: str = "") -> None:
+    """``--optimize travel|sigma|size`` trades the poses' error for its objective: it needs
+    the tolerance, the RMS error it may cost -- except below the topology's m, where every
+    design of the family reaches the task exactly and the objective chooses among them."""
+    if conditions is None or below or conditions.optimize not in BUDGETED or \
+            conditions.tolerance is not None:
+        return
+    what = {"travel": "least travel", "sigma": "largest sigma",
+            "size": "shortest links"}[conditions.optimize]
+    raise ConditionError(f"{where}optimize {conditions.optimize}: give the tolerance, the RMS "
+                         f"position error the {what} may cost")
 
 
 def from_dict(data, joints=None, where: str = "") -> Conditions:

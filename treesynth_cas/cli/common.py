@@ -98,6 +98,11 @@ def _system_for(task, topology_text, method="auto", plan=None, system=None):
                   f"removed ({system.shape[0]} rows, {system.shape[1]} unknowns{what}): "
                   "solutions reach the task exactly but are not isolated, and one mechanism "
                   "may be listed more than once")
+        elif system.below:
+            warn(f"the task has {task.m} positions and the topology takes m = {fmt(m)} "
+                  "positions (Eq. 42): the designs that reach it form a family; each one "
+                  "written reaches every pose exactly, the motion conditions and --optimize "
+                  "choosing among them")
         else:
             warn(f"the task has {task.m} positions and the topology takes m = {fmt(m)} "
                   "positions (Eq. 42): solving in the least-squares sense; the results are "

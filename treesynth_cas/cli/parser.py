@@ -172,8 +172,9 @@ def _solve(sub) -> None:
                          "from a few random draws of its joints, and its other roots are "
                          "the start's solutions too)")
     so.add_argument("--sort", choices=SORTS,
-                    default="compact", help="order of the solutions (default compact: the "
-                    "smallest max |s0| first; size: the longest link, whatever the origin; step: the "
+                    default=None, help="order of the solutions (default compact: the "
+                    "smallest max |s0| first; below m with --optimize, its criterion; size: "
+                    "the longest link, whatever the origin; step: the "
                     "largest joint step between neighbouring positions); another order also "
                     "writes --criteria")
     cond = so.add_argument_group(

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from .. import interrupt
 from .. import topology as topo
-from ..files import FileError, TreesynthWarning, write_json
+from ..files import FileError, TreesynthWarning, warn, write_json
 from . import common
 from .common import (UsageError, _conditions, _fmt_vec, _load_task, _loaded, _plan, _stdout_to_null,
                      _system_for, _writable)
@@ -47,6 +47,16 @@ def _describe_solutions(out) -> str:
             f"{sum(r['free'] for r in runs)}-parameter family, the places of "
             + " and ".join(" ".join(r["joints"]) for r in runs)
             + "'s axes chosen as docs/constraints.md says")
+    family = getattr(out, "family", None)
+    if family is not None:
+        dim = family["dimension"]
+        at = family.get("null_space_at_solution_1")
+        lines.append(
+            f"below m: each design reaches every pose exactly, one of a family of "
+            f"{dim if dim is not None else at} parameters (unknowns less independent "
+            f"equations, Eq. 28 and 29, at {s.m} positions"
+            + (f"; the design equations' Jacobian at solution 1 leaves {at}" if at is not None
+               else "") + ")")
     if getattr(out, "subset_note", None):
         lines.append(f"with {out.subset_note}")
     judged = getattr(out, "judged", None)
@@ -165,6 +175,7 @@ def cmd_solve(args) -> int:
         plan = _plan(task.topology, args.constraint, task)
         carried = _carrier(task, plan, args.method)
         system = carried[0] if carried else _system_for(task, task.topology, args.method, plan)
+        _below_m(args, system)
         if common.FREEZE:
             gc.freeze()         # the system and the solver's modules too (see console)
         # from here on a signal stops the run, and the results are written and shown
@@ -195,6 +206,24 @@ def cmd_solve(args) -> int:
               + (f" and in {wrote}" if wrote else ""), file=sys.stderr)
         return 1
     return status
+
+
+def _below_m(args, system) -> None:
+    """The conditions against where the task is: ``--optimize travel|sigma|size`` needs the
+    tolerance it may cost above m, and none below (every design of the family is exact)."""
+    from ..conditions import ConditionError, require_budget
+    cond = args.conditions
+    try:
+        require_budget(cond, system.below)
+    except ConditionError as err:
+        raise UsageError(str(err)) from None
+    if args.sort is None:       # below m the family's best by the objective first
+        args.sort = ({"travel": "travel", "sigma": "singularity", "size": "size"}.get(
+            cond.optimize, "compact") if system.below and cond is not None else "compact")
+    if system.below and cond is not None and cond.tolerance is not None:
+        warn(f"--tolerance {cond.tolerance:g} is not used below m: every design reaches every "
+             "pose exactly")
+        cond.tolerance = None
 
 
 def _cluster(args):
@@ -268,6 +297,18 @@ def _from_subsets(args, system, task, out, plan) -> None:
     out.subset_note = note
 
 
+def _family(system, task, out) -> dict:
+    """Below m: the family's dimension as the counts give it (Eq. 28 less Eq. 29 at the
+    task's positions) and as the design equations' Jacobian has it at the first design."""
+    from ..solver.verify import null_space_dimension
+    c = system.counts
+    family = {"dimension": int(c.nx(task.m) - c.nf(task.m)) if c is not None else None}
+    if out.solutions:
+        family["null_space_at_solution_1"] = null_space_dimension(
+            system, out.solutions[0].x, system.task_vector(task.poses))
+    return family
+
+
 def _judge(conditions, data, out, task) -> None:
     """The designs that meet the motion conditions first, each entry with its margins and
     whether it meets them, the conditions and their count in the file; ``out.judged``
@@ -313,6 +354,9 @@ def _solve_and_write(args, system, task, client=None, carried=None, plan=None):
         _from_subsets(args, system, task, out, plan)
     status, wrote = 0, None
     data = out.to_dict()
+    if system.below:
+        out.family = _family(system, task, out)
+        data["search"]["family"] = out.family
     if out.approximate:         # how far each design is from each pose
         from ..solver.approximate import pose_errors
         for sol, entry in zip(out.solutions, data["solutions"]):

@@ -73,6 +73,21 @@ class DesignSystem:
         return m is not None and str(m) == str(self.m)
 
     @property
+    def below(self) -> bool:
+        """Fewer positions than the topology's m (Eq. 42): the designs that reach a task
+        form a family, each member reaching it exactly (issue 30: the motion conditions
+        choose among them)."""
+        from fractions import Fraction
+        c = self.counts
+        if c is not None:
+            return bool(c.m.is_finite and self.m < c.m)
+        m = ((getattr(self, "manifest", None) or {}).get("counts") or {}).get("m")
+        try:
+            return m is not None and self.m < Fraction(str(m))
+        except (ValueError, ZeroDivisionError):
+            return False            # "oo": no m, no family
+
+    @property
     def gauge(self) -> int:
         """Freedoms of x that change no motion, left after the normalization rows: see
         :func:`gauge_of`."""

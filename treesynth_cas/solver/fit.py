@@ -42,6 +42,11 @@ from .fit_margins import MarginRows, task_pose
 
 ITERATIONS = 300            # Ipopt iterations a start (see the module's docstring)
 MARGIN = 1e-7               # rad (or task size): the bounds given to Ipopt are this inside
+# below m: every line within this many times the task's reach (its farthest point from the
+# base) of the base -- a family's objective can run off to lines at infinity (--optimize
+# travel on a 2-position RR-(RR,R,R) task wrote links of 4e5 task sizes without it)
+REACH = 3.0
+MOMENTS = {"s0", "s0_2", "p"}    # the structural unknowns bounded by it (moments, points)
 LENGTHS = {"s0", "s0_2", "pitch", "p"}      # structural unknowns measured in length
 
 
@@ -114,7 +119,7 @@ class FitProgram(MarginRows, ClearanceRows):
 
     def __init__(self, system, sigma: bool = False, budget: bool = False,
                  clearance: bool = False, link_lengths: bool = False,
-                 least_size: bool = False):
+                 least_size: bool = False, exact: bool = False):
         import casadi as ca
         if not hasattr(system.residual, "expand"):
             raise NoGraph(f"the fit of {system.topology} needs its CasADi graph (compile it; "
@@ -123,6 +128,11 @@ class FitProgram(MarginRows, ClearanceRows):
         L = sx.layout
         self.layout, self.n, self.topology = L, L.n_x, system.topology
         self.lengths = length_columns(L)
+        self.moments = np.zeros(L.n_x, dtype=bool)
+        for blk in L.blocks:
+            for name, start, width in blk.structural:
+                self.moments[start:start + width] = name in MOMENTS
+        self.reach = None       # below m: REACH x the task's (set by the caller, per task)
         self.tracks = value_tracks(L)
         nd = L.n_design
         z = ca.SX.sym("z", L.n_x)
@@ -139,7 +149,10 @@ class FitProgram(MarginRows, ClearanceRows):
         for _, _, _, idx in self.tracks:
             steps.append(z[int(idx[0])])
             steps += [z[int(b)] - z[int(a)] for a, b in zip(idx[:-1], idx[1:])]
-        self.n_hard, self.n_steps = r.numel() - nd, len(steps)
+        # below m (``exact``): the design rows are constraints too, every design of the
+        # family reaching the task, and the objective (travel, sigma, size) chooses
+        self.exact = exact
+        self.n_hard, self.n_steps = r.numel() - (0 if exact else nd), len(steps)
         # the objective: a * the error + b * the travel; the error also a row (<= its budget)
         a, b, c, d = (ca.SX.sym(v) for v in "abcd")
         moving = ca.DM(self.translational.astype(float))
@@ -153,7 +166,7 @@ class FitProgram(MarginRows, ClearanceRows):
         error_r = 0.5 * ca.sumsqr(rd * (1 - moving))
         error_t = position_error(sx, x, task, size) if budget or sigma else ca.SX(0)
         travel = 0.5 * ca.sumsqr(ca.vertcat(*steps)) if steps else ca.SX(0)
-        g = ca.vertcat(r[nd:], *steps, error_t, error_r)
+        g = ca.vertcat(rd if exact else ca.SX(0, 1), r[nd:], *steps, error_t, error_r)
         self.sigma, self.clearance, self.link_lengths = sigma, clearance, link_lengths
         self.bodies = clearance or link_lengths or least_size
         opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
@@ -187,7 +200,8 @@ class FitProgram(MarginRows, ClearanceRows):
         size squared, orientations' error) that an RMS position error of ``tolerance``
         allows, the orientations as much, a radian weighing as the task's size (a
         rotational row is half the angle)."""
-        if conditions is None or conditions.optimize not in ("travel", "sigma", "size"):
+        if conditions is None or conditions.optimize not in ("travel", "sigma", "size") or \
+                self.exact:
             return np.array([np.inf, np.inf])
         rows = (self.translational if upto is None else
                 self.translational & (self.row_position <= upto))
@@ -215,6 +229,9 @@ class FitProgram(MarginRows, ClearanceRows):
             # a hair inside, so that the end point, moved onto the lines by about Ipopt's
             # constraint tolerance, still keeps them
             lbx, ubx, step = lbx + MARGIN, ubx - MARGIN, step - MARGIN
+        if self.exact and self.reach is not None:
+            far = self.reach / size
+            lbx[self.moments], ubx[self.moments] = -far, far
         lbg = np.concatenate((np.zeros(self.n_hard), np.full(self.n_steps, -step), [-np.inf] * 2))
         ubg = np.concatenate((np.zeros(self.n_hard), np.full(self.n_steps, step), [np.inf] * 2))
         return lbx, ubx, lbg, ubg
@@ -264,7 +281,8 @@ class FitProgram(MarginRows, ClearanceRows):
         z0 = np.clip(np.asarray(x0, dtype=float) / scale, lbx, ubx)
         if box is not None:
             lbx, ubx = np.maximum(lbx, z0 - box), np.minimum(ubx, z0 + box)
-        mix = {"error": [1.0, 0.0, 0.0, 0.0], "travel": [0.0, 1.0, 0.0, 0.0],
+        mix = {"error": [0.0 if self.exact else 1.0, 0.0, 0.0, 0.0],
+               "travel": [0.0, 1.0, 0.0, 0.0],
                "sigma": [0.0, 0.0, 1.0, 0.0], "size": [0.0, 0.0, 0.0, 1.0]}[objective]
         p = np.concatenate((task, [size], weight, mix))
         if self.sigma:
@@ -372,11 +390,15 @@ def fit_continued(problem, x0) -> list:
 
 
 def _fit(problem, x0, stages) -> list:
-    from ..task import task_size
+    from ..task import task_scale, task_size
     from .approximate import HARD_TOL, constrained_polish, hard_residual, onto_hard_rows
     from .fit_rounds import with_rows
     cond = problem.conditions
-    budget = cond is not None and cond.optimize == "travel"    # sigma: its own program
+    # below m a family: every design exact, the objective choosing among them from the
+    # error fit's end (which reaches the task; as a start of the exact program, Ipopt's
+    # feasibility phase from a random start left 1 in 8 off it)
+    exact = problem.below
+    budget = cond is not None and cond.optimize == "travel" and not exact
     program = problem.memo("fit_budget" if budget else "fit",
                            lambda: FitProgram(problem.graph or problem.system, budget=budget))
     problem.conditioned = True
@@ -394,14 +416,22 @@ def _fit(problem, x0, stages) -> list:
     least_size = bool(cond is not None and cond.optimize == "size" and revolute)
     sigma = bool(cond is not None and (cond.min_sigma or cond.optimize == "sigma"))
     if cond is not None and cond.optimize == "travel" and not (clearance or lengths):
+        if exact:
+            program = problem.memo("fit_exact", lambda: FitProgram(
+                problem.graph or problem.system, exact=True))
+            program.reach = REACH * task_scale(_poses_of(problem))
         return [_least_travel(problem, program, size, cond, x)]
     if sigma or clearance or lengths or least_size:
         asked = (("sigma", sigma), ("clearance", clearance), ("lengths", lengths),
                  ("size", least_size))
         key = "fit_rows" + "".join(f"_{k}" for k, on in asked if on)
+        key += "_exact" if exact else ""
         rows = problem.memo(key, lambda: FitProgram(
-            problem.graph or problem.system, sigma=sigma, budget=cond.optimize != "error",
-            clearance=clearance, link_lengths=lengths, least_size=least_size))
+            problem.graph or problem.system, sigma=sigma,
+            budget=cond.optimize != "error" and not exact, clearance=clearance,
+            link_lengths=lengths, least_size=least_size, exact=exact))
+        if exact:
+            rows.reach = REACH * task_scale(_poses_of(problem))
         return [with_rows(problem, rows, size, cond, x)]
     x, r, _ = onto_hard_rows(problem, x)
     # Gauss-Newton on the KKT system from there: to rounding where the fit is exact (a

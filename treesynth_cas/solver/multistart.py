@@ -110,9 +110,13 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
     ``partners``: after each root, its parts solved again with the rest held
     (:mod:`.partners`), their other roots reported by the same start.
     ``conditions``: the motion conditions (:mod:`~treesynth_cas.conditions`) the ``fit``
-    method holds as bounds (more positions than m).
+    method holds (more positions than m, or fewer: a family of exact designs, of which
+    ``--optimize`` chooses).
     """
     poses = getattr(poses, "poses", poses)
+    if conditions is not None:
+        from ..conditions import require_budget
+        require_budget(conditions, bool(getattr(system, "below", False)))
     method = default_method(system, executor) if method == "auto" else method
     # at most 8 starts a chunk when waiting for ``until_distinct``: few run past the moment
     # enough are known (chunks are sized by time below that bound: executors.CHUNK_SECONDS)
@@ -123,7 +127,7 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
         system.check_task(poses)     # a pose outside a constrained path's locus space
     scale = _starts.BOX_FRACTION * _starts.task_scale(poses)
     jobs = jobs or os.cpu_count() or 1
-    approximate = not system.square and not system.exact
+    approximate = not system.square and not system.exact and not system.below
     combiner = None
     if combine and not approximate:
         from .combine import Combiner

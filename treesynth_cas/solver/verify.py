@@ -53,7 +53,7 @@ def verified(problem, x, r):
     more positions than its topology's m is solved in the least-squares sense; at its
     own m a point above SOLUTION_TOL is never a solution, whatever the system's shape
     (a gauge the normalization could not remove leaves it wide)."""
-    least_squares = not problem.square and not problem.exact
+    least_squares = not problem.square and not problem.exact and not problem.below
     try:
         if not np.all(np.isfinite(r)) or np.max(np.abs(r)) > NEAR:
             if not least_squares or np.max(np.abs(r)) > 1e3:
@@ -104,3 +104,14 @@ def verify(system, poses: dict, x) -> dict:
             "jacobian_condition": cond,
             "verified": bool(np.max(np.abs(r)) <= SOLUTION_TOL and
                              (cond is None or (math.isfinite(cond) and cond <= CONDITION_LIMIT)))}
+
+
+def null_space_dimension(system, x, task) -> int:
+    """Below m: how many parameters the family of designs through ``x`` has there -- the
+    null space of the design equations' Jacobian (SVD, relative 1e-9, as
+    :func:`~treesynth_cas.equations.undetermined`), less the freedoms that change no
+    motion (:attr:`~treesynth_cas.equations.DesignSystem.gauge`)."""
+    J = np.asarray(system.jacobian(x, task)[1].full())
+    sv = np.linalg.svd(J, compute_uv=False)
+    rank = int(np.sum(sv > 1e-9 * sv[0])) if sv.size else 0
+    return J.shape[1] - rank - (system.gauge or 0)
