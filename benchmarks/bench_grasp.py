@@ -100,7 +100,8 @@ def baseline(tree, task_path, fits: int, seed: int) -> dict:
     from treesynth_cas.conditions import make, margins
     from treesynth_cas.criteria import criteria
     from treesynth_cas.solver.approximate import pose_errors
-    from treesynth_cas.solver.fit import at_rest, value_tracks
+    from treesynth_cas.solver.fit import at_rest
+    from treesynth_cas.solver.fit_program import value_tracks
     from treesynth_cas.solver.problem import prepare
     from treesynth_cas.task import load_task, random_mechanism, task_scale, task_size
     task = load_task(task_path)
@@ -171,7 +172,7 @@ def baseline(tree, task_path, fits: int, seed: int) -> dict:
 def exact_designs(tree, frames, seed, tmp) -> dict:
     from treesynth_cas import compile
     from treesynth_cas.solver.approximate import lift, pose_errors, spread_frames
-    from treesynth_cas.solver.fit import FitProgram
+    from treesynth_cas.solver.fit_program import FitProgram
     from treesynth_cas.task import load_task, task_dict, task_size
     full_path = tmp / f"grasp{seed}.json"
     subprocess.run(CLI + ["task", tree, "-m", str(frames), "--grasp", "--seed", str(seed),

@@ -12,7 +12,7 @@ from treesynth_cas.cli import main
 from treesynth_cas.conditions import make
 from treesynth_cas.solver import solve
 from treesynth_cas.solver.approximate import HARD_TOL, pose_errors
-from treesynth_cas.solver.fit import length_columns, value_tracks
+from treesynth_cas.solver.fit_program import length_columns, value_tracks
 from treesynth_cas.solver.identity import canonical, same_mechanism
 from treesynth_cas.task import feasible_task, task_dict
 
@@ -149,7 +149,7 @@ def test_the_fits_jacobian_is_the_judges(grasp10):
     joint values) against the judge's (numpy, the joints' twists moved along the paths
     and taken at the tip): the same smallest singular value along the motion (the
     judge refines between samples, so it is at most the program's)."""
-    from treesynth_cas.solver.fit import FitProgram
+    from treesynth_cas.solver.fit_program import FitProgram
     from treesynth_cas.task import task_size
     s, poses, plain = grasp10
     program = FitProgram(s, sigma=True)

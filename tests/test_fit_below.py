@@ -12,7 +12,7 @@ from treesynth_cas import compile, grasp
 from treesynth_cas.cli import main
 from treesynth_cas.conditions import make
 from treesynth_cas.solver import solve
-from treesynth_cas.solver.fit import REACH
+from treesynth_cas.solver.fit_program import REACH
 from treesynth_cas.solver.verify import null_space_dimension
 from treesynth_cas.task import feasible_task, task_dict, task_scale
 

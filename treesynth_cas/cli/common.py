@@ -77,7 +77,7 @@ def _system_for(task, topology_text, method="auto", plan=None, system=None):
     if system is None:
         system = _loaded(topology_text, task.m, plan) if method != "ipopt" else \
             _compile(topology_text, task.m, plan)
-        # the fit above m builds its program on the graph (solver/fit.py), which a system
+        # the fit off m builds its program on the graph (solver/fit_program.py), which a system
         # loaded from the cache has not; a run at the topology's m derives nothing here
         if method in ("auto", "fit", "fit-continued") and not system.square and \
                 not system.exact and getattr(system, "library", None) is not None:

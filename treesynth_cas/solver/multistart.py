@@ -29,7 +29,7 @@ def default_method(system, executor=None) -> str:
     """``oriented`` up to DENSE_LIMIT unknowns, ``staged`` above, by measurement: on the
     Table 5 task (48 unknowns) ``oriented`` finds all 8 solutions about 240x faster; on
     the hand (832) it solves none of 5 tasks, ``staged`` 5 (benchmarks/results/hand.json).
-    More positions than m: ``fit`` (:mod:`.fit`), in this process or its pool; on another
+    Off m (more positions, or fewer): ``fit`` (:mod:`.fit`), in this process or its pool; on another
     executor (its workers have no CasADi graph) ``oriented``."""
     if not system.square and not system.exact and executor is None:
         return "fit"
