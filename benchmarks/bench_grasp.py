@@ -23,7 +23,8 @@ fit program (no bounds: as well as it can) -- and its RMS error and largest step
     python benchmarks/bench_grasp.py TREE FRAMES HAND_SEEDS SECONDS BASELINE_SEEDS FITS
     python benchmarks/bench_grasp.py --exact TREE FRAMES HAND_SEEDS
 
-Writes benchmarks/results/grasp.json (grasp_exact.json).
+Writes benchmarks/results/grasp.json (a tree of other than three fingers: grasp_Nfingers.json;
+--exact: grasp_exact.json).
 """
 import json
 import subprocess
@@ -236,6 +237,10 @@ def main():
     result = {**header("human grasps: designs meeting +-120 deg, 0.3 rad steps, RMS <= 0.7 %"),
               "tree": tree, "frames": frames, "seconds": seconds, "hands": []}
     tmp = Path(tempfile.mkdtemp(prefix="grasp-"))
+    # the three-finger hand's file, and one per other hand (five fingers: grasp_5fingers)
+    from treesynth_cas.topology import parse
+    fingers = len(parse(tree).end_effectors)
+    name = "grasp" if fingers == 3 else f"grasp_{fingers}fingers"
     for seed in seeds:
         task = tmp / f"grasp{seed}.json"
         subprocess.run(CLI + ["task", tree, "-m", str(frames), "--grasp", "--seed", str(seed),
@@ -247,7 +252,7 @@ def main():
             entry["scipy"] = baseline(tree, task, fits, seed)
         result["hands"].append(entry)
         print(json.dumps(entry), flush=True)
-        write_results("grasp", result)
+        write_results(name, result)
 
 
 if __name__ == "__main__":

@@ -117,6 +117,37 @@ def test_clearance_is_that_of_every_pair_at_every_sample(topology, m):
         assert got <= want + 1e-12 and got <= fine + 1e-9, (got, want, fine)
 
 
+@pytest.mark.parametrize("topology,m", [("RR-(RR,R,R)", 3), ("3R-(3R,3R,3R)", 9),
+                                        ("R-(R-(R,R),PR)", 4)])
+def test_each_end_effectors_criteria_are_those_of_its_own_path(topology, m):
+    """Per end-effector: the travel of the joints root -> tip (counted here on the
+    shortest turn by numpy's own angle), its largest step and link, and its clearance;
+    the whole's are the worst of them (each pair of links has a link on some path)."""
+    from treesynth_cas import compile
+    from treesynth_cas.task import feasible_task
+    s = compile(topology, m)
+    x, poses = feasible_task(s, seed=4)
+    joints = s.mechanism(x)
+    c = criteria(s.topology, joints, poses)
+    by = {j["name"]: j for j in joints}
+    from treesynth_cas.task import task_size
+    size = task_size(poses)
+    per = c["per_end_effector"]
+    for ee in s.topology.end_effectors:
+        travel = 0.0
+        for j in ee.joints:
+            for sc in by[j.name]["screws"]:
+                v = np.concatenate(([0.0], sc["values"]))
+                d = np.diff(v) / size if sc["kind"] == "P" else np.angle(np.exp(1j * np.diff(v)))
+                travel += float(np.sum(np.abs(d)))
+        assert per[ee.name]["joint_travel"] == pytest.approx(travel, rel=1e-9, abs=1e-12)
+    assert c["largest_step"] == pytest.approx(max(e["largest_step"] for e in per.values()))
+    assert c["largest_link"] == pytest.approx(max(e["largest_link"] for e in per.values()))
+    if c["clearance"] is not None:
+        assert c["clearance"] == pytest.approx(min(e["clearance"] for e in per.values()
+                                                   if "clearance" in e), rel=1e-9)
+
+
 def test_table_5_solutions_have_criteria():
     from treesynth_cas import compile
     from treesynth_cas.solver import solve

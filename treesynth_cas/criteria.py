@@ -24,6 +24,11 @@ as :mod:`~treesynth_cas.plot` draws it):
 * ``clearance``: the smallest distance over the motion between two links (segments
   along the normals and axes, as capsules of radius 0) that are not adjacent -- 0
   where the motion makes links cross.
+
+``per_end_effector`` has, for each end-effector's own path (the joints root -> tip):
+its smallest singular value (``at`` the position along the motion), ``joint_travel``,
+``largest_step`` (and where), ``largest_link``, and ``clearance`` (its links against
+every link not adjacent to them, and where).
 """
 
 from __future__ import annotations
@@ -177,9 +182,14 @@ def pair_distances(posed: PosedPaths, pairs: np.ndarray, T: np.ndarray) -> tuple
 def apart(links: list) -> np.ndarray:
     """The pairs of links that are not adjacent, as rows (p, q, r, s) of indices of
     their ends (a link pq, a link rs) among the moved points."""
-    return np.array([(*links[i][:2], *links[j][:2]) for i in range(len(links))
-                     for j in range(i + 1, len(links))
-                     if not _adjacent(links[i][2], links[j][2])], dtype=np.intp).reshape(-1, 4)
+    return np.array([(*links[i][:2], *links[j][:2]) for i, j in _apart_links(links)],
+                    dtype=np.intp).reshape(-1, 4)
+
+
+def _apart_links(links: list) -> list:
+    """(i, j) of the links of each row of :func:`apart`, in its order."""
+    return [(i, j) for i in range(len(links)) for j in range(i + 1, len(links))
+            if not _adjacent(links[i][2], links[j][2])]
 
 
 def _adjacent(a: tuple, b: tuple) -> bool:
@@ -202,6 +212,7 @@ def criteria(topology, joints: list, poses: dict, samples: int = 16) -> dict:
         for n in geo.normals:
             normals[(n.a.label, n.b.label)] = n.length
     travel, step, spread = 0.0, (0.0, None), (0.0, None)
+    moves = {}              # each joint's travel and largest step (for its end-effectors)
     for j in joints:
         for n, sc in enumerate(j["screws"]):
             # rotations on the shortest turn (motion.path_values), slides over the task's size
@@ -209,8 +220,13 @@ def criteria(topology, joints: list, poses: dict, samples: int = 16) -> dict:
             steps = np.abs(np.diff(vals))
             travel += float(steps.sum())
             name = j["name"] + (f".{sc['kind']}{n + 1}" if len(j["screws"]) > 1 else "")
+            at = {"joint": name, "position": int(np.argmax(steps)) + 2} if steps.size else None
+            t0, s0 = moves.get(j["name"], (0.0, (0.0, None)))
+            moves[j["name"]] = (t0 + float(steps.sum()),
+                                max(s0, (float(steps.max()) if steps.size else 0.0, at),
+                                    key=lambda v: v[0]))
             if steps.size and steps.max() > step[0]:
-                step = (float(steps.max()), {"joint": name, "position": int(np.argmax(steps)) + 2})
+                step = (float(steps.max()), at)
             if float(np.ptp(vals)) > spread[0]:
                 spread = (float(np.ptp(vals)), {"joint": name})
     ks = [1 + i / samples for i in range((m - 1) * samples + 1)]
@@ -233,14 +249,24 @@ def criteria(topology, joints: list, poses: dict, samples: int = 16) -> dict:
     where_sigma = (where_ee, per_ee[where_ee]["at"])
     clear, where_clear = math.inf, None
     if len(pairs):
-        def distances(T):
-            return pair_distances(posed, pairs, T)[0]
-        d = distances(Ts).ravel()
-        n = _first_smallest(d)
-        if np.isfinite(d[n]):
-            per_sample = d.reshape(len(ks), len(pairs)).min(axis=1)
-            clear, where_clear = _refined(lambda g: distances(transforms(g)).min(axis=1), ks,
-                                          per_sample, n // len(pairs))
+        d = pair_distances(posed, pairs, Ts)[0]
+        n = _first_smallest(d.ravel())
+        if np.isfinite(d.ravel()[n]):
+            # the whole's: the least of the end-effectors' (each pair has a link on a path)
+            _per_end_effector_clearance(posed, pairs, d, ks, transforms, per_ee,
+                                        n // len(pairs))
+            got = [(e["clearance"], e["clearance_at"]) for e in per_ee.values()
+                   if "clearance" in e]
+            if got:
+                clear, where_clear = min(got, key=lambda v: v[0])
+    for geo in geos:        # travel, steps and links of each end-effector's own path
+        names = list(dict.fromkeys(a.joint for a in geo.axes))
+        own = [moves[nm] for nm in names if nm in moves]
+        worst = max((st for _, st in own), key=lambda v: v[0], default=(0.0, None))
+        per_ee.setdefault(geo.end_effector, {}).update(
+            {"joint_travel": float(sum(t for t, _ in own)), "largest_step": worst[0],
+             "largest_step_at": worst[1],
+             "largest_link": max(geo.link_lengths, default=0.0)})
     offsets = [float(np.linalg.norm(sc["s0"])) for j in joints for sc in j["screws"]
                if sc["kind"] != "P"]
     return {"largest_offset": max(offsets, default=0.0),
@@ -256,6 +282,31 @@ def criteria(topology, joints: list, poses: dict, samples: int = 16) -> dict:
             "clearance": clear if math.isfinite(clear) else None,
             "clearance_at": None if where_clear is None else {"position": round(where_clear, 6)},
             "per_end_effector": per_ee}
+
+
+def _per_end_effector_clearance(posed, pairs, d, ks, transforms, per_ee, least: int) -> None:
+    """Each end-effector's clearance: the smallest distance along the motion between a
+    link of its path and any link not adjacent to it (``d``: the sampled distances,
+    samples x pairs), refined (:func:`_refined`) where its own samples are least and
+    where every pair's are (sample ``least``), so that the least of them is the whole's
+    refined minimum."""
+    links = posed.links()
+    rows = _apart_links(links)
+    for ee, _, _, _, bodies in posed.paths:
+        mine = set(bodies)
+        cols = [n for n, (i, j) in enumerate(rows) if links[i][2] in mine or links[j][2] in mine]
+        if not cols:
+            continue
+        per_sample = d[:, cols].min(axis=1)
+        own = _first_smallest(per_sample)
+        if not np.isfinite(per_sample[own]):
+            continue
+
+        def f(g, c=cols):
+            return pair_distances(posed, pairs[c], transforms(g))[0].min(axis=1)
+        v, at = min((_refined(f, ks, per_sample, i) for i in dict.fromkeys((own, least))
+                     if np.isfinite(per_sample[i])), key=lambda r: (r[0], r[1]))
+        per_ee.setdefault(ee, {}).update({"clearance": v, "clearance_at": round(at, 6)})
 
 
 # how each --sort / --by key orders the solutions: the criterion, and whether larger is better
