@@ -60,22 +60,34 @@ def _criteria_of(path: Path) -> list:
 
 
 # what issue 30 changed by design (twists at the end-effector, the task's own size, the
-# shortest turn, the motion sampled again between samples): not compared with the baseline
+# shortest turn, the motion sampled again between samples, the links of nearly parallel
+# axes laid out as phalanges, each end-effector's clearance refined where its own samples
+# are least): not compared with the baseline
 CHANGED = {"joint_travel", "smallest_singular_value", "smallest_singular_value_at",
-           "clearance", "clearance_at"}
+           "clearance", "clearance_at", "largest_link", "shortest_link", "total_link_length"}
 
 
-def _same(a: list, b: list) -> bool:
-    """The criteria both versions define alike agree (to 1e-9 relative)."""
-    def close(x, y):
-        if isinstance(x, dict):
-            return all(close(x[k], y[k]) for k in x if k in y and k not in CHANGED)
-        if isinstance(x, float) and isinstance(y, float):
-            return abs(x - y) <= 1e-9 * max(1.0, abs(x))
-        return x == y
+def _differences(a: list, b: list) -> list:
+    """Where the criteria both versions define alike disagree (beyond 1e-9 relative): the
+    paths of the keys, e.g. ``3.per_end_effector.E1.at``; [] where they agree."""
+    out = []
+
+    def walk(x, y, path):
+        if isinstance(x, dict) and isinstance(y, dict):
+            for k in x:
+                if k in y and k not in CHANGED:
+                    walk(x[k], y[k], f"{path}.{k}")
+        elif isinstance(x, float) and isinstance(y, float):
+            if abs(x - y) > 1e-9 * max(1.0, abs(x)):
+                out.append(path)
+        elif x != y:
+            out.append(path)
+    if len(a) != len(b):
+        return ["the number of solutions"]
     key = lambda c: (c["largest_offset"], c["largest_link"])  # noqa: E731
-    return len(a) == len(b) and all(close(x, y) for x, y in zip(sorted(a, key=key),
-                                                                 sorted(b, key=key)))
+    for n, (x, y) in enumerate(zip(sorted(a, key=key), sorted(b, key=key))):
+        walk(x, y, str(n))
+    return out
 
 
 def main(hand_tasks: int = 4):
@@ -108,7 +120,7 @@ def main(hand_tasks: int = 4):
         out = {v: work / f"{path.stem}-{v}.json" for v in ("now", "old")}
         for v, env in (("now", now_env), ("old", old_env)):      # untimed: caches, bytecode
             _run(["rank", str(path), *extra, "--by", "clearance", "-o", str(out[v])], env, work)
-        agree = _same(_criteria_of(out["now"]), _criteria_of(out["old"]))
+        differ = _differences(_criteria_of(out["now"]), _criteria_of(out["old"]))
         times = {"now": [], "old": []}
         for _ in range(REPEATS):
             for v, env in (("old", old_env), ("now", now_env)):
@@ -116,7 +128,7 @@ def main(hand_tasks: int = 4):
                                       str(out[v])], env, work))
         med = {v: (statistics.median(w for w, _ in t), statistics.median(c for _, c in t))
                for v, t in times.items()}
-        rows.append({"input": label, "same_criteria": agree,
+        rows.append({"input": label, "same_criteria": not differ, "differences": differ,
                      "process_wall_s": {v: round(m[0], 3) for v, m in med.items()},
                      "process_cpu_s": {v: round(m[1], 3) for v, m in med.items()},
                      "cpu_ratio_old_over_now": round(med["old"][1] / med["now"][1], 2),

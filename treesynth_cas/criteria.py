@@ -38,7 +38,7 @@ import math
 import numpy as np
 
 from .geometry import path_geometry
-from .motion import PosedPaths, path_values, values_at
+from .motion import PosedPaths, path_tracks, path_values, values_at
 from .task import task_size
 
 
@@ -230,12 +230,21 @@ def criteria(topology, joints: list, poses: dict, samples: int = 16) -> dict:
             if float(np.ptp(vals)) > spread[0]:
                 spread = (float(np.ptp(vals)), {"joint": name})
     ks = [1 + i / samples for i in range((m - 1) * samples + 1)]
-    Ts = np.array([posed.transforms(values_at(joints, k)) for k in ks])
+    tracks = path_tracks(joints)
+    Ts = np.array([posed.transforms(values_at(joints, k, tracks)) for k in ks])
     # the first smallest in the order (sample, end-effector) and (sample, pair)
     smallest = {ee: sv[:, -1] for ee, sv in jacobian_singular_values(table, Ts, L).items()}
 
+    seen = {}
+
     def transforms(grid):
-        return np.array([posed.transforms(values_at(joints, k)) for k in grid])
+        # each end-effector's refinement around the whole's smallest sample starts on the
+        # same grid: its frames once
+        key = np.asarray(grid, dtype=float).tobytes()
+        if key not in seen:
+            seen[key] = np.array([posed.transforms(values_at(joints, k, tracks))
+                                  for k in grid])
+        return seen[key]
 
     per_ee = {}
     for ee, sv in smallest.items():

@@ -178,14 +178,21 @@ def path_values(sc: dict) -> list:
     return out
 
 
-def values_at(joints: list, k: float) -> dict:
+def path_tracks(joints: list) -> dict:
+    """(joint name, screw index) -> :func:`path_values` of every primitive: what
+    :func:`values_at` reads, computed once for the many samples of a motion."""
+    return {(j["name"], n): path_values(sc) for j in joints for n, sc in enumerate(j["screws"])}
+
+
+def values_at(joints: list, k: float, tracks: dict = None) -> dict:
     """Joint values at (fractional) position k: 0 at position 1, the solution's at k
     = 2..m (rotations on the shortest turn from each position to the next,
-    :func:`path_values`), linear in between."""
+    :func:`path_values`; ``tracks``: :func:`path_tracks` of ``joints``, if known),
+    linear in between."""
     out = {}
     for j in joints:
         for n, sc in enumerate(j["screws"]):
-            vals = path_values(sc)
+            vals = tracks[(j["name"], n)] if tracks is not None else path_values(sc)
             lo = min(int(math.floor(k)), len(vals))
             t = k - lo
             a = vals[lo - 1]
