@@ -50,12 +50,12 @@ def _describe_solutions(out) -> str:
     family = getattr(out, "family", None)
     if family is not None:
         dim = family["dimension"]
-        at = family.get("null_space_at_solution_1")
+        at = family.get("null_space_at_a_design")
         lines.append(
             f"below m: each design reaches every pose exactly, one of a family of "
             f"{dim if dim is not None else at} parameters (unknowns less independent "
             f"equations, Eq. 28 and 29, at {s.m} positions"
-            + (f"; the design equations' Jacobian at solution 1 leaves {at}" if at is not None
+            + (f"; the design equations' Jacobian at a design leaves {at}" if at is not None
                else "") + ")")
     if getattr(out, "subset_note", None):
         lines.append(f"with {out.subset_note}")
@@ -297,18 +297,6 @@ def _from_subsets(args, system, task, out, plan) -> None:
     out.subset_note = note
 
 
-def _family(system, task, out) -> dict:
-    """Below m: the family's dimension as the counts give it (Eq. 28 less Eq. 29 at the
-    task's positions) and as the design equations' Jacobian has it at the first design."""
-    from ..solver.verify import null_space_dimension
-    c = system.counts
-    family = {"dimension": int(c.nx(task.m) - c.nf(task.m)) if c is not None else None}
-    if out.solutions:
-        family["null_space_at_solution_1"] = null_space_dimension(
-            system, out.solutions[0].x, system.task_vector(task.poses))
-    return family
-
-
 def _judge(conditions, data, out, task) -> None:
     """The designs that meet the motion conditions first, each entry with its margins and
     whether it meets them, the conditions and their count in the file; ``out.judged``
@@ -354,9 +342,6 @@ def _solve_and_write(args, system, task, client=None, carried=None, plan=None):
         _from_subsets(args, system, task, out, plan)
     status, wrote = 0, None
     data = out.to_dict()
-    if system.below:
-        out.family = _family(system, task, out)
-        data["search"]["family"] = out.family
     if out.approximate:         # how far each design is from each pose
         from ..solver.approximate import pose_errors
         for sol, entry in zip(out.solutions, data["solutions"]):

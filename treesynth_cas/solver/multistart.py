@@ -230,6 +230,22 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
             pool_cpu.append(runner.cpu)
         if state["stopped"] == "starts" and deadline is not None and time.monotonic() >= deadline:
             state["stopped"] = "time limit"      # the pool stops itself at the deadline
-    return result(final=True)
+    out = result(final=True)
+    if getattr(system, "below", False):
+        out.family = family(system, poses, out.solutions)
+    return out
+
+
+def family(system, poses, solutions) -> dict:
+    """Below m: the family's dimension as the counts give it (Eq. 28 less Eq. 29 at the
+    task's positions) and as the design equations' Jacobian has it at the first design of the run
+    (:func:`~.verify.null_space_dimension`)."""
+    from .verify import null_space_dimension
+    c = system.counts
+    out = {"dimension": int(c.nx(system.m) - c.nf(system.m)) if c is not None else None}
+    if solutions:
+        out["null_space_at_a_design"] = null_space_dimension(
+            system, solutions[0].x, system.task_vector(poses))
+    return out
 
 

@@ -59,6 +59,8 @@ class Solutions:
     workers: int = 1                              # on how many workers (at the end)
     # solved through a carrier (:mod:`.carrier`): what it was and how its roots were placed
     carrier: dict = None
+    # below m: the family's dimension (the counts' and the Jacobian's, :func:`.multistart.family`)
+    family: dict = None
 
     def __len__(self):
         return len(self.solutions)
@@ -103,6 +105,8 @@ class Solutions:
                          "notes": self.notes}
         if self.carrier:
             out["carrier"] = self.carrier
+        if self.family is not None:
+            out["search"]["family"] = self.family
         if self.poses is not None:      # what was solved: the file is enough to use the results
             info = {"constraints": s.constraints} if getattr(s, "constraints", None) else {}
             out["task"] = task_dict(str(s.topology), self.poses, **info)
