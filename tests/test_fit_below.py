@@ -34,7 +34,7 @@ def test_every_design_below_m_reaches_the_task(tree, frames):
     out = solve(s, poses, starts=4, jobs=1, seed=0)
     assert out.method == "fit" and not out.approximate and len(out) >= 3
     dim = s.counts.nx(frames) - s.counts.nf(frames)
-    assert out.family == {"dimension": dim, "null_space_at_a_design": dim}
+    assert out.family == {"dimension": dim, "null_space_at_a_design": dim}     # no objective
     assert out.to_dict()["search"]["family"] == out.family
     for sol in out.solutions:
         assert _exact(s, sol.x, poses) <= 1e-10
@@ -123,6 +123,10 @@ def test_cli_below_m(tmp_path, capsys):
     assert "one of a family of 12 parameters" in cap.out and "APPROXIMATE" not in cap.out
     assert "ordered by the joint travel" in cap.out
     data = json.loads(out.read_text())
-    assert data["search"]["family"] == {"dimension": 12, "null_space_at_a_design": 12}
+    family = data["search"]["family"]
+    assert family["dimension"] == family["null_space_at_a_design"] == 12
+    # the least travel runs to far axes: said, with how many designs the bound holds
+    assert 0 < family["at_reach_bound"] <= len(data["solutions"])
+    assert f"{family['at_reach_bound']} of them with a line held at the reach bound" in cap.out
     assert not data["search"]["approximate"] and all(e["meets"] for e in data["solutions"])
     assert main(["check", "RR-(RR,R,R)", str(task), str(out)]) == 0

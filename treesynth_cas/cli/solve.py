@@ -57,6 +57,10 @@ def _describe_solutions(out) -> str:
             f"equations, Eq. 28 and 29, at {s.m} positions"
             + (f"; the design equations' Jacobian at a design leaves {at}" if at is not None
                else "") + ")")
+        if family.get("at_reach_bound"):
+            lines.append(f"{family['at_reach_bound']} of them with a line held at the reach "
+                         "bound (3x the task's farthest point from the base): the objective "
+                         "would take it farther; --link-length bounds the links instead")
     if getattr(out, "subset_note", None):
         lines.append(f"with {out.subset_note}")
     judged = getattr(out, "judged", None)

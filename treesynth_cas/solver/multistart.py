@@ -232,20 +232,35 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
             state["stopped"] = "time limit"      # the pool stops itself at the deadline
     out = result(final=True)
     if getattr(system, "below", False):
-        out.family = family(system, poses, out.solutions)
+        out.family = family(system, poses, out.solutions,
+                            conditions is not None and conditions.optimize != "error")
     return out
 
 
-def family(system, poses, solutions) -> dict:
+def family(system, poses, solutions, optimized: bool = False) -> dict:
     """Below m: the family's dimension as the counts give it (Eq. 28 less Eq. 29 at the
-    task's positions) and as the design equations' Jacobian has it at the first design of the run
-    (:func:`~.verify.null_space_dimension`)."""
+    task's positions) and as the design equations' Jacobian has it at the run's first
+    design (:func:`~.verify.null_space_dimension`); ``optimized`` (``--optimize`` chose
+    among the family): how many designs have a line held at the fit's reach bound."""
+    import numpy as np
+    from ..task import task_scale
+    from .fit_program import MOMENTS, REACH
     from .verify import null_space_dimension
     c = system.counts
     out = {"dimension": int(c.nx(system.m) - c.nf(system.m)) if c is not None else None}
     if solutions:
         out["null_space_at_a_design"] = null_space_dimension(
             system, solutions[0].x, system.task_vector(poses))
+    if solutions and optimized:
+        # the designs the fit's bound on the lines holds (fit_program.REACH): an objective
+        # that would take them farther (--optimize travel, sigma)
+        cols = np.zeros(system.layout.n_x, dtype=bool)
+        for b in system.layout.blocks:
+            for name, start, width in b.structural:
+                cols[start:start + width] = name in MOMENTS
+        far = REACH * task_scale(poses) * (1 - 1e-6)
+        out["at_reach_bound"] = sum(bool(np.any(np.abs(np.asarray(sol.x)[cols]) >= far))
+                                    for sol in solutions)
     return out
 
 
