@@ -58,9 +58,11 @@ def _describe_solutions(out) -> str:
             + (f"; the design equations' Jacobian at a design leaves {at}" if at is not None
                else "") + ")")
         if family.get("at_reach_bound"):
+            from ..solver.fit_program import REACH
             lines.append(f"{family['at_reach_bound']} of them with a line held at the reach "
-                         "bound (3x the task's farthest point from the base): the objective "
-                         "would take it farther; --link-length bounds the links instead")
+                         f"bound ({REACH:g}x the task's farthest point from the base): the "
+                         "objective would take it farther; --link-length bounds the links "
+                         "instead")
     if getattr(out, "subset_note", None):
         lines.append(f"with {out.subset_note}")
     judged = getattr(out, "judged", None)

@@ -63,29 +63,37 @@ class DesignSystem:
         return rows == cols
 
     @property
+    def topology_m(self):
+        """The topology's m (Eq. 42) as an exact fraction: from the counts, or from the
+        manifest of a system loaded from the cache; None where it has none (oo)."""
+        from fractions import Fraction
+        c = self.counts
+        m = c.m if c is not None else \
+            ((getattr(self, "manifest", None) or {}).get("counts") or {}).get("m")
+        try:
+            return None if m is None else Fraction(str(m))
+        except (ValueError, ZeroDivisionError):
+            return None
+
+    @property
     def exact(self) -> bool:
         """The system is at the topology's own m (Eq. 42): a task it solves is reached
         exactly, and a point that misses it is no solution, square system or not."""
-        c = self.counts
-        if c is not None:
-            return bool(c.m.is_finite and c.m == self.m)
-        m = ((getattr(self, "manifest", None) or {}).get("counts") or {}).get("m")
-        return m is not None and str(m) == str(self.m)
+        return self.topology_m == self.m
 
     @property
     def below(self) -> bool:
         """Fewer positions than the topology's m (Eq. 42): the designs that reach a task
         form a family, each member reaching it exactly (issue 30: the motion conditions
         choose among them)."""
-        from fractions import Fraction
-        c = self.counts
-        if c is not None:
-            return bool(c.m.is_finite and self.m < c.m)
-        m = ((getattr(self, "manifest", None) or {}).get("counts") or {}).get("m")
-        try:
-            return m is not None and self.m < Fraction(str(m))
-        except (ValueError, ZeroDivisionError):
-            return False            # "oo": no m, no family
+        m = self.topology_m
+        return m is not None and self.m < m
+
+    @property
+    def least_squares(self) -> bool:
+        """More positions than the topology's m (or a topology with none): a task is
+        reached in the least-squares sense, every design approximate."""
+        return not self.square and not self.exact and not self.below
 
     @property
     def gauge(self) -> int:

@@ -27,7 +27,7 @@ HARD_TOL = 1e-10        # a line is a line, a constraint holds: those rows at mo
 
 
 def least_squares(problem) -> bool:
-    return not problem.square and not problem.exact and not problem.below
+    return problem.least_squares
 
 
 def hard_weights(problem) -> np.ndarray:

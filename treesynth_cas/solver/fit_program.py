@@ -66,6 +66,16 @@ def length_columns(layout) -> np.ndarray:
     return out
 
 
+def moment_columns(layout) -> np.ndarray:
+    """True for each structural unknown of x that places a line or a point (``MOMENTS``):
+    what the fit bounds by ``REACH`` below m."""
+    out = np.zeros(layout.n_x, dtype=bool)
+    for b in layout.blocks:
+        for name, start, size in b.structural:
+            out[start:start + size] = name in MOMENTS
+    return out
+
+
 def value_tracks(layout) -> list:
     """(joint, value index, is an angle, indices in x at k = 2..m) of every joint value."""
     out = []
@@ -128,10 +138,7 @@ class FitProgram(MarginRows, ClearanceRows):
         L = sx.layout
         self.layout, self.n, self.topology = L, L.n_x, system.topology
         self.lengths = length_columns(L)
-        self.moments = np.zeros(L.n_x, dtype=bool)
-        for blk in L.blocks:
-            for name, start, width in blk.structural:
-                self.moments[start:start + width] = name in MOMENTS
+        self.moments = moment_columns(L)
         self.reach = None       # below m: REACH x the task's (set by the caller, per task)
         self.tracks = value_tracks(L)
         nd = L.n_design
@@ -303,7 +310,6 @@ class FitProgram(MarginRows, ClearanceRows):
                                                                        self.n_gap)]
         out = np.asarray(sol["x"]).ravel()[:self.n] * scale
         return out, self.solver.stats()["return_status"]
-
 
     def travel(self, x, size: float) -> float:
         """Half the sum of the squared steps of ``x`` (task units) in the unit frame: the

@@ -116,7 +116,7 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
     poses = getattr(poses, "poses", poses)
     if conditions is not None:
         from ..conditions import require_budget
-        require_budget(conditions, bool(getattr(system, "below", False)))
+        require_budget(conditions, system.below)
     method = default_method(system, executor) if method == "auto" else method
     # at most 8 starts a chunk when waiting for ``until_distinct``: few run past the moment
     # enough are known (chunks are sized by time below that bound: executors.CHUNK_SECONDS)
@@ -127,7 +127,7 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
         system.check_task(poses)     # a pose outside a constrained path's locus space
     scale = _starts.BOX_FRACTION * _starts.task_scale(poses)
     jobs = jobs or os.cpu_count() or 1
-    approximate = not system.square and not system.exact and not system.below
+    approximate = system.least_squares
     combiner = None
     if combine and not approximate:
         from .combine import Combiner
@@ -231,7 +231,7 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
         if state["stopped"] == "starts" and deadline is not None and time.monotonic() >= deadline:
             state["stopped"] = "time limit"      # the pool stops itself at the deadline
     out = result(final=True)
-    if getattr(system, "below", False):
+    if system.below:
         out.family = family(system, poses, out.solutions,
                             conditions is not None and conditions.optimize != "error")
     return out
@@ -244,7 +244,7 @@ def family(system, poses, solutions, optimized: bool = False) -> dict:
     among the family): how many designs have a line held at the fit's reach bound."""
     import numpy as np
     from ..task import task_scale
-    from .fit_program import MOMENTS, REACH
+    from .fit_program import REACH, moment_columns
     from .verify import null_space_dimension
     c = system.counts
     out = {"dimension": int(c.nx(system.m) - c.nf(system.m)) if c is not None else None}
@@ -254,10 +254,7 @@ def family(system, poses, solutions, optimized: bool = False) -> dict:
     if solutions and optimized:
         # the designs the fit's bound on the lines holds (fit_program.REACH): an objective
         # that would take them farther (--optimize travel, sigma)
-        cols = np.zeros(system.layout.n_x, dtype=bool)
-        for b in system.layout.blocks:
-            for name, start, width in b.structural:
-                cols[start:start + width] = name in MOMENTS
+        cols = moment_columns(system.layout)
         far = REACH * task_scale(poses) * (1 - 1e-6)
         out["at_reach_bound"] = sum(bool(np.any(np.abs(np.asarray(sol.x)[cols]) >= far))
                                     for sol in solutions)

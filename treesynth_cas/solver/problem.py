@@ -33,7 +33,8 @@ class Problem:
         self.system, self.task, self.graph = system, np.asarray(task, dtype=float), graph
         self.square = system.square
         self.exact = system.exact
-        self.below = bool(getattr(system, "below", False))     # a family (issue 30)
+        self.below = system.below               # a family (issue 30)
+        self.least_squares = system.least_squares
         self.n = system.layout.n_x
         self.dense = self.n <= DENSE_LIMIT      # dense normal equations, or sparse steps
         self.native = self.clm = None

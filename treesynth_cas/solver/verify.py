@@ -53,7 +53,7 @@ def verified(problem, x, r):
     more positions than its topology's m is solved in the least-squares sense; at its
     own m a point above SOLUTION_TOL is never a solution, whatever the system's shape
     (a gauge the normalization could not remove leaves it wide)."""
-    least_squares = not problem.square and not problem.exact and not problem.below
+    least_squares = problem.least_squares
     try:
         if not np.all(np.isfinite(r)) or np.max(np.abs(r)) > NEAR:
             if not least_squares or np.max(np.abs(r)) > 1e3:
