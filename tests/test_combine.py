@@ -207,7 +207,7 @@ def test_rank_keeps_the_numbers_a_combination_names(key, extra, tmp_path, capsys
     assert main(["solve", "--starts", "9", "--seed", "1", "--jobs", "1", "-o", str(path),
                  *extra]) == 0
     before = json.loads(path.read_text())["solutions"]
-    assert main(["rank", str(path), "--by", "clearance"]) == 0
+    assert main(["rank", str(path), "--by", "clearance", "--in-place"]) == 0
     after = json.loads(path.read_text())["solutions"]
     capsys.readouterr()
     made = _assert_references_hold(after, key)

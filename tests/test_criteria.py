@@ -185,6 +185,13 @@ def test_solve_sort_and_rank_order_by_the_criteria(tmp_path, capsys):
         assert v == sorted(v, reverse=larger)
         assert main(["check", "RR-(RR,R,R)", str(out), str(out)]) == 0   # still whole
         capsys.readouterr()
+    before = sols.read_bytes()
+    assert main(["rank", str(sols), "--by", "travel"]) == 0
+    assert "not rewritten" in capsys.readouterr().out and sols.read_bytes() == before
+    assert main(["rank", str(sols), "--by", "travel", "--in-place"]) == 0
+    assert f"wrote {sols}" in capsys.readouterr().out
+    v = [s["criteria"]["joint_travel"] for s in json.loads(sols.read_text())["solutions"]]
+    assert v == sorted(v)
 
 
 def test_rank_errors(tmp_path, capsys):

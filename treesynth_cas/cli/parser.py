@@ -249,8 +249,12 @@ def _rank(sub) -> None:
     sr.add_argument("--by", choices=SORTS,
                     required=True)
     sr.add_argument("--task", help="the task file (default: the one the solutions file carries)")
-    sr.add_argument("-o", "--output", type=_nonempty("the output name"),
-                    help="write the ordered file here (default: rewrite SOLUTIONS in place)")
+    where = sr.add_mutually_exclusive_group()
+    where.add_argument("-o", "--output", type=_nonempty("the output name"),
+                       help="write the ordered file here (default: print only, the file and "
+                            "its solution numbers untouched)")
+    where.add_argument("--in-place", action="store_true",
+                       help="rewrite SOLUTIONS itself in the new order")
     sr.set_defaults(func=results.cmd_rank)
 
 

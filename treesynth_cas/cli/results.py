@@ -131,7 +131,9 @@ def cmd_rank(args) -> int:
     from ..criteria import ORDERS, criteria, order
     from ..solutions_file import reordered
     from ..task import task_dict
-    _writable(args.output or args.solutions)
+    target = args.solutions if args.in_place else args.output
+    if target:
+        _writable(target)
     data, system, task, xs = _solutions_file(args.solutions, args.task)
     _warn_unreached(data, system, task, xs)
     for sol, x in zip(data["solutions"], xs):
@@ -140,7 +142,8 @@ def cmd_rank(args) -> int:
     data["solutions"] = reordered(data["solutions"], ranked)
     data.setdefault("search", {})["sort"] = args.by
     data["task"] = data.get("task") or task_dict(str(system.topology), task.poses)
-    write_json(args.output or args.solutions, data)
+    if target:
+        write_json(target, data)
     print(f"{system.topology}: {len(ranked)} solution(s) ordered by {args.by} "
           f"({ORDERS[args.by][0]}, {'largest' if ORDERS[args.by][1] else 'smallest'} first)")
     print(f"  {'new':>3} {'was':>4} {'max|s0|':>9} {'max a':>9} {'sum a':>9} {'travel':>8} "
@@ -151,7 +154,9 @@ def cmd_rank(args) -> int:
         print(f"  {n:>3} {i + 1:>4} {c['largest_offset']:9.4g} {c['largest_link']:9.4g} "
               f"{c['total_link_length']:9.4g} {c['joint_travel']:8.4g} {c['largest_step']:9.4g} "
               f"{c['smallest_singular_value']:10.3e} {clear:>10}")
-    print(f"wrote {args.output or args.solutions}")
+    print(f"wrote {target}: solution numbers are the 'new' column" if target else
+          f"{args.solutions} not rewritten: its numbers are the 'was' column (-o FILE or "
+          "--in-place to write this order)")
     return 0
 
 
