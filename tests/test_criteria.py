@@ -246,8 +246,7 @@ def _moved(joints, poses, R, t):
             screws.append(dict(sc, s=list(s), s0=list(s0 + np.cross(t, s))))
         out.append(dict(j, screws=screws))
     from treesynth_cas import dualquat as dq
-    from treesynth_cas.task import _quat_from_matrix
-    G = dq.from_rotation_translation(_quat_from_matrix(R), t)
+    G = dq.from_rotation_translation(dq.quat_from_matrix(R), t)
     return out, {ee: [np.array(dq.dqmul(G, p)) for p in ps] for ee, ps in poses.items()}
 
 

@@ -14,6 +14,7 @@ Hamilton product; a line ``(s, s0)`` is the dual quaternion
 
 from __future__ import annotations
 
+import math
 from typing import Any, Sequence
 
 Scalar = Any
@@ -132,3 +133,23 @@ def vector_residual(Q: Sequence, P: Sequence) -> tuple:
     """
     E = dqmul(Q, dqconj(P))
     return (E[1], E[2], E[3], E[5], E[6], E[7])
+
+
+def quat_from_matrix(R):
+    """A rotation matrix (numbers) -> its unit quaternion, scalar first, by Shepperd's
+    method (stable for every rotation: the largest of the four terms divides)."""
+    import numpy as np
+    tr = np.trace(R)
+    if tr > 0:
+        s = 2.0 * math.sqrt(tr + 1.0)
+        q = [0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s]
+    else:
+        i = int(np.argmax(np.diag(R)))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = 2.0 * math.sqrt(1.0 + R[i, i] - R[j, j] - R[k, k])
+        q = [0.0] * 4
+        q[0] = (R[k, j] - R[j, k]) / s
+        q[1 + i] = 0.25 * s
+        q[1 + j] = (R[j, i] + R[i, j]) / s
+        q[1 + k] = (R[k, i] + R[i, k]) / s
+    return np.array(q)

@@ -79,24 +79,6 @@ def _rz(deg: float) -> np.ndarray:
     return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
 
 
-def _quat(R) -> np.ndarray:
-    """Rotation matrix -> unit quaternion (scalar first), by the largest diagonal term."""
-    t = np.trace(R)
-    if t > 0:
-        w = math.sqrt(1 + t) / 2
-        return np.array([w, (R[2, 1] - R[1, 2]) / (4 * w), (R[0, 2] - R[2, 0]) / (4 * w),
-                         (R[1, 0] - R[0, 1]) / (4 * w)])
-    i = int(np.argmax(np.diag(R)))
-    j, k = (i + 1) % 3, (i + 2) % 3
-    v = math.sqrt(max(0.0, 1 + R[i, i] - R[j, j] - R[k, k])) / 2
-    q = np.zeros(4)
-    q[1 + i] = v
-    q[0] = (R[k, j] - R[j, k]) / (4 * v)
-    q[1 + j] = (R[j, i] + R[i, j]) / (4 * v)
-    q[1 + k] = (R[k, i] + R[i, k]) / (4 * v)
-    return q
-
-
 def _axis(s, p) -> dict:
     s = _unit(s)
     return {"s": s, "s0": np.cross(np.asarray(p, dtype=float), s)}
@@ -210,7 +192,7 @@ def grasp_task(topology, frames: int, seed: int = 0, noise: float = NOISE) -> tu
         values = closing(f["closed"], frames, rng)
         if f["coupled"] is not None:
             values[:, f["coupled"]] = DIP_OF_PIP * values[:, f["coupled"] - 1]
-        tip = dq.from_rotation_translation(_quat(f["tip"][:3, :3]), f["tip"][:3, 3])
+        tip = dq.from_rotation_translation(dq.quat_from_matrix(f["tip"][:3, :3]), f["tip"][:3, 3])
         out = []
         for k in range(frames):
             M = dq.dqprod([W[k]] + [_motion(a, v) for a, v in zip(f["axes"], values[k])])

@@ -73,24 +73,6 @@ def _numbers(values, n, where):
     return np.array(out)
 
 
-def _quat_from_matrix(R):
-    # Shepperd's method: stable for every rotation
-    tr = np.trace(R)
-    if tr > 0:
-        s = 2.0 * math.sqrt(tr + 1.0)
-        q = [0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s]
-    else:
-        i = int(np.argmax(np.diag(R)))
-        j, k = (i + 1) % 3, (i + 2) % 3
-        s = 2.0 * math.sqrt(1.0 + R[i, i] - R[j, j] - R[k, k])
-        q = [0.0] * 4
-        q[0] = (R[k, j] - R[j, k]) / s
-        q[1 + i] = 0.25 * s
-        q[1 + j] = (R[j, i] + R[i, j]) / s
-        q[1 + k] = (R[k, i] + R[i, k]) / s
-    return np.array(q)
-
-
 def pose_to_dq(pose, where: str) -> np.ndarray:
     """Any of the three pose forms -> a unit dual quaternion (normalised within tolerance)."""
     if isinstance(pose, dict):
@@ -116,7 +98,7 @@ def pose_to_dq(pose, where: str) -> np.ndarray:
                 raise TaskError(f"{where}: matrix: the upper-left 3x3 block is not a rotation "
                                 f"(|R^T R - I| = {err:.3g}, det {np.linalg.det(R):.3g})")
             U, _, Vt = np.linalg.svd(R)
-            return np.array(dq.from_rotation_translation(_quat_from_matrix(U @ Vt), M[:3, 3]))
+            return np.array(dq.from_rotation_translation(dq.quat_from_matrix(U @ Vt), M[:3, 3]))
         extra = sorted(keys - {"quaternion", "translation", "matrix"})
         raise TaskError(f"{where}: a pose object has the keys quaternion and translation, or "
                         f"matrix; got {', '.join(map(_printable, sorted(keys))) or 'none'}"
@@ -145,6 +127,7 @@ class Task:
     constraints: list = None     # design constraints (treesynth_cas.constraints), or None
     file: str = None             # the file it was read from
     conditions: object = None    # motion conditions (treesynth_cas.conditions), or None
+    units: str = None            # the length unit the task says it is written in ("cm")
 
     @property
     def m(self) -> int:
@@ -243,8 +226,9 @@ def load_task(path, topology=None) -> Task:
             conditions = from_dict(data["conditions"], [j.name for j in t.joints], f"{path}: ")
         except ConditionError as err:
             raise TaskError(str(err)) from None
+    units = data.get("units")
     return Task(format_topology(t), poses, source if isinstance(source, str) else None,
-                constraints, str(path), conditions)
+                constraints, str(path), conditions, units if isinstance(units, str) else None)
 
 
 def _printable(text) -> str:

@@ -207,7 +207,7 @@ def _grasp_task(args, out, mech) -> int:
     source = (f"treesynth task --grasp --seed {args.seed} --noise {info['noise_cm']:g}: a human "
               f"hand ({', '.join(info['fingers'])}; {info['hand_size_cm']:g} cm middle finger) "
               f"closing a grasp, its generating hand written beside it as {mech.name}")
-    write_json(out, tasks.task_dict(str(t), poses, source=source))
+    write_json(out, tasks.task_dict(str(t), poses, source=source, units="cm"))
     hand = solutions_dict(info["hand_topology"], m, [{"joints": joints, "hand": info}])
     write_json(mech, hand)
     print(f"wrote {out} ({t}, {m} frames of a human grasp: {', '.join(info['fingers'])}, "

@@ -223,6 +223,21 @@ def _export(sub) -> None:
                     help="urdf (ROS), mjcf (MuJoCo): one body per rigid body, joints named as in "
                          "the topology; dh: modified (Craig) convention, per path, with base "
                          "and tip transforms")
+    from ..export.units import UNITS
+    se.add_argument("--units", choices=list(UNITS),
+                    help="urdf, mjcf: the task's length unit, scaled to metres in the file "
+                         "(default: the task file's \"units\"; where it names none, its numbers "
+                         "are written as metres)")
+    se.add_argument("--link-radius", type=_positive(1e6, "a radius"), metavar="R",
+                    help="urdf, mjcf: the links' capsules' radius, task units (default 2.5 %% "
+                         "of the mechanism's extent)")
+    se.add_argument("--density", type=_positive(1e6, "a density"), default=1200.0,
+                    metavar="KG_M3", help="urdf, mjcf: of the bodies, for their masses and "
+                                          "inertias (default 1200 kg/m^3, printed plastic)")
+    se.add_argument("--contacts", choices=["apart", "task", "none"], default="apart",
+                    help="mjcf: which bodies collide. apart (default): all but those joined by "
+                         "a joint or touching at position 1; task: nor those touching at a task "
+                         "position; none: not with one another")
     se.add_argument("-o", "--output", type=_nonempty("the output name"), required=True)
     se.set_defaults(func=results.cmd_export)
 

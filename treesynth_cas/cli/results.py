@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ..files import write_json
+from ..files import warn, write_json
 from .common import UsageError, _load_task, _loaded, _plan, _writable
 
 
@@ -68,7 +68,7 @@ def _warn_unreached(data, system, task, xs, which=None) -> None:
     with the worst residual and where; approximate (least-squares) ones excepted."""
     import numpy as np
 
-    from ..files import warn
+
     t = system.task_vector(task.poses)
     worst, bad = None, []
     for n, x in enumerate(xs, start=1):
@@ -166,20 +166,32 @@ def cmd_export(args) -> int:
     from ..export.mjcf import mjcf_text
     from ..export.urdf import urdf_text
     from ..files import write_bytes
+    from ..task import task_size
     _writable(args.output)
     system, task, joints = _one_solution(args)
     tips = {ee: p[0] for ee, p in task.poses.items()}
+    units = args.units or task.units
+    notes = []
+    bodies = dict(reach=task_size(task.poses), radius=args.link_radius, density=args.density,
+                  units=units)
     try:
         if args.format == "dh":
             text = dh_text(dh_chains(system.topology, joints, tips), str(system.topology))
             what = "Denavit-Hartenberg tables (modified convention) of every path"
         elif args.format == "urdf":
-            text, what = urdf_text(system.topology, joints, tips), "URDF"
+            text, what = urdf_text(system.topology, joints, tips, **bodies), "URDF"
         else:
-            text, what = mjcf_text(system.topology, joints, tips), "MJCF (MuJoCo)"
+            text = mjcf_text(system.topology, joints, tips, contacts=args.contacts, notes=notes,
+                             **bodies)
+            what = "MJCF (MuJoCo): an actuator per joint, the task positions as keyframes"
     except ExportError as err:
         raise UsageError(f"--format {args.format}: {err}") from None
     write_bytes(args.output, text.encode())
+    in_units = ("" if args.format == "dh" else
+                f"; lengths in metres ({units} scaled)" if units else
+                "; the task names no unit: its lengths written as metres (--units to say one)")
     print(f"wrote {args.output}: solution {args.solution} of {system.topology} as {what}; "
-          "joint values 0 are task position 1, tip frames E1.. are the task's")
+          f"joint values 0 are task position 1, tip frames E1.. are the task's{in_units}")
+    for n in notes:
+        warn(n)
     return 0

@@ -75,6 +75,8 @@ def lifted(out: Solutions, system, carrier, poses) -> Solutions:
                   key=lambda s: (s.offset(system), s.first_start))
     info = carrier.to_dict()
     info["shape"] = list(out.system.shape)
-    return Solutions(system, kept, out.starts, out.converged, out.seconds, out.cpu_seconds,
-                     out.method, out.stopped, out.approximate, list(out.first_found_after),
-                     notes, out.signal, poses, out.executor, out.workers, info)
+    made_out = Solutions(system, kept, out.starts, out.converged, out.seconds, out.cpu_seconds,
+                         out.method, out.stopped, out.approximate, list(out.first_found_after),
+                         notes, out.signal, poses, out.executor, out.workers, info)
+    made_out.units = out.units
+    return made_out

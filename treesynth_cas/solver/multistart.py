@@ -113,6 +113,7 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
     method holds (more positions than m, or fewer: a family of exact designs, of which
     ``--optimize`` chooses).
     """
+    units = getattr(poses, "units", None)
     poses = getattr(poses, "poses", poses)
     if conditions is not None:
         from ..conditions import require_budget
@@ -145,11 +146,13 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
         # the most compact first; in the least-squares sense the closest to the task first
         key = ((lambda s: (s.residual, s.first_start)) if approximate else
                (lambda s: (s.offset(system), s.first_start)))
-        return Solutions(system, sorted(found, key=key),
-                         col.done, col.converged, time.perf_counter() - t0,
-                         time.process_time() - c0 + sum(pool_cpu), method, state["stopped"],
-                         approximate, col.found_after, list(state["notes"]),
-                         state["signal"], poses, runner.name, runner.workers)
+        out = Solutions(system, sorted(found, key=key),
+                        col.done, col.converged, time.perf_counter() - t0,
+                        time.process_time() - c0 + sum(pool_cpu), method, state["stopped"],
+                        approximate, col.found_after, list(state["notes"]),
+                        state["signal"], poses, runner.name, runner.workers)
+        out.units = units
+        return out
 
     def event(text):
         state["notes"].append(text)

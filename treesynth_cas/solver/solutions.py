@@ -61,6 +61,7 @@ class Solutions:
     carrier: dict = None
     # below m: the family's dimension (the counts' and the Jacobian's, :func:`.multistart.family`)
     family: dict = None
+    units: str = None                             # the task's length unit, where it says one
 
     def __len__(self):
         return len(self.solutions)
@@ -109,6 +110,8 @@ class Solutions:
             out["search"]["family"] = self.family
         if self.poses is not None:      # what was solved: the file is enough to use the results
             info = {"constraints": s.constraints} if getattr(s, "constraints", None) else {}
+            if self.units:
+                info["units"] = self.units
             out["task"] = task_dict(str(s.topology), self.poses, **info)
         return out
 
