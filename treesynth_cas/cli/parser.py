@@ -210,6 +210,8 @@ def _solve(sub) -> None:
     so.add_argument("-o", "--output", type=output,
                     help="solutions file to write (written whole or not at all; checked before "
                          "the run, rewritten as solutions are found)")
+    so.add_argument("--report", type=output, metavar="PAGE",
+                    help="also write the designs found as an HTML page (as `treesynth report`)")
     so.set_defaults(func=solve_command.cmd_solve)
 
 
@@ -240,6 +242,17 @@ def _export(sub) -> None:
                          "position; none: not with one another")
     se.add_argument("-o", "--output", type=_nonempty("the output name"), required=True)
     se.set_defaults(func=results.cmd_export)
+
+
+def _report(sub) -> None:
+    sp = sub.add_parser("report", help="every design of a solutions file on one HTML page: a "
+                                       "sortable table, a 3D view of the motion, two side by "
+                                       "side (self-contained, offline)")
+    sp.add_argument("solutions", help="solutions file (it carries its task; else --task)")
+    sp.add_argument("--task", help="the task file (default: the one the solutions file carries)")
+    sp.add_argument("-o", "--output", type=_nonempty("the output name"), required=True,
+                    help="the page to write (self-contained: it works offline)")
+    sp.set_defaults(func=results.cmd_report)
 
 
 def _plot(sub) -> None:
@@ -284,4 +297,4 @@ def _check(sub) -> None:
 # each command's parser, in the order `treesynth --help` lists them
 COMMANDS = {"parse": _parse, "draw": _draw, "analyze": _analyze, "task": _task,
             "compile": _compile, "solve": _solve, "export": _export, "plot": _plot,
-            "rank": _rank, "check": _check}
+            "report": _report, "rank": _rank, "check": _check}

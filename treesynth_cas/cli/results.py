@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from ..files import warn, write_json
 from .common import UsageError, _load_task, _loaded, _plan, _writable
 
@@ -158,6 +160,29 @@ def cmd_rank(args) -> int:
           f"{args.solutions} not rewritten: its numbers are the 'was' column (-o FILE or "
           "--in-place to write this order)")
     return 0
+
+
+def cmd_report(args) -> int:
+    _writable(args.output)
+    data, system, task, xs = _solutions_file(args.solutions, args.task)
+    if not xs:
+        raise UsageError(f"{args.solutions}: no solutions to report")
+    _warn_unreached(data, system, task, xs)
+    made = report_file(args.output, data, system, task, xs)
+    print(f"wrote {args.output}: {len(xs)} design(s) of {system.topology}, "
+          f"{len(made['ks'])} samples of the motion each, "
+          f"{Path(args.output).stat().st_size / 1e6:.1f} MB (open it in a browser, offline)")
+    return 0
+
+
+def report_file(path, data, system, task, xs) -> dict:
+    """The report of solutions file ``data`` (its solutions ``xs`` on ``task``)."""
+    from ..report import write_report
+    name = Path(task.file).name if task.file else "the built-in task"
+    return write_report(path, system.topology, system.m, task.poses,
+                        [(sol, system.mechanism(x)) for sol, x in zip(data["solutions"], xs)],
+                        f"{system.topology}: {len(xs)} design(s) of {name}",
+                        task.source, task.units)
 
 
 def cmd_export(args) -> int:

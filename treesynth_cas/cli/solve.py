@@ -171,6 +171,8 @@ def cmd_solve(args) -> int:
                              "(the paper's Table 5 task)")
     if args.output is not None:
         _writable(args.output)          # before the run, not after minutes of it
+    if getattr(args, "report", None):
+        _writable(args.report)
     if args.task:
         task = _load_task(args.task, args.topology)
     else:
@@ -380,10 +382,13 @@ def _solve_and_write(args, system, task, client=None, carried=None, plan=None):
                                                  if where else "the solutions are printed below"),
                   file=sys.stderr)
             wrote = where
+    report = _report(args, system, task, data) if getattr(args, "report", None) else None
     try:
         print(_describe_solutions(out))
         if wrote:
             print(f"\nwrote {len(out)} solution(s) to {wrote}")
+        if report:
+            print(report)
         sys.stdout.flush()
     except BrokenPipeError:     # the reader went away (Ctrl-C kills `| less` too): go on
         _stdout_to_null()
@@ -394,3 +399,21 @@ def _solve_and_write(args, system, task, client=None, carried=None, plan=None):
               file=sys.stderr)
         status = 1
     return status, out, wrote
+
+
+def _report(args, system, task, data) -> str:
+    """``--report``: the page of the designs found (:mod:`~treesynth_cas.report`), or what
+    kept it from being written; the solutions file is written first, whatever happens."""
+    from pathlib import Path
+    from ..report import write_report
+    if not data["solutions"]:
+        return f"no designs: {args.report} not written"
+    name = Path(task.file).name if task.file else "the built-in task"
+    try:
+        write_report(args.report, system.topology, system.m, task.poses,
+                     [(entry, entry["joints"]) for entry in data["solutions"]],
+                     f"{system.topology}: {len(data['solutions'])} design(s) of {name}",
+                     task.source, task.units)
+    except FileError as err:
+        return f"treesynth solve: {err}: the report is not written"
+    return f"wrote the report {args.report} ({len(data['solutions'])} designs; open it in a browser)"
