@@ -64,3 +64,47 @@ def test_bad_plot_input(argv, words, tmp_path, capsys):
     assert main(["plot", str(sols), *argv]) == 2
     assert words in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.json"]
+
+
+@pytest.mark.parametrize("m, asked, panels", [(3, None, [1, 2, 3]), (6, None, [1, 2, 3, 4, 5, 6]),
+                                              (33, None, [1, 7, 14, 20, 27, 33]),
+                                              (9, [9, 1, 9], [9, 1])])
+def test_the_panels_are_the_positions_asked_or_spread(m, asked, panels):
+    from treesynth_cas.plot import panel_positions
+    assert panel_positions(m, asked) == panels
+
+
+def test_a_picture_a_person_can_read():
+    """A panel per position, each path in its own colour (found in the pixels), every
+    joint, tip and the base labelled, the palm drawn as a plate."""
+    import matplotlib.colors as mc
+    from matplotlib.collections import PolyCollection
+    from treesynth_cas.palette import path_colour
+    from treesynth_cas.plot import mechanism_figure
+    s = compile("RR-(RR,R,R)", 3)
+    x, poses = feasible_task(s, seed=4)
+    fig = mechanism_figure(s.topology, s.mechanism(x), poses, "t")
+    panels = [ax for ax in fig.axes if ax.name == "3d"]
+    assert [ax.get_title() for ax in panels] == [f"position {k} of 3" for k in (1, 2, 3)]
+    for ax in panels:
+        texts = {t.get_text().strip() for t in ax.texts}
+        assert {f"R{i}" for i in range(1, 7)} | {"E1", "E2", "E3", "base"} <= texts
+        assert any(isinstance(c, PolyCollection) for c in ax.collections)     # the palm
+    fig.canvas.draw()
+    px = np.asarray(fig.canvas.buffer_rgba())[..., :3].astype(int)
+    for i in range(3):
+        want = np.array(mc.to_rgb(path_colour(i))) * 255
+        assert (np.abs(px - want).max(axis=2) < 12).sum() > 50, i
+
+
+def test_the_hand_s_motion_has_a_frame_for_every_sample(tmp_path):
+    """30 steps of a 12-joint hand, the artists made once and moved (the time it takes:
+    benchmarks/bench_pictures.py)."""
+    from PIL import Image
+    from treesynth_cas.plot import animate_mechanism
+    s = compile("3R-(3R,3R,3R)", 6)
+    x, poses = feasible_task(s, seed=1)
+    n = animate_mechanism(s.topology, s.mechanism(x), poses, tmp_path / "m.gif",
+                          frames_per_step=6)
+    with Image.open(tmp_path / "m.gif") as im:
+        assert im.n_frames == n == 31 and im.size[0] >= 600

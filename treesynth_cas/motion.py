@@ -151,6 +151,34 @@ class PosedPaths:
         return out
 
 
+    def drawing(self) -> tuple:
+        """What a picture draws, as rows of :attr:`reference` (the pictures and the report,
+        :mod:`~treesynth_cas.plot`, :mod:`~treesynth_cas.report.scene`):
+
+        * links (and tip lines) ``(a, b, path)``, ``path`` the index of the one
+          end-effector whose path runs through the link's body, or -1 for a body several
+          paths share (the wrist, the palm);
+        * joint axes ``(a, b, label, kinds)``, each once, a -> b along its direction;
+        * tips ``(point, path)``."""
+        labels = [tuple(a.label for a in geo.axes) for geo in self.geos]
+
+        def path(body) -> int:
+            on = [i for i, lab in enumerate(labels) if lab[:len(body)] == body]
+            return on[0] if len(on) == 1 else -1
+
+        links = [(int(a), int(b), path(body)) for a, b, body in self.links()]
+        axes, seen = [], set()
+        for (_, path_axes, _, _, _), geo in zip(self.paths, self.geos):
+            for (kinds, a, b), ax in zip(path_axes, geo.axes):
+                key = (ax.label, tuple(np.round(self.reference[a], 9)))
+                if key not in seen:
+                    seen.add(key)
+                    axes.append((int(a), int(b), ax.label, kinds))
+        tips = [(int(tip[1]), i) for i, (_, _, _, tip, _) in enumerate(self.paths)
+                if tip is not None]
+        return links, axes, tips
+
+
 def posed_segments(topology, joints: list, tips: dict, values: dict, geos=None,
                    reach: float = None) -> list:
     """:meth:`PosedPaths.at` for one configuration."""

@@ -1,20 +1,23 @@
-"""3D pictures of a mechanism: the solution drawn at every task position, and its motion.
+"""3D pictures of a mechanism: small multiples of the task positions, and its motion.
 
-Along every path the joint axes are short thick segments at the feet of the common
-normals (:mod:`~treesynth_cas.geometry`), the links run along the normals and the
-offsets along the axes, and a thin line goes from the last axis to the tip.  The
-mechanism at task position k is the reference one moved by the product of the joint
-motions before each axis (Eq. 35's exponentials, with the solution's values of
-position k; values in between are interpolated for the motion).  Every task frame
-is a small triad; the mechanism at position 1 is solid, the others faded: an exact
-solution puts each tip on its triad at every position.  matplotlib, ``[plot]`` extra.
+What is drawn comes from :meth:`~treesynth_cas.motion.PosedPaths.drawing`, as in the
+report and the exports: the links (common normals and the offsets along the axes) as thick
+bodies, in the colour of the one end-effector whose path runs through them, grey where
+several paths share them (the wrist, the palm, whose links at the fork are also drawn as a
+pale plate); each joint axis as a thin black segment with a dot at its positive end and
+its label (``R3``); the base as a square; each tip as a dot labelled ``E1``..; and the
+task frames of the position shown as small triads (x red, y green, z blue).  An exact
+solution puts each tip on its triad at every position.
+
+The static picture is one panel per task position (at most :data:`PANELS`, spread over the
+task, or the positions asked for); the motion is one panel whose artists are made once and
+moved from frame to frame.  matplotlib, ``[plot]`` extra.
 """
 
 from __future__ import annotations
 
-import os
-import tempfile
-from pathlib import Path
+import io
+import math
 
 import numpy as np
 
@@ -22,121 +25,206 @@ from . import dualquat as dq
 from .draw import PlotError, picture_format, pyplot, save
 from .export.dh import matrix_of
 from .files import write_bytes
-from .motion import PosedPaths, values_at
+from .motion import PosedPaths, path_tracks, values_at
+from .palette import SHARED, TARGET, path_colour
 from .task import task_size
 
-COLOURS = {"R": "#2e86c1", "P": "#e67e22", "H": "#8e44ad", "RP": "#16a085"}
+PANELS = 6
 
 
-def _triad(ax, T, size, alpha=1.0):
-    for c, colour in zip(range(3), ("#c0392b", "#27ae60", "#2471a3")):
-        p = T[:3, 3]
-        q = p + size * T[:3, c]
-        ax.plot(*zip(p, q), color=colour, lw=1.2, alpha=alpha)
+def panel_positions(m: int, asked=None) -> list:
+    """The positions the static picture shows: ``asked`` (1-based, checked), else all m up
+    to :data:`PANELS`, else PANELS of them spread from the first to the last."""
+    if asked:
+        bad = [k for k in asked if not 1 <= k <= m]
+        if bad:
+            raise PlotError(f"--positions {bad[0]}: the task has positions 1 to {m}")
+        return list(dict.fromkeys(asked))
+    if m <= PANELS:
+        return list(range(1, m + 1))
+    return sorted({int(round(v)) for v in np.linspace(1, m, PANELS)})
 
 
-def _draw_pose(ax, posed: PosedPaths, values, alpha, lw=1.0):
-    for _, axes, links, tip, _ in posed.at(values):
-        for kinds, p, q in axes:
-            ax.plot(*zip(p, q), color=COLOURS.get(kinds, "#555555"), lw=5 * lw, alpha=alpha,
-                    solid_capstyle="round")
-        for p, q in links:
-            ax.plot(*zip(p, q), color="0.25", lw=1.8 * lw, alpha=alpha)
-        if tip is not None:
-            ax.plot(*zip(*tip), color="0.25", lw=1.0 * lw, alpha=alpha, ls="--")
+class Scene:
+    """The artists of one panel, made once and moved by :meth:`pose`."""
+
+    def __init__(self, ax, posed: PosedPaths, poses: dict, ees: list, size: float):
+        self.ax, self.posed, self.poses, self.ees, self.size = ax, posed, poses, ees, size
+        self.links, self.axes, self.tips = posed.drawing()
+        self.palm = self._palm()
+        self.link_lines = [ax.plot([], [], [], color=SHARED if e < 0 else path_colour(e),
+                                   lw=4.5 if e < 0 else 3.5, solid_capstyle="round")[0]
+                           for _, _, e in self.links]
+        self.axis_lines = [ax.plot([], [], [], color="k", lw=1.0)[0] for _ in self.axes]
+        self.axis_ends = ax.plot([], [], [], "o", color="k", ms=2.5)[0]
+        self.axis_labels = [ax.text(0, 0, 0, label, fontsize=6.5, color="0.15")
+                            for _, _, label, _ in self.axes]
+        self.tip_dots = [ax.plot([], [], [], "o", color=path_colour(e), ms=5)[0]
+                         for _, e in self.tips]
+        self.tip_labels = [ax.text(0, 0, 0, ees[e], fontsize=8, color=path_colour(e),
+                                   fontweight="bold") for _, e in self.tips]
+        ax.plot([0], [0], [0], "s", color="0.3", ms=6)
+        ax.text(0, 0, 0, "  base", fontsize=7, color="0.3")
+        self.triads = [[ax.plot([], [], [], color=c, lw=1.2)[0] for c in TARGET] for _ in ees]
+        self.plate = None
+
+    def _palm(self) -> list:
+        """The points of the links of the deepest body the paths share, to draw it as a
+        plate: the palm of a hand (no plate where fewer than three distinct points)."""
+        shared = [(a, b, body) for (a, b, body), (_, _, e) in zip(self.posed.links(), self.links)
+                  if e < 0]
+        if len(self.ees) < 2 or not shared:
+            return []
+        deepest = max(len(body) for _, _, body in shared)
+        idx = list(dict.fromkeys(i for a, b, body in shared if len(body) == deepest
+                                 for i in (a, b)))
+        pts = self.posed.reference[idx]
+        distinct = len({tuple(np.round(q / max(self.size, 1e-12), 3)) for q in pts})
+        return idx if distinct >= 3 else []
+
+    def pose(self, values: dict, k: int) -> None:
+        """The mechanism at the joint ``values``, with the task frames of position k."""
+        p = self.posed.points(values)
+        for line, (a, b, _) in zip(self.link_lines, self.links):
+            line.set_data_3d(*zip(p[a], p[b]))
+        ends = []
+        for line, text, (a, b, _, _) in zip(self.axis_lines, self.axis_labels, self.axes):
+            line.set_data_3d(*zip(p[a], p[b]))
+            ends.append(p[b])
+            c = (p[a] + p[b]) / 2
+            text.set_position((c[0], c[1]))
+            text.set_3d_properties(c[2], None)
+        if ends:
+            self.axis_ends.set_data_3d(*np.array(ends).T)
+        for dot, text, (i, _) in zip(self.tip_dots, self.tip_labels, self.tips):
+            dot.set_data_3d([p[i][0]], [p[i][1]], [p[i][2]])
+            text.set_position((p[i][0], p[i][1]))
+            text.set_3d_properties(p[i][2], None)
+        for lines, ee in zip(self.triads, self.ees):
+            T = matrix_of(self.poses[ee][k - 1])
+            for c, line in enumerate(lines):
+                q = T[:3, 3] + self.size * T[:3, c]
+                line.set_data_3d(*zip(T[:3, 3], q))
+        if self.palm:
+            from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+            pts = _hull(p[self.palm])
+            if self.plate is None:
+                self.plate = Poly3DCollection([pts], facecolor="0.75", edgecolor="0.55",
+                                              alpha=0.35)
+                self.ax.add_collection3d(self.plate)
+            else:
+                self.plate.set_verts([pts])
 
 
-def _extent(posed: PosedPaths, joints, poses, m):
-    pts = [posed.points(values_at(joints, k)) for k in range(1, m + 1)]
-    pts = np.vstack(pts + [np.array([dq.translation(P) for ps in poses.values() for P in ps])])
+def _hull(pts: np.ndarray) -> np.ndarray:
+    """The points in order around their centre, in their best-fitting plane."""
+    c = pts.mean(axis=0)
+    _, _, vt = np.linalg.svd(pts - c)
+    u, v = (pts - c) @ vt[0], (pts - c) @ vt[1]
+    return pts[np.argsort(np.arctan2(v, u))]
+
+
+def _extent(posed: PosedPaths, joints, poses, ks):
+    tracks = path_tracks(joints)
+    pts = [posed.points(values_at(joints, k, tracks)) for k in ks]
+    pts = np.vstack(pts + [np.array([dq.translation(P) for ps in poses.values() for P in ps]),
+                           np.zeros((1, 3))])
     centre = (pts.max(axis=0) + pts.min(axis=0)) / 2
     radius = 0.55 * float(np.max(pts.max(axis=0) - pts.min(axis=0))) or 1.0
     return centre, radius
-
-
-def _frame_axes(plt, title):
-    fig = plt.figure(figsize=(7, 6))
-    ax = fig.add_subplot(projection="3d")
-    ax.set_title(title, fontsize=9)
-    return fig, ax
 
 
 def _finish(ax, centre, radius):
     for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre):
         setter(c - radius, c + radius)
     ax.set_box_aspect((1, 1, 1))
-    ax.set_xlabel("x")
-    ax.set_ylabel("y")
-    ax.set_zlabel("z")
+    ax.tick_params(labelsize=6, pad=0)
+    for name in ("x", "y", "z"):
+        getattr(ax, f"set_{name}label")(name, fontsize=7, labelpad=-4)
 
 
-def _legend(ax, plt):
+def _legend(fig, ees):
     from matplotlib.lines import Line2D
-    handles = [Line2D([], [], color=COLOURS["R"], lw=5, label="revolute axis"),
-               Line2D([], [], color=COLOURS["P"], lw=5, label="prismatic axis"),
-               Line2D([], [], color="0.25", lw=1.8, label="links (common normals)"),
-               Line2D([], [], color="#c0392b", lw=1.2, label="task frames (x red)"),
-               Line2D([], [], color="0.25", lw=1.8, alpha=0.3, label="positions 2..m")]
-    ax.legend(handles=handles, loc="upper left", fontsize=7)
+    handles = [Line2D([], [], color=path_colour(i), lw=3.5, label=f"{ee}'s path")
+               for i, ee in enumerate(ees)]
+    handles += [Line2D([], [], color=SHARED, lw=4.5, label="shared links"),
+                Line2D([], [], color="k", lw=1.0, marker="o", ms=2.5, markevery=[1],
+                       label="joint axis (dot: its direction)"),
+                Line2D([], [], color=TARGET[0], lw=1.2, label="task frame x, y, z")]
+    fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 5), fontsize=7,
+               frameon=False)
 
 
-def mechanism_figure(topology, joints: list, poses: dict, title: str = ""):
-    """The mechanism at every task position (position 1 solid), with every task frame."""
+def _posed(topology, joints, poses):
+    return PosedPaths(topology, joints, {ee: p[0] for ee, p in poses.items()},
+                      reach=task_size(poses))
+
+
+def mechanism_figure(topology, joints: list, poses: dict, title: str = "", positions=None):
+    """One panel per task position shown (:func:`panel_positions`)."""
     plt = pyplot()
     m = len(next(iter(poses.values())))
-    posed = PosedPaths(topology, joints, {ee: p[0] for ee, p in poses.items()},
-                       reach=task_size(poses))
-    centre, radius = _extent(posed, joints, poses, m)
-    fig, ax = _frame_axes(plt, title or f"{topology} at its {m} task positions")
-    for k in range(m, 0, -1):
-        _draw_pose(ax, posed, values_at(joints, k), 1.0 if k == 1 else 0.3)
-    for ps in poses.values():
-        for P in ps:
-            _triad(ax, matrix_of(P), 0.12 * radius)
-    _finish(ax, centre, radius)
-    _legend(ax, plt)
-    fig.tight_layout()
+    ks = panel_positions(m, positions)
+    ees = [ee.name for ee in topology.end_effectors]
+    posed = _posed(topology, joints, poses)
+    centre, radius = _extent(posed, joints, poses, ks)
+    cols = min(len(ks), 3)
+    rows = math.ceil(len(ks) / cols)
+    fig = plt.figure(figsize=(3.6 * cols + 0.4, 3.5 * rows + 0.7))
+    tracks = path_tracks(joints)
+    for n, k in enumerate(ks):
+        ax = fig.add_subplot(rows, cols, n + 1, projection="3d")
+        Scene(ax, posed, poses, ees, 0.12 * radius).pose(values_at(joints, k, tracks), k)
+        ax.set_title(f"position {k} of {m}", fontsize=9)
+        _finish(ax, centre, radius)
+    fig.suptitle(title or f"{topology} at its task positions", fontsize=10)
+    _legend(fig, ees)
+    fig.subplots_adjust(left=0.02, right=0.98, top=0.86 if rows == 1 else 0.92,
+                        bottom=0.12 if rows == 1 else 0.07, wspace=0.05, hspace=0.12)
     return fig
 
 
-def plot_mechanism(topology, joints, poses, path, title: str = "") -> None:
+def plot_mechanism(topology, joints, poses, path, title: str = "", positions=None) -> None:
     picture_format(path)
-    save(mechanism_figure(topology, joints, poses, title), path)
+    save(mechanism_figure(topology, joints, poses, title, positions), path)
 
 
 def animate_mechanism(topology, joints: list, poses: dict, path, frames_per_step: int = 12,
                       title: str = "") -> int:
     """A GIF of the motion from position 1 through m (joint values interpolated between
-    successive positions); returns the number of frames."""
+    successive positions); returns the number of frames.  The artists are made once and
+    moved (a 30-frame hand: a few seconds, ``benchmarks/bench_pictures.py``)."""
     if not str(path).lower().endswith(".gif"):
         raise PlotError(f"{path}: the motion is written as .gif")
     plt = pyplot()
-    from matplotlib.animation import FuncAnimation, PillowWriter
     m = len(next(iter(poses.values())))
-    posed = PosedPaths(topology, joints, {ee: p[0] for ee, p in poses.items()},
-                       reach=task_size(poses))
-    centre, radius = _extent(posed, joints, poses, m)
+    ees = [ee.name for ee in topology.end_effectors]
+    posed = _posed(topology, joints, poses)
     ks = [1 + i / frames_per_step for i in range((m - 1) * frames_per_step + 1)]
-    fig, ax = _frame_axes(plt, title or f"{topology}: positions 1 to {m}")
+    centre, radius = _extent(posed, joints, poses, range(1, m + 1))
+    fig = plt.figure(figsize=(6.4, 6.0))
+    ax = fig.add_subplot(projection="3d")
+    scene = Scene(ax, posed, poses, ees, 0.12 * radius)
+    _finish(ax, centre, radius)
+    _legend(fig, ees)
+    fig.subplots_adjust(left=0.0, right=1.0, top=0.94, bottom=0.08)
+    heading = ax.set_title("", fontsize=9)
+    tracks = path_tracks(joints)
 
-    def frame(i):
-        ax.cla()
-        ax.set_title(f"{title or topology}: position {ks[i]:.2f} of {m}", fontsize=9)
-        _draw_pose(ax, posed, values_at(joints, ks[i]), 1.0)
-        for ps in poses.values():
-            for P in ps:
-                _triad(ax, matrix_of(P), 0.12 * radius)
-        _finish(ax, centre, radius)
-        return []
-    anim = FuncAnimation(fig, frame, frames=len(ks), blit=False)
-    target = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".gif",
-                               dir=target.parent if target.parent.exists() else None)
-    os.close(fd)
+    from PIL import Image
+    images = []
     try:
-        anim.save(tmp, writer=PillowWriter(fps=12))
-        write_bytes(path, Path(tmp).read_bytes())
+        # drawn and grabbed here: matplotlib's writers draw every frame twice
+        for k in ks:
+            scene.pose(values_at(joints, k, tracks), min(m, max(1, int(round(k)))))
+            heading.set_text(f"{title or topology}: position {k:.2f} of {m}")
+            fig.canvas.draw()
+            images.append(Image.fromarray(np.asarray(fig.canvas.buffer_rgba())[..., :3])
+                          .quantize(colors=128, method=Image.Quantize.MEDIANCUT))
     finally:
         plt.close(fig)
-        os.unlink(tmp)
+    buffer = io.BytesIO()
+    images[0].save(buffer, format="GIF", save_all=True, append_images=images[1:],
+                   duration=int(1000 / 12), loop=0)
+    write_bytes(path, buffer.getvalue())
     return len(ks)

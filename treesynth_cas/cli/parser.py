@@ -255,6 +255,16 @@ def _report(sub) -> None:
     sp.set_defaults(func=results.cmd_report)
 
 
+def _positions(text: str) -> list:
+    try:
+        ks = [int(t) for t in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"task positions as K,K,.. (1-based), not {text!r}") from None
+    if not 1 <= len(ks) <= 12:
+        raise argparse.ArgumentTypeError(f"1 to 12 positions, not {len(ks)}")
+    return ks
+
+
 def _plot(sub) -> None:
     sl = sub.add_parser("plot", help="a solution in 3D at every task position, and its motion "
                                      "(needs the [plot] extra)")
@@ -264,6 +274,9 @@ def _plot(sub) -> None:
     sl.add_argument("--task", help="the task file (default: the one the solutions file carries)")
     sl.add_argument("-o", "--output", type=_nonempty("the output name"), required=True,
                     help="picture to write: .png, .svg or .pdf")
+    sl.add_argument("--positions", type=_positions, metavar="K,K,..",
+                    help="the task positions to draw, a panel each (default: all, or 6 spread "
+                         "over the task where it has more)")
     sl.add_argument("--animate", metavar="GIF", type=_nonempty("the motion's name"),
                     help="also the motion from position 1 through m, as a GIF")
     sl.add_argument("--frames-per-step", type=_whole(1, 240, "frames between two positions"),

@@ -105,7 +105,7 @@ def _one_solution(args):
 
 def cmd_plot(args) -> int:
     from ..draw import PlotError, picture_format
-    from ..plot import animate_mechanism, plot_mechanism
+    from ..plot import animate_mechanism, panel_positions, plot_mechanism
     try:
         picture_format(args.output)
         if args.animate and not args.animate.lower().endswith(".gif"):
@@ -118,13 +118,16 @@ def cmd_plot(args) -> int:
     system, task, joints = _one_solution(args)
     title = f"{system.topology}, solution {args.solution}"
     try:
-        plot_mechanism(system.topology, joints, task.poses, args.output, title)
+        plot_mechanism(system.topology, joints, task.poses, args.output, title, args.positions)
         frames = animate_mechanism(system.topology, joints, task.poses, args.animate,
                                    frames_per_step=args.frames_per_step,
                                    title=title) if args.animate else 0
     except PlotError as err:
         raise UsageError(str(err)) from None
-    print(f"wrote {args.output}: {title} at its {system.m} task positions"
+    shown = panel_positions(system.m, args.positions)
+    print(f"wrote {args.output}: {title} at "
+          + (f"its {system.m} task positions" if len(shown) == system.m else
+             f"task positions {', '.join(map(str, shown))} of {system.m}")
           + (f"; {args.animate}: the motion, {frames} frames" if args.animate else ""))
     return 0
 

@@ -60,22 +60,10 @@ def scene(topology, joints: list, poses: dict, ks: list) -> dict:
                        reach=task_size(poses))
     tracks = path_tracks(joints)
     T = np.array([posed.transforms(values_at(joints, k, tracks)) for k in ks])   # (F, K, 3, 4)
-    labels_of = {ee: tuple(a.label for a in geo.axes) for ee, geo in zip(ees, posed.geos)}
-
-    def colour(body) -> int:
-        """The end-effector index of a body only one path runs through, -1 if shared."""
-        on = [i for i, ee in enumerate(ees) if labels_of[ee][:len(body)] == body]
-        return on[0] if len(on) == 1 else -1
-
-    links = [[int(a), int(b), colour(body)] for a, b, body in posed.links()]
-    axes, seen = [], set()
-    for (ee, path_axes, _, tip, _), geo in zip(posed.paths, posed.geos):
-        for (kinds, a, b), ax in zip(path_axes, geo.axes):
-            key = (ax.label, tuple(np.round(posed.reference[a], 9)))
-            if key not in seen:
-                seen.add(key)
-                axes.append([int(a), int(b), ax.label, kinds])
-    tips = [[int(tip[1]), ees.index(ee)] for ee, _, _, tip, _ in posed.paths if tip is not None]
+    links, axes, tips = posed.drawing()
+    links = [list(r) for r in links]
+    axes = [list(r) for r in axes]
+    tips = [list(r) for r in tips]
     Ton = T[:, posed.on]
     pts = np.einsum("fnij,nj->fni", Ton[..., :3], posed.reference) + Ton[..., 3]
     task_pts = np.array([matrix_of(P)[:3, 3] for ps in poses.values() for P in ps])
