@@ -71,7 +71,7 @@ def test_masses_and_inertias_are_mujocos_own_of_the_geoms(topology):
                            rtol=1e-7, atol=1e-12 * ours.body_mass[b])
 
 
-@pytest.mark.parametrize("topology", TOPOLOGIES)
+@pytest.mark.parametrize("topology", TOPOLOGIES + ["3R-(4R,4R,5R,5R,5R)"])
 def test_every_library_loads_every_body_and_tip(topology):
     """yourdfpy (visual and collision), pinocchio (model, collision geometry, and its
     forward kinematics to each tip frame at every position), MuJoCo's MJCF (a site per tip,

@@ -58,6 +58,17 @@ def test_the_page_data_puts_every_point_where_the_kinematics_does(topology):
     assert d["thumb"].startswith("<svg") and "<line" in d["thumb"]
 
 
+def test_an_approximate_design_shows_its_errors():
+    from treesynth_cas.report.page import COLUMNS, values_of
+    entry = {"residual": 0.01, "errors": {"all": {"position_rms": 0.02, "position_worst": 0.05,
+                                                  "position_rms_percent": 0.15,
+                                                  "orientation_rms_degrees": 0.3}},
+             "criteria": {"joint_travel": 2.0, "clearance": None}, "meets": False}
+    v = values_of(entry)
+    assert v["position_rms"] == 0.02 and v["meets"] == 0 and v["clearance"] is None
+    assert {"position_rms", "position_worst", "orientation_rms_degrees"} <= {c[0] for c in COLUMNS}
+
+
 @pytest.fixture(scope="module")
 def table5_report(tmp_path_factory):
     folder = tmp_path_factory.mktemp("report")
