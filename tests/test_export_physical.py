@@ -136,16 +136,17 @@ def _hold(text, poses, scale=1.0, steps=1000):
 @pytest.mark.parametrize("topology", ["RR-(RR,R,R)", "PR-(R,P)", "CTSE", "3R-(3R,3R,3R)"])
 def test_mujoco_holds_every_keyframe_within_a_millimetre(topology):
     """Each keyframe held by the position servos for 1000 steps (2 s) under gravity: every
-    tip stays within 1e-3 of its task position (lengths in m); with contacts between
-    bodies that touch at a task position, the export says which, and MuJoCo finds
-    contacts there and nowhere else."""
+    tip stays within 1e-3 of its task position (lengths in m).  With contacts between
+    bodies that touch at a task position (``--contacts apart``), the export says which,
+    and MuJoCo finds contacts there and nowhere else."""
     for seed in (1, 2):
         s, joints, poses, tips = _mechanism(topology, seed)
-        text = mjcf_text(s.topology, joints, tips, reach=task_size(poses), contacts="task")
+        text = mjcf_text(s.topology, joints, tips, reach=task_size(poses))
         worst, _ = _hold(text, poses)
         assert worst < 1e-3, (seed, worst)
         notes = []
-        text = mjcf_text(s.topology, joints, tips, reach=task_size(poses), notes=notes)
+        text = mjcf_text(s.topology, joints, tips, reach=task_size(poses), notes=notes,
+                         contacts="apart")
         positions = {int(k) for k in re.findall(r" at (\d+)", " ".join(notes))}
         worst, contacts = _hold(text, poses, steps=0)
         assert {k for k, n in contacts.items() if n} <= positions
@@ -163,7 +164,7 @@ def test_units_scale_every_length_to_metres():
                                                      units="cm"))
     assert np.allclose(in_cm.body_pos, 0.01 * in_m.body_pos, atol=1e-15)
     assert np.allclose(in_cm.body_mass, 1e-6 * in_m.body_mass, rtol=1e-9)
-    assert _hold(mjcf_text(s.topology, joints, tips, reach=size, units="cm", contacts="task"),
+    assert _hold(mjcf_text(s.topology, joints, tips, reach=size, units="cm"),
                  poses, scale=0.01)[0] < 1e-3 * 0.01 * size
 
 

@@ -236,10 +236,11 @@ def _export(sub) -> None:
     se.add_argument("--density", type=_positive(1e6, "a density"), default=1200.0,
                     metavar="KG_M3", help="urdf, mjcf: of the bodies, for their masses and "
                                           "inertias (default 1200 kg/m^3, printed plastic)")
-    se.add_argument("--contacts", choices=["apart", "task", "none"], default="apart",
-                    help="mjcf: which bodies collide. apart (default): all but those joined by "
-                         "a joint or touching at position 1; task: nor those touching at a task "
-                         "position; none: not with one another")
+    se.add_argument("--contacts", choices=["task", "apart", "none"], default="task",
+                    help="mjcf: which of the mechanism's bodies collide. task (default): all "
+                         "but those joined by a joint or touching at a task position (every "
+                         "keyframe holds); apart: all but those joined or touching at position "
+                         "1; none: not with one another")
     se.add_argument("-o", "--output", type=_nonempty("the output name"), required=True)
     se.set_defaults(func=results.cmd_export)
 

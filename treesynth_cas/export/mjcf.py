@@ -1,15 +1,21 @@
 """A solution as MJCF (MuJoCo), to simulate: the bodies and joint names of :mod:`.bodies`,
 nested, with the capsules, masses and servos of :mod:`.physical`.
 
-Every body has its capsules as visual and collision geoms, an inertial block, and each tip a body ``Ei`` (the task's frame) with a site
-``Ei``.  Each joint has a position actuator (``kp`` and armature of
-:class:`.physical.Physical`, critically damped: ``dampratio="1"``) and the integrator is
-``implicitfast``.  Contacts are excluded, as a robot's collision set-up does (MoveIt's
-"adjacent" and "default" pairs), between bodies joined by a joint (through the massless
-bodies of a compound joint) and between bodies whose capsules already touch at position 1
-(:meth:`.physical.Physical.excluded`); every other pair collides.  The task positions are keyframes ``position_1`` ..: qpos and ctrl the
-solution's values there (rotations on the shortest turn from each position to the next,
-as the motion goes), so ``mj_resetDataKeyframe`` puts every tip on its task pose.
+Every body has its capsules as visual and collision geoms and an inertial block, and each
+tip is a body ``Ei`` (the task's frame) with a site ``Ei``.  Each joint has a position
+actuator (``kp`` and armature of :class:`.physical.Physical`, critically damped:
+``dampratio="1"``), and the integrator is ``implicitfast``.  The task positions are
+keyframes ``position_1`` ..: qpos and ctrl are the solution's values there (rotations on
+the shortest turn from each position to the next, as the motion goes), so
+``mj_resetDataKeyframe`` puts every tip on its task pose.
+
+Contacts are excluded, as a robot's collision set-up does (MoveIt's "adjacent" and
+"default" pairs), between bodies joined by a joint (through the small bodies of a compound
+joint) and between bodies whose capsules already touch at position 1
+(:meth:`.physical.Physical.excluded`).  By default (``contacts="task"``) so are the pairs
+that touch at any other task position, so that every keyframe is a state MuJoCo holds; the
+export names them (the design's links cross there).  ``"apart"`` keeps those pairs in
+contact, and ``"none"`` turns off every contact between the mechanism's own bodies.
 """
 
 from __future__ import annotations
@@ -46,17 +52,18 @@ def _geom(p, q, r, origin, colour) -> str:
     return f'<geom type="capsule" size="{num(r)}" fromto="{_vec(p)} {_vec(q)}" rgba="{colour}"/>'
 
 
-CONTACTS = {"apart": "bodies joined by a joint, or touching at position 1, do not collide",
-            "task": "nor do bodies that touch at any task position",
+CONTACTS = {"task": "bodies joined by a joint, or touching at a task position, do not collide",
+            "apart": "bodies joined by a joint, or touching at position 1, do not collide",
             "none": "the mechanism's bodies never collide with one another"}
 
 
 def mjcf_text(topology, joints: list, tips: dict, name: str = None, reach: float = None,
               radius: float = None, density: float = DENSITY, units: str = None,
-              contacts: str = "apart", notes: list = None) -> str:
+              contacts: str = "task", notes: list = None) -> str:
     """The MJCF text; ``contacts`` one of :data:`CONTACTS`; ``notes`` (a list), if given,
-    gets a line for each pair of bodies that collide at a task position under
-    ``contacts="apart"`` (MuJoCo's contacts then push the held keyframe off)."""
+    gets a line naming the pairs of bodies that touch at a task position (excluded from
+    contact under ``"task"``; under ``"apart"``, MuJoCo's contacts push the held keyframe
+    off)."""
     if contacts not in CONTACTS:
         raise ExportError(f"--contacts {contacts}: one of {', '.join(CONTACTS)}")
     scale = unit_scale(units)
@@ -137,10 +144,13 @@ def mjcf_text(topology, joints: list, tips: dict, name: str = None, reach: float
     touch = phys.touching_over(joints, m, off) if contacts != "none" else []
     if contacts == "task":
         off += list(dict.fromkeys((a, b) for _, a, b in touch))
-    elif notes is not None and touch:
+    if notes is not None and touch:
         pairs = [f"{a}/{b} at {k}" for k, a, b in touch]
-        notes.append(f"{len(touch)} pair(s) of bodies touch at a task position (their contacts "
-                     "push the held mechanism off it; --contacts task lets them pass): "
+        what = ("excluded from contact so that every keyframe holds (--contacts apart keeps "
+                "them)" if contacts == "task" else
+                "their contacts push the held mechanism off it (--contacts task excludes them)")
+        notes.append(f"{len(touch)} time(s) two bodies touch at a task position, the design's "
+                     f"links crossing there; {what}: "
                      + ", ".join(pairs[:6]) + (f" and {len(pairs) - 6} more" if len(pairs) > 6
                                               else ""))
     if contacts != "none":
