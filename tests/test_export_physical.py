@@ -194,3 +194,20 @@ def test_the_command_takes_units_radius_density_and_contacts(tmp_path, capsys):
         with pytest.raises(SystemExit) as e:
             main(["export", str(tmp_path / "s.json"), "--format", "mjcf", "-o", str(out), *bad])
         assert e.value.code == 2 and msg in capsys.readouterr().err
+
+
+def test_the_task_s_units_travel_through_solve_to_the_export(tmp_path, capsys):
+    """A task file that says "units": "cm" (as `treesynth task --grasp` writes it): the
+    solutions file carries them, and the export scales to metres without being told."""
+    task = tmp_path / "t.json"
+    assert main(["task", "RR", "-o", str(task), "--seed", "1"]) == 0
+    data = json.loads(task.read_text())
+    data["units"] = "cm"
+    task.write_text(json.dumps(data))
+    sols = tmp_path / "s.json"
+    assert main(["solve", str(task), "--starts", "8", "--jobs", "1", "-o", str(sols)]) == 0
+    assert json.loads(sols.read_text())["task"]["units"] == "cm"
+    capsys.readouterr()
+    assert main(["export", str(sols), "--format", "urdf", "-o", str(tmp_path / "m.urdf")]) == 0
+    assert "lengths in metres (cm scaled)" in capsys.readouterr().out
+    assert "the task's unit 'cm' scaled to metres" in (tmp_path / "m.urdf").read_text()

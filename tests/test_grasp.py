@@ -83,6 +83,7 @@ def test_cli_writes_the_task_and_the_hand(tmp_path, capsys):
     task = json.loads(out.read_text())
     assert task["topology"] == "3R-(3R,3R,3R)" and len(task["end_effectors"]["E1"]) == 12
     assert "--noise 0.01" in task["source"] and "index, middle, thumb" in cap.out
+    assert task["units"] == "cm"                  # the exports scale it to metres
     hand = json.loads((tmp_path / "g.mechanism.json").read_text())
     assert hand["topology"] == "3R-(4R,4R,4R)" and len(hand["solutions"][0]["joints"]) == 15
 

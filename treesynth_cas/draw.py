@@ -1,7 +1,8 @@
 """Pictures of a topology: the contracted rooted tree as in the paper's Fig. 4.
 
 Vertices V1..Vv (the root drawn as a square), edges e1..ee labelled with their
-chain and joints, end-effectors E1..Eb under their vertices.  The layout is the
+chain and joints, end-effectors E1..Eb under their vertices, each in its path's colour
+(:mod:`~treesynth_cas.palette`, as in the mechanism's pictures).  The layout is the
 depth-first order of the tree: leaves left to right as the topology is written,
 each inner vertex above the middle of its children, one row per depth.  Drawn
 with matplotlib's Agg backend (no display, no Graphviz), an optional extra:
@@ -76,17 +77,21 @@ def tree_figure(t):
         ax.text(x0 + 0.62 * (x1 - x0), y0 + 0.62 * (y1 - y0), f"{e.name}: {e.chain}\n{joints}",
                 ha="center", va="center", fontsize=8,
                 bbox={"boxstyle": "round,pad=0.25", "fc": "white", "ec": "0.7"}, zorder=3)
+    from .palette import path_colour
     ee_at = {ee.vertex: ee.name for ee in t.end_effectors}
+    ee_colour = {ee.vertex: path_colour(i) for i, ee in enumerate(t.end_effectors)}
     for v, (x, y) in pos.items():
         root = v == t.root
         ax.scatter([x], [y], s=420, marker="s" if root else "o", zorder=2,
-                   c="#f2b134" if root else ("#7fb3d5" if v in ee_at else "#d5d8dc"),
+                   c="#f2b134" if root else (ee_colour[v] if v in ee_at else "#d5d8dc"),
                    edgecolors="0.2")
-        ax.text(x, y, v, ha="center", va="center", fontsize=8, zorder=4)
+        ax.text(x, y, v, ha="center", va="center", fontsize=8, zorder=4,
+                color="white" if v in ee_at else "black")
         if root:
             ax.text(x, y + 0.28, f"root ({t.root_origin})", ha="center", va="bottom", fontsize=8)
         if v in ee_at:
-            ax.text(x, y - 0.3, ee_at[v], ha="center", va="top", fontsize=9, weight="bold")
+            ax.text(x, y - 0.3, ee_at[v], ha="center", va="top", fontsize=9, weight="bold",
+                    color=ee_colour[v])
     ax.set_title(f"{t}: {len(t.joints)} joints, {len(t.edges)} edges, {t.b} end-effectors",
                  fontsize=9)
     xs = [p[0] for p in pos.values()]

@@ -6,7 +6,8 @@ bodies, in the colour of the one end-effector whose path runs through them, grey
 several paths share them (the wrist, the palm, whose links at the fork are also drawn as a
 pale plate); each joint axis as a thin black segment with a dot at its positive end and
 its label (``R3``); the base as a square; each tip as a dot labelled ``E1``..; and the
-task frames of the position shown as small triads (x red, y green, z blue).  An exact
+task frames of the position shown as small triads (x red, y green, z blue), each with a
+ring in its tip's colour at its origin.  An exact
 solution puts each tip on its triad at every position.
 
 The static picture is one panel per task position (at most :data:`PANELS`, spread over the
@@ -66,6 +67,9 @@ class Scene:
         ax.plot([0], [0], [0], "s", color="0.3", ms=6)
         ax.text(0, 0, 0, "  base", fontsize=7, color="0.3")
         self.triads = [[ax.plot([], [], [], color=c, lw=1.2)[0] for c in TARGET] for _ in ees]
+        # each target's origin a ring in its tip's colour: whose frame it is
+        self.rings = [ax.plot([], [], [], "o", mfc="none", mec=path_colour(i), ms=8, mew=1.2)[0]
+                      for i, _ in enumerate(ees)]
         self.plate = None
 
     def _palm(self) -> list:
@@ -100,8 +104,9 @@ class Scene:
             dot.set_data_3d([p[i][0]], [p[i][1]], [p[i][2]])
             text.set_position((p[i][0], p[i][1]))
             text.set_3d_properties(p[i][2], None)
-        for lines, ee in zip(self.triads, self.ees):
+        for lines, ring, ee in zip(self.triads, self.rings, self.ees):
             T = matrix_of(self.poses[ee][k - 1])
+            ring.set_data_3d([T[0, 3]], [T[1, 3]], [T[2, 3]])
             for c, line in enumerate(lines):
                 q = T[:3, 3] + self.size * T[:3, c]
                 line.set_data_3d(*zip(T[:3, 3], q))
@@ -150,7 +155,8 @@ def _legend(fig, ees):
     handles += [Line2D([], [], color=SHARED, lw=4.5, label="shared links"),
                 Line2D([], [], color="k", lw=1.0, marker="o", ms=2.5, markevery=[1],
                        label="joint axis (dot: its direction)"),
-                Line2D([], [], color=TARGET[0], lw=1.2, label="task frame x, y, z")]
+                Line2D([], [], color=TARGET[0], lw=1.2, marker="o", mfc="none", mec="0.3",
+                       markevery=[0], label="task frame x, y, z (ring: its tip's colour)")]
     fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 5), fontsize=7,
                frameon=False)
 

@@ -79,6 +79,11 @@ function traces(d, f) {
              textposition: "bottom center", marker: { size: 6, color: "#444", symbol: "square" },
              hoverinfo: "text" });
   const k = nearest(f), size = 0.12 * d.half;        // the task frames of that position
+  const targets = D.targets[k - 1];                   // a ring in its tip's colour: whose it is
+  out.push({ type: "scatter3d", mode: "markers", x: targets.map((t) => t[3]),
+             y: targets.map((t) => t[7]), z: targets.map((t) => t[11]), hoverinfo: "text",
+             text: D.ees.map((e) => `${e}'s task frame, position ${k}`),
+             marker: { size: 7, symbol: "circle-open", color: D.ees.map((_, i) => colour(i)) } });
   for (let c = 0; c < 3; c++) {
     const x = [], y = [], z = [];
     for (const t of D.targets[k - 1]) {
@@ -237,7 +242,7 @@ function legend() {
   D.ees.forEach((e, i) => { html += `<b style="background:${colour(i)}"></b>${e}'s path`; });
   html += `<b style="background:${D.shared}"></b>shared links` +
           `<b style="background:#111;height:2px"></b>joint axes (cone: direction)` +
-          `<b style="background:${D.axes_colours[0]}"></b>task frame x, y, z at the nearest position`;
+          `<b style="background:${D.axes_colours[0]}"></b>task frame x, y, z at the nearest position (ring: its tip's colour)`;
   document.getElementById("legend").innerHTML = html;
 }
 
