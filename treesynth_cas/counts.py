@@ -230,3 +230,36 @@ def per_edge_counts(t: Topology, c: Counts = None) -> Counts:
 
 
 # -- edges: Eqs. 22, 25, 26 ------------------------------------------------------------
+
+
+# -- mixed tasks: velocities and accelerations (Section 6.1, issue 32) -------------------
+
+def mixed_positions(counts: Counts, velocities: int, accelerations: int, rates: dict) -> tuple:
+    """(positions, why): the task positions a task with ``velocities`` velocity and
+    ``accelerations`` acceleration specifications per end-effector needs, and None, or
+    None and why there is no such number.  ``rates``: what one specification adds by rank
+    (:func:`~treesynth_cas.equations.rates.rate_ranks`): each adds its equations and its
+    rates' unknowns, so Eqs. 28-29 balance when
+
+        ns - c + (m_p - 1) nj + V n_v + A n_a = (m_p - 1) d + V e_v + A e_a,
+
+    which is m_p + V + A = m where every specification adds what a position adds
+    (e = d, n = nj)."""
+    V, A = int(velocities), int(accelerations)
+    ev, nv = rates["velocity"]["equations"], rates["velocity"]["rates"]
+    ea, na = rates["acceleration"]["equations"], rates["acceleration"]["rates"]
+    den = counts.d - counts.nj
+    if A > V:
+        return None, (f"{A} accelerations and {V} velocities: an acceleration at a position "
+                      "needs the velocity there")
+    if den == 0:
+        return None, "the joints fill the locus space (d = nj): no number of positions is finite"
+    mp = 1 + sp.Rational(counts.ns - counts.c - V * (ev - nv) - A * (ea - na), den)
+    if not mp.is_integer:
+        return None, (f"the counts give {fmt(mp)} positions with {V} velocities and {A} "
+                      "accelerations: not a whole number")
+    if mp < 1 or mp < V:
+        return None, (f"{V} velocities and {A} accelerations leave {fmt(mp)} positions: "
+                      + ("fewer than 1" if mp < 1 else f"fewer than the {V} positions the "
+                         "velocities are given at") + " (too many rate specifications)")
+    return int(mp), None

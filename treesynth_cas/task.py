@@ -44,7 +44,8 @@ TASK_FORMAT = "treesynth-task/1"
 SOLUTIONS_FORMAT = "treesynth-solutions/1"
 UNIT_TOLERANCE = 1e-2
 _INFO_KEYS = {"source", "convention", "description", "name", "notes", "units"}
-_TASK_KEYS = {"format", "topology", "end_effectors", "constraints", "conditions"} | _INFO_KEYS
+_TASK_KEYS = {"format", "topology", "end_effectors", "constraints", "conditions",
+              "velocities", "accelerations"} | _INFO_KEYS
 
 
 # Bounds on what is accepted (README, "Interruptions, bad input and bounds"): beyond them
@@ -128,6 +129,7 @@ class Task:
     file: str = None             # the file it was read from
     conditions: object = None    # motion conditions (treesynth_cas.conditions), or None
     units: str = None            # the length unit the task says it is written in ("cm")
+    rates: object = None         # velocities and accelerations (treesynth_cas.twists), or None
 
     @property
     def m(self) -> int:
@@ -226,9 +228,17 @@ def load_task(path, topology=None) -> Task:
             conditions = from_dict(data["conditions"], [j.name for j in t.joints], f"{path}: ")
         except ConditionError as err:
             raise TaskError(str(err)) from None
+    rates = None
+    if "velocities" in data or "accelerations" in data:
+        from .twists import TwistError, from_task
+        try:
+            rates = from_task(data, want, m, f"{path}: ") or None
+        except TwistError as err:
+            raise TaskError(str(err)) from None
     units = data.get("units")
     return Task(format_topology(t), poses, source if isinstance(source, str) else None,
-                constraints, str(path), conditions, units if isinstance(units, str) else None)
+                constraints, str(path), conditions, units if isinstance(units, str) else None,
+                rates)
 
 
 def _printable(text) -> str:

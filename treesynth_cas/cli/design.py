@@ -136,13 +136,18 @@ def cmd_analyze(args) -> int:
     if plan:
         from ..constraints.carrier import carrier
         car = carrier(topo.parse(args.topology), plan)
+    mixed = _mixed(args, a, plan) if (args.velocities or args.accelerations) else None
     if args.json:
         data = a.to_dict()
         if car:
             data["carrier"] = car.to_dict()
+        if mixed:
+            data["mixed"] = mixed
         print(json.dumps(data, indent=2))
         return 0
     print(_describe_analysis(a))
+    if mixed:
+        print(_describe_mixed(mixed))
     if car:
         print("\nruns whose axes' places move no end-effector (each reaches every motion of "
               f"the pair it is written as): {car.describe()}"
@@ -150,6 +155,38 @@ def cmd_analyze(args) -> int:
               + (f" ({', '.join(c.text for c in car.constraints)})" if car.constraints else "")
               + " and places those axes for each root (docs/constraints.md)")
     return 0
+
+
+def _mixed(args, a, plan) -> dict:
+    """``analyze --velocities V --accelerations A``: the positions a mixed task needs."""
+    from ..counts import fmt, mixed_positions
+    from ..equations import compile as compile_system
+    from ..equations.rates import rate_ranks
+    c = a.counts
+    rates = rate_ranks(compile_system(args.topology, 2, constraints=plan))
+    positions, why = mixed_positions(c, args.velocities, args.accelerations, rates)
+    return {"velocities": args.velocities, "accelerations": args.accelerations,
+            "per_specification": rates, "positions": positions, "why": why, "m": fmt(c.m),
+            "nj": c.nj, "d": c.d}
+
+
+def _describe_mixed(mixed: dict) -> str:
+    v, a = mixed["velocities"], mixed["accelerations"]
+    r = mixed["per_specification"]
+    lines = [f"\nmixed task, per end-effector {v} velocit{'y' if v == 1 else 'ies'} and {a} "
+             f"acceleration{'' if a == 1 else 's'} (Section 6.1), by rank:",
+             f"  a velocity adds {r['velocity']['equations']} equations and "
+             f"{r['velocity']['rates']} independent rates, an acceleration "
+             f"{r['acceleration']['equations']} and {r['acceleration']['rates']} "
+             f"(a position: d = {mixed['d']} and nj = {mixed['nj']})"]
+    if mixed["positions"] is None:
+        lines.append(f"  no mixed task of this kind is square: {mixed['why']}")
+    else:
+        p = mixed["positions"]
+        lines.append(f"  positions: {p} ({p} + {v} + {a}"
+                     + (f" = m = {mixed['m']})" if str(p + v + a) == mixed["m"] else
+                        f"; m = {mixed['m']})"))
+    return "\n".join(lines)
 
 
 def cmd_task(args) -> int:
@@ -163,6 +200,8 @@ def cmd_task(args) -> int:
     if args.noise is not None:
         raise UsageError("--noise: only with --grasp (a random mechanism's task is exact)")
     plan = _plan(args.topology, args.constraint)
+    if args.velocities or args.accelerations:
+        return _mixed_task(args, out, mech, plan)
     system = _loaded(args.topology, args.m, plan)
     try:
         x, poses = tasks.feasible_task(system, seed=args.seed, scale=args.scale,
@@ -184,6 +223,57 @@ def cmd_task(args) -> int:
         "joints": system.mechanism(x)}]))
     print(f"wrote {out} ({system.topology}, {system.m} positions, end-effectors "
           f"{', '.join(system.layout.end_effectors)}) and its mechanism {mech}")
+    return 0
+
+
+def _mixed_task(args, out, mech, plan) -> int:
+    """``treesynth task TOPO --velocities V --accelerations A``: a random mechanism's poses
+    and, at V of its positions, the end-effectors' velocities (and at A of those their
+    accelerations) from random joint rates; the mechanism beside it with its rates."""
+    from .. import task as tasks
+    from ..analysis import analyze
+    from ..counts import mixed_positions
+    from ..equations.rates import feasible_mixed_task, rate_ranks, screw_rates
+    from ..solutions_file import solutions_dict
+    if args.smooth:
+        raise UsageError("--smooth: not with --velocities (the rates are drawn at random)")
+    m = args.m
+    if m is None:
+        probe = _loaded(args.topology, 2, plan)
+        m, why = mixed_positions(analyze(topo.parse(args.topology), plan).counts,
+                                 args.velocities, args.accelerations, rate_ranks(probe))
+        if m is None:
+            raise UsageError(f"--velocities {args.velocities} --accelerations "
+                             f"{args.accelerations}: {why}; give the positions with -m")
+    system = _loaded(args.topology, m, plan)
+    try:
+        x, poses, rates, qd, qdd = feasible_mixed_task(system, args.velocities,
+                                                       args.accelerations, seed=args.seed,
+                                                       scale=args.scale)
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+    info = {"constraints": system.constraints} if system.constraints else {}
+    data = tasks.task_dict(
+        str(system.topology), poses,
+        source=f"treesynth task --seed {args.seed} --scale {args.scale} --velocities "
+               f"{args.velocities} --accelerations {args.accelerations}: a random mechanism's "
+               f"poses and, from random joint rates, its velocities and accelerations; the "
+               f"mechanism with its rates beside it as {mech.name}", **info)
+    data.update(rates.to_dict())
+    write_json(out, data)
+    joints = system.mechanism(x)
+    for name, table in (("rates", screw_rates(system, x, qd)),
+                        ("accelerations", screw_rates(system, x, qdd))):
+        for j in joints:
+            for n, sc in enumerate(j["screws"]):
+                if (j["name"], n) in table:
+                    sc[name] = table[(j["name"], n)]
+    write_json(mech, solutions_dict(str(system.topology), system.m, [{"joints": joints}]))
+    print(f"wrote {out} ({system.topology}, {system.m} positions, velocities at "
+          f"{', '.join(map(str, rates.velocity_positions))}"
+          + (f", accelerations at {', '.join(map(str, rates.acceleration_positions))}"
+             if rates.accelerations else "")
+          + f") and its mechanism with its rates {mech}")
     return 0
 
 

@@ -80,6 +80,12 @@ def _analyze(sub) -> None:
     sa.add_argument("--json", action="store_true", help="print a JSON object instead of text")
     sa.add_argument("--constraint", action="append", metavar="'KIND JOINT... [NUMBER...]'",
                     help=CON_HELP)
+    sa.add_argument("--velocities", type=_whole(0, 100, "a number of velocities"), default=0,
+                    metavar="V", help="a mixed task: V velocity specifications per end-effector "
+                                      "(Section 6.1): how many positions remain")
+    sa.add_argument("--accelerations", type=_whole(0, 100, "a number of accelerations"),
+                    default=0, metavar="A", help="and A acceleration specifications (each at a "
+                                                 "position with a velocity)")
     sa.set_defaults(func=design.cmd_analyze)
 
 
@@ -89,7 +95,14 @@ def _task(sub) -> None:
     output = _TYPES["output"]()
     st = sub.add_parser("task", help="a random feasible task: a random mechanism's poses")
     st.add_argument("topology")
-    st.add_argument("-m", type=positions, help="positions (default: the derived m)")
+    st.add_argument("-m", "--positions", dest="m", type=positions,
+                    help="positions (default: the derived m, less the rate specifications)")
+    st.add_argument("--velocities", type=_whole(0, 100, "a number of velocities"), default=0,
+                    metavar="V", help="a mixed task: also each end-effector's velocity at V "
+                                      "positions spread over the task, from random joint rates")
+    st.add_argument("--accelerations", type=_whole(0, 100, "a number of accelerations"),
+                    default=0, metavar="A",
+                    help="and its acceleration at the first A of those positions")
     st.add_argument("--seed", type=seed, default=0)
     st.add_argument("--scale", type=_positive(1e4, "a scale"), default=1.0,
                     help="size of the box the joint axes and poses are drawn in (default 1)")

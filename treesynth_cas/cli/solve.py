@@ -177,6 +177,11 @@ def cmd_solve(args) -> int:
         task = _load_task(args.task, args.topology)
     else:
         task = builtin_task()
+    if task.rates:
+        raise UsageError(f"{task.file}: velocities and accelerations (a mixed task): "
+                         "`treesynth analyze TOPOLOGY --velocities V --accelerations A` counts "
+                         "them; the solver does not take them yet (issue 32): solve the poses "
+                         "without the two keys")
     args.conditions = _conditions(args, task)
     client, cluster = _cluster(args)
     try:

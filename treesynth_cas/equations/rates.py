@@ -1,0 +1,180 @@
+"""Velocity and acceleration kernels beside the pose kernel (Section 6.1, ref. [45];
+issue 32).
+
+With Q(u, q) the path's relative displacement from position 1 (Eq. 35's product, the
+pose kernel's ``fk``), the end-effector's pose is Q P_1 and its spatial twist about the base
+origin is the dual vector
+
+    xi = 2 dQ/dt conj(Q) = (w, v_O),   dQ/dt = (dQ/dq) qdot
+
+(P_1 is fixed).  Its time derivative, the spatial acceleration, is
+
+    dxi/dt = 2 (d2Q/dt2 conj(Q) + dQ/dt conj(dQ/dt)),
+    d2Q/dt2 = (dQ/dq) qddot + d/dq((dQ/dq) qdot) qdot,
+
+whose second term holds the Lie-bracket terms [S_i, S_j] qdot_i qdot_j between the joint
+twists.  Both are taken here by CasADi's forward derivatives (``jtimes``) of the pose kernel's
+own expression, so every joint type has its twist from its motion, written once in the joint
+registry.  A velocity row reads ``xi(u, q_k, qdot_k) - V_k`` and an acceleration row
+``dxi/dt(u, q_k, qdot_k, qddot_k) - A_k``, with V_k and A_k the task's, made spatial
+(:mod:`~treesynth_cas.twists`), and each through the path's locus rows as the pose rows are.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from .. import dualquat as dq
+from .kernels import _chain_motion, path_blocks, project
+
+
+def _twist(Q, Qd) -> list:
+    xi = dq.dqmul([2 * Qd[i] for i in range(8)], dq.dqconj([Q[i] for i in range(8)]))
+    return [xi[1], xi[2], xi[3], xi[5], xi[6], xi[7]]
+
+
+def _rows(e, nrow: int, P):
+    return ca.vertcat(*(project(e, P) if P is not None else e if nrow == 6 else e[3:]))
+
+
+def rate_functions(local: list, nrow: int, P=None, name: str = "path") -> tuple:
+    """SX functions of one path (its blocks ``local``, as :func:`path_blocks` gives them):
+
+    * ``twist(u, q, qd) -> xi`` and ``dtwist(u, q, qd, qdd) -> dxi/dt``, six each;
+    * ``vel(u, q, qd, V) -> rows`` and ``acc(u, q, qd, qdd, A) -> rows``, the design rows
+      of a velocity and an acceleration (V, A spatial, six each)."""
+    n_u = sum(size for b in local for _, _, size in b.structural)
+    n_q = sum(b.per_position for b in local)
+    u, q = ca.SX.sym("u", n_u), ca.SX.sym("q", n_q)
+    qd, qdd = ca.SX.sym("qd", n_q), ca.SX.sym("qdd", n_q)
+    V, A = ca.SX.sym("V", 6), ca.SX.sym("A", 6)
+    Q = ca.vertcat(*_chain_motion(local, u, q, ca.cos, ca.sin))     # the pose kernel's own
+    Qd = ca.jtimes(Q, q, qd)
+    Qdd = ca.jtimes(Q, q, qdd) + ca.jtimes(Qd, q, qd)
+    xi = ca.vertcat(*_twist(Q, Qd))
+    a = dq.add(dq.dqmul([2 * Qdd[i] for i in range(8)], dq.dqconj([Q[i] for i in range(8)])),
+               dq.dqmul([2 * Qd[i] for i in range(8)], dq.dqconj([Qd[i] for i in range(8)])))
+    dxi = ca.vertcat(a[1], a[2], a[3], a[5], a[6], a[7])
+    ev = [xi[i] - V[i] for i in range(6)]
+    ea = [dxi[i] - A[i] for i in range(6)]
+    return (ca.Function(f"twist_{name}", [u, q, qd], [xi], ["u", "q", "qd"], ["xi"]),
+            ca.Function(f"dtwist_{name}", [u, q, qd, qdd], [dxi], ["u", "q", "qd", "qdd"], ["dxi"]),
+            ca.Function(f"vel_{name}", [u, q, qd, V], [_rows(ev, nrow, P)],
+                        ["u", "q", "qd", "V"], ["r"]),
+            ca.Function(f"acc_{name}", [u, q, qd, qdd, A], [_rows(ea, nrow, P)],
+                        ["u", "q", "qd", "qdd", "A"], ["r"]))
+
+
+def path_rate_functions(system) -> list:
+    """Per end-effector of a compiled ``system``: (u_index, q_rows, rate_functions)."""
+    L = system.layout
+    out = []
+    for i, (ee, nrow) in enumerate(zip(system.topology.end_effectors, L.rows_per_position)):
+        u_index, q_rows, local = path_blocks(L, ee)
+        P = L.projections[i] if L.projections else None
+        out.append((u_index, q_rows, rate_functions(local, nrow, P, ee.name)))
+    return out
+
+
+def rate_ranks(system, seed: int = 20131122) -> dict:
+    """What one velocity and one acceleration specification add to the design equations,
+    by rank at a random mechanism and configuration (generic ranks: a random point gives
+    them with probability 1): for each, the independent rows (equations) and the rank of
+    those rows on its own rates (unknowns), all end-effectors together.  The structural
+    unknowns are the pose equations' already (Eq. 28), so they are not counted again."""
+    from ..task import random_mechanism
+    rng = np.random.default_rng(seed)
+    x = random_mechanism(system, rng)
+    L = system.layout
+    u = x[:L.n_structural]
+    q = rng.uniform(-np.pi, np.pi, L.n_q)
+    qd, qdd = rng.normal(size=L.n_q), rng.normal(size=L.n_q)
+    Jv, Ja, Jv_target, Ja_target = [], [], [], []
+    for u_index, q_rows, (_, _, vel, acc) in path_rate_functions(system):
+        args = (u[u_index], q[q_rows], qd[q_rows])
+        qd_sym, qdd_sym = ca.SX.sym("qd", len(q_rows)), ca.SX.sym("qdd", len(q_rows))
+        V, A = ca.SX.sym("V", 6), ca.SX.sym("A", 6)
+        rv = vel(args[0], args[1], qd_sym, V)
+        ra = acc(args[0], args[1], args[2], qdd_sym, A)
+        n = ca.Function("n", [qd_sym, V, qdd_sym, A],
+                        [ca.jacobian(rv, qd_sym), ca.jacobian(rv, V),
+                         ca.jacobian(ra, qdd_sym), ca.jacobian(ra, A)])
+        jv, tv, ja, ta = (np.asarray(m.full()) for m in n(qd[q_rows], np.zeros(6),
+                                                           qdd[q_rows], np.zeros(6)))
+        full = np.zeros((jv.shape[0], L.n_q))
+        full[:, q_rows] = jv
+        Jv.append(full)
+        full = np.zeros((ja.shape[0], L.n_q))
+        full[:, q_rows] = ja
+        Ja.append(full)
+        Jv_target.append(tv)
+        Ja_target.append(ta)
+
+    def rank(M) -> int:
+        s = np.linalg.svd(M, compute_uv=False)
+        return int(np.sum(s > 1e-9 * max(1.0, s[0]))) if s.size else 0
+
+    return {"velocity": {"equations": sum(rank(t) for t in Jv_target), "rates": rank(np.vstack(Jv))},
+            "acceleration": {"equations": sum(rank(t) for t in Ja_target),
+                             "rates": rank(np.vstack(Ja))}}
+
+
+def spread(count: int, m: int) -> list:
+    """``count`` task positions of 1..m spread over them, the first among them."""
+    return sorted({int(round(v)) for v in np.linspace(1, m, count)}) if count else []
+
+
+def feasible_mixed_task(system, velocities: int, accelerations: int = 0, seed: int = 0,
+                        scale: float = 1.0) -> tuple:
+    """A random mechanism, the poses it reaches (:func:`~treesynth_cas.task.feasible_task`)
+    and, at ``velocities`` positions spread over the task (``accelerations`` of them the
+    first), random joint rates and the end-effectors' velocities and accelerations they
+    make: (x, poses, :class:`~treesynth_cas.twists.Rates`, {k: qdot}, {k: qddot}), each
+    qdot and qddot a column of joint values (the layout's order of one position)."""
+    from ..task import feasible_task
+    from ..twists import Rates, frame_acceleration, frame_velocity
+    if not 0 <= accelerations <= velocities <= system.m:
+        raise ValueError(f"{velocities} velocities and {accelerations} accelerations on "
+                         f"{system.m} positions: at most one velocity a position, and an "
+                         "acceleration only where there is a velocity")
+    x, poses = feasible_task(system, seed=seed, scale=scale)
+    L = system.layout
+    rng = np.random.default_rng([seed, 32])
+    ks = spread(velocities, system.m)
+    qd = {k: rng.normal(size=L.n_q) for k in ks}
+    qdd = {k: rng.normal(size=L.n_q) for k in ks[:accelerations]}
+    u = x[:L.n_structural]
+    rates = Rates({ee: {} for ee in L.end_effectors},
+                  {ee: {} for ee in L.end_effectors} if accelerations else {})
+    for (u_index, q_rows, (twist, dtwist, _, _)), ee in zip(path_rate_functions(system),
+                                                            L.end_effectors):
+        for k in ks:
+            q = np.zeros(L.n_q) if k == 1 else x[L.n_structural + (k - 2) * L.n_q:
+                                                 L.n_structural + (k - 1) * L.n_q]
+            args = (u[u_index], q[q_rows], qd[k][q_rows])
+            xi = np.asarray(twist(*args)).ravel()
+            p = np.asarray(dq.translation(poses[ee][k - 1]), dtype=float)
+            rates.velocities[ee][k] = np.concatenate(frame_velocity(xi, p))
+            if k in qdd:
+                dxi = np.asarray(dtwist(*args, qdd[k][q_rows])).ravel()
+                rates.accelerations[ee][k] = np.concatenate(frame_acceleration(xi, dxi, p))
+    return x, poses, rates, qd, qdd
+
+
+def screw_rates(system, x, column: dict) -> dict:
+    """(joint, screw index) -> ``[[k, rate], ...]``: the columns of ``column`` ({k: a
+    rate for each of one position's joint values}) in the terms of the solutions format's
+    screws (each joint's map from its values to its screws' values is linear)."""
+    from ..joints import JOINTS
+    L = system.layout
+    out = {}
+    for name, (un, _) in system.joints_of(x).items():
+        b = L.block(name)
+        for k in sorted(column):
+            col = column[k]
+            screws = JOINTS[b.type].model.screws(
+                un, [[float(col[b.q_offset + i]) for i in range(b.per_position)]])
+            for n, sc in enumerate(screws):
+                out.setdefault((name, n), []).append([k, sc["values"][0]])
+    return out
