@@ -214,9 +214,6 @@ def test_a_written_mixed_task_is_what_pinocchio_gives_its_mechanism(topology, ar
                 want = task.rates.accelerations[ee][k]
                 assert np.allclose(acc.angular, want[:3], atol=1e-9)
                 assert np.allclose(acc.linear, want[3:], atol=1e-9)
-    capsys.readouterr()
-    assert main(["solve", str(out)]) == 2
-    assert "the solver does not take them yet" in capsys.readouterr().err
 
 
 def test_a_mixed_task_with_no_square_count_is_refused(tmp_path, capsys):

@@ -110,6 +110,10 @@ def solution_x(system, solution, where: str) -> np.ndarray:
             if kind == "H":
                 c["pitch"] = _screw_numbers({"pitch": [sc.get("pitch")]} if "pitch" in sc else {},
                                             "pitch", 1, w)[0]
+            if L.n_specs:                   # a mixed task's: each screw's rates (issue 32)
+                for key in ("rates", "accelerations"):
+                    if key in sc:
+                        c[key] = _rate_list(sc[key], f"{w}: {key}")
             clean.append(c)
         by_name[name] = {"name": name, "type": block.type, "screws": clean}
     missing = [b.joint for b in L.blocks if b.joint not in by_name]
@@ -117,6 +121,8 @@ def solution_x(system, solution, where: str) -> np.ndarray:
         raise TaskError(f"{where}: no joint {', '.join(missing)}")
     try:
         x = system.x_from_mechanism([by_name[b.joint] for b in L.blocks])
+    except KeyError as err:             # a mixed task's rate that the file does not give
+        raise TaskError(f"{where}: {err.args[0]}") from None
     except (ValueError, np.linalg.LinAlgError) as err:
         raise TaskError(f"{where}: {err}") from None
     if not np.all(np.isfinite(x)):
@@ -149,6 +155,17 @@ def load_solutions(path, system) -> list:
     for n, sol in enumerate(sols, start=1):
         _references(sol, f"{path}: solution {n}", len(sols), joints)
     return [solution_x(system, sol, f"{path}: solution {n}") for n, sol in enumerate(sols, start=1)]
+
+
+def _rate_list(value, where: str) -> list:
+    """``[[k, number], ...]`` of a screw's rates or accelerations, checked."""
+    ok = isinstance(value, list) and all(
+        isinstance(e, list) and len(e) == 2 and isinstance(e[0], int) and not isinstance(e[0], bool)
+        and isinstance(e[1], (int, float)) and not isinstance(e[1], bool) and np.isfinite(e[1])
+        for e in value)
+    if not ok:
+        raise TaskError(f"{where}: a list of [k, number], not {_printable(json.dumps(value))}")
+    return [[int(k), float(v)] for k, v in value]
 
 
 def solutions_dict(topology: str, m: int, solutions: list) -> dict:

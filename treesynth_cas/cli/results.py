@@ -13,19 +13,27 @@ def cmd_check(args) -> int:
     from ..solutions_file import load_solutions
     from ..task import TaskError
     task = _load_task(args.task, args.topology)
-    system = _loaded(args.topology, task.m, _plan(task.topology, [], task))
+    plan = _plan(task.topology, [], task)
+    if task.rates:              # velocities and accelerations too (issue 32)
+        from ..equations.mixed import compile_mixed
+        system = compile_mixed(task.topology, task.m, task.rates.velocity_positions,
+                               task.rates.acceleration_positions, constraints=plan)
+    else:
+        system = _loaded(args.topology, task.m, plan)
     try:
         xs = load_solutions(args.solutions, system)
     except TaskError as err:
         raise UsageError(str(err)) from None
     failed = 0
     for n, x in enumerate(xs, start=1):
-        v = verify(system, task.poses, x)
+        v = verify(system, task.poses, x, task.rates)
         failed += not v["verified"]
         cond = v["jacobian_condition"]
         print(f"solution {n}: {'verified' if v['verified'] else 'NOT verified'}: largest residual "
               f"{v['residual']:.2e}, joint constraints {v['constraints']:.2e}, Jacobian condition "
-              + (f"{cond:.2e}" if cond is not None else "n/a (not square)"))
+              + (f"{cond:.2e}" if cond is not None else "n/a (not square)")
+              + (f", velocity and acceleration rows {v['rates']:.2e}" if v["rates"] is not None
+                 else ""))
         worst = max(v["per_position"].items(), key=lambda kv: kv[1])
         for ee in system.layout.end_effectors:
             row = "  ".join(f"P{k} {v['per_position'][(ee, k)]:.1e}" for k in range(2, system.m + 1))

@@ -177,17 +177,13 @@ def cmd_solve(args) -> int:
         task = _load_task(args.task, args.topology)
     else:
         task = builtin_task()
-    if task.rates:
-        raise UsageError(f"{task.file}: velocities and accelerations (a mixed task): "
-                         "`treesynth analyze TOPOLOGY --velocities V --accelerations A` counts "
-                         "them; the solver does not take them yet (issue 32): solve the poses "
-                         "without the two keys")
     args.conditions = _conditions(args, task)
     client, cluster = _cluster(args)
     try:
         plan = _plan(task.topology, args.constraint, task)
-        carried = _carrier(task, plan, args.method)
-        system = carried[0] if carried else _system_for(task, task.topology, args.method, plan)
+        carried = None if task.rates else _carrier(task, plan, args.method)
+        system = _mixed_system(args, task, plan, client) if task.rates else \
+            carried[0] if carried else _system_for(task, task.topology, args.method, plan)
         _below_m(args, system)
         if common.FREEZE:
             gc.freeze()         # the system and the solver's modules too (see console)
@@ -422,3 +418,30 @@ def _report(args, system, task, data) -> str:
     except FileError as err:
         return f"treesynth solve: {err}: the report is not written"
     return f"wrote the report {args.report} ({len(data['solutions'])} designs; open it in a browser)"
+
+
+def _mixed_system(args, task, plan, client):
+    """A mixed task's system (poses, velocities, accelerations: issue 32), built in this
+    process; what it does not take yet is refused by name."""
+    from ..equations.mixed import compile_mixed
+    r = task.rates
+    where = task.file or "the task"
+    if client is not None:
+        raise UsageError(f"{where}: a mixed task is solved in this process, not on Dask (its "
+                         "system is not cached for the workers)")
+    if args.conditions is not None:
+        raise UsageError(f"{where}: motion conditions are not taken with velocities and "
+                         "accelerations yet")
+    try:
+        system = compile_mixed(task.topology, task.m, r.velocity_positions,
+                               r.acceleration_positions, constraints=plan)
+    except ValueError as err:
+        raise UsageError(f"{where}: {err}") from None
+    if not system.exact:
+        V, A = len(r.velocity_positions), len(r.acceleration_positions)
+        raise UsageError(f"{where}: {task.m} positions, {V} velocities and {A} accelerations "
+                         f"make {system.shape[0]} equations in {system.shape[1]} unknowns: a mixed "
+                         "task is solved where they make the topology's m (`treesynth analyze "
+                         f"{task.topology} --velocities {V} --accelerations {A}` says how many "
+                         "positions)")
+    return system

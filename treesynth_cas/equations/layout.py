@@ -52,6 +52,16 @@ class Layout:
     dropped: list = field(default_factory=list)      # (joint, "unit" | "moment") rows replaced
     # at the topology's own m, a system wider than its rows: what moves nothing (undetermined())
     undetermined: list = field(default_factory=list)
+    # a mixed task (issue 32, :mod:`.mixed`): the positions with a velocity and with an
+    # acceleration; their rates sit in x after the positions' values, one column of n_q
+    # each, their targets in the task after the poses, 6 per end-effector each
+    velocity_positions: list = field(default_factory=list)
+    acceleration_positions: list = field(default_factory=list)
+
+    @property
+    def n_specs(self) -> int:
+        """Rate specifications: velocities and accelerations (each a column of rates)."""
+        return len(self.velocity_positions) + len(self.acceleration_positions)
 
     def rotational(self, i: int) -> list:
         """For each design row of one position of end-effector ``i``: does it read the
@@ -64,11 +74,11 @@ class Layout:
 
     @property
     def n_x(self) -> int:
-        return self.n_structural + (self.m - 1) * self.n_q
+        return self.n_structural + (self.m - 1 + self.n_specs) * self.n_q
 
     @property
     def n_task(self) -> int:
-        return 8 * self.m * len(self.end_effectors)
+        return (8 * self.m + 6 * self.n_specs) * len(self.end_effectors)
 
     @property
     def n_design(self) -> int:
@@ -88,6 +98,12 @@ class Layout:
         start)."""
         start = self.q_index(joint, 2, i)
         return slice(start, start + (self.m - 1) * self.n_q, self.n_q)
+
+    def rate_track(self, joint: str, i: int = 0) -> slice:
+        """Where in x the rate (then the acceleration) of value ``i`` of ``joint`` sits at
+        each of a mixed task's specifications: empty without them."""
+        start = self.n_structural + (self.m - 1) * self.n_q + self.block(joint).q_offset + i
+        return slice(start, start + self.n_specs * self.n_q, self.n_q)
 
     def value_indices(self, joint: str) -> list:
         """Indices in x of ``joint``'s values at every position, k = 2..m."""

@@ -95,6 +95,7 @@ def normal_form(system, x) -> np.ndarray:
                 flip(slice(p0, p0 + n0))
             for i in flips:
                 flip(L.value_track(b.joint, i))
+                flip(L.rate_track(b.joint, i))     # a mixed task's rates turn with it
         for i in model.angles:
             at = L.value_track(b.joint, i)
             xs[at] = [math.remainder(v, 2 * math.pi) for v in xs[at]]

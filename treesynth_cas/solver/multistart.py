@@ -114,6 +114,7 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
     ``--optimize`` chooses).
     """
     units = getattr(poses, "units", None)
+    rates = getattr(poses, "rates", None)       # a mixed task's velocities and accelerations
     poses = getattr(poses, "poses", poses)
     if conditions is not None:
         from ..conditions import require_budget
@@ -123,7 +124,7 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
     # enough are known (chunks are sized by time below that bound: executors.CHUNK_SECONDS)
     chunk = chunk or (8 if until_distinct else 32)
     system, graph = prepare(system, method)
-    task = system.task_vector(poses)
+    task = system.task_vector(poses, rates) if system.layout.n_specs else system.task_vector(poses)
     if getattr(system, "check_task", None) is not None:
         system.check_task(poses)     # a pose outside a constrained path's locus space
     scale = _starts.BOX_FRACTION * _starts.task_scale(poses)
@@ -151,7 +152,7 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
                         time.process_time() - c0 + sum(pool_cpu), method, state["stopped"],
                         approximate, col.found_after, list(state["notes"]),
                         state["signal"], poses, runner.name, runner.workers)
-        out.units = units
+        out.units, out.rates = units, rates
         return out
 
     def event(text):

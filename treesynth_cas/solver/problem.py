@@ -130,6 +130,8 @@ def prepare(system, method: str = "oriented"):
     graph = system if system.counts is not None and hasattr(system.residual, "expand") else None
     if method == "ipopt" or getattr(system, "library", None) is not None:
         return system, graph
+    if system.layout.n_specs:       # a mixed task's system: built here, not cached (mixed.py)
+        return system.expand(), graph
     where = cache_dir(system)
     why = None
     for force in (False, True):       # a cache entry that does not load is built again

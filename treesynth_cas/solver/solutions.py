@@ -62,6 +62,7 @@ class Solutions:
     # below m: the family's dimension (the counts' and the Jacobian's, :func:`.multistart.family`)
     family: dict = None
     units: str = None                             # the task's length unit, where it says one
+    rates: object = None                          # a mixed task's velocities and accelerations
 
     def __len__(self):
         return len(self.solutions)
@@ -113,5 +114,7 @@ class Solutions:
             if self.units:
                 info["units"] = self.units
             out["task"] = task_dict(str(s.topology), self.poses, **info)
+            if self.rates:
+                out["task"].update(self.rates.to_dict())
         return out
 

@@ -86,21 +86,25 @@ def verified(problem, x, r):
     return x, res, cond
 
 
-def verify(system, poses: dict, x) -> dict:
-    """Residual per end-effector and position, constraints, and isolation of one x."""
-    task = system.task_vector(poses)
+def verify(system, poses: dict, x, rates=None) -> dict:
+    """Residual per end-effector and position, constraints (and a mixed task's rate rows,
+    ``rates``), and isolation of one x."""
+    L = system.layout
+    task = system.task_vector(poses, rates) if L.n_specs else system.task_vector(poses)
     r, J = system.jacobian(x, task)
     r = np.asarray(r).ravel()
-    L = system.layout
     per = {}
     row = 0
     for ee, nrow in zip(L.end_effectors, L.rows_per_position):
         for k in range(2, system.m + 1):
             per[(ee, k)] = float(np.max(np.abs(r[row:row + nrow])))
             row += nrow
-    constraints = float(np.max(np.abs(r[row:]))) if row < len(r) else 0.0
+    on_rates = np.asarray(L.r_position) < 0          # a mixed task's rows (equations/mixed.py)
+    rest = r[row:][~on_rates[row:]]
+    constraints = float(np.max(np.abs(rest))) if rest.size else 0.0
     cond = float(np.linalg.cond(np.asarray(J.full()))) if system.square else None
     return {"per_position": per, "constraints": constraints, "residual": float(np.max(np.abs(r))),
+            "rates": float(np.max(np.abs(r[on_rates]))) if on_rates.any() else None,
             "jacobian_condition": cond,
             "verified": bool(np.max(np.abs(r)) <= SOLUTION_TOL and
                              (cond is None or (math.isfinite(cond) and cond <= CONDITION_LIMIT)))}

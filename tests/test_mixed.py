@@ -1,0 +1,113 @@
+"""Mixed tasks solved (issue 32, equations/mixed.py): poses with velocities and
+accelerations.  The generating mechanism, with its rates, is among the solutions of random
+mixed tasks of RR, 3R, RR-(RR,R,R) and a tree with P and C; every solution of a solve has,
+in pinocchio's own forward kinematics (its URDF export moved with the solution's screw
+rates), the task's velocities and classical accelerations at every tip; `check` verifies
+the rows and refuses rates that are wrong."""
+
+import json
+
+import numpy as np
+import pytest
+
+from treesynth_cas.cli import main
+from treesynth_cas.equations import compile
+from treesynth_cas.equations.mixed import compile_mixed
+from treesynth_cas.equations.rates import feasible_mixed_task
+from treesynth_cas.export.bodies import primitive_labels
+from treesynth_cas.solver import solve
+from treesynth_cas.solver.identity import canonical, same_mechanism
+from treesynth_cas.task import Task, task_scale
+
+
+@pytest.mark.parametrize("topology, m, V, A, starts", [
+    ("RR", 2, 1, 0, 32), ("3R", 3, 2, 0, 32), ("3R", 3, 1, 1, 64), ("RR-(RR,R,R)", 2, 1, 0, 32),
+    ("RP-(C,R)", 2, 1, 0, 32)])
+def test_the_generating_mechanism_is_found_with_its_rates(topology, m, V, A, starts):
+    for seed in (0, 1):
+        pose_system = compile(topology, m)
+        x, poses, rates, qd, qdd = feasible_mixed_task(pose_system, V, A, seed=seed)
+        s = compile_mixed(topology, m, rates.velocity_positions, rates.acceleration_positions)
+        assert s.square and s.exact
+        xg = np.concatenate([x] + [qd[k] for k in rates.velocity_positions]
+                            + [qdd[k] for k in rates.acceleration_positions])
+        task = s.task_vector(poses, rates)
+        assert np.abs(np.asarray(s.residual(xg, task))).max() < 1e-12
+        out = solve(s, Task(topology, poses, rates=rates), starts=starts, jobs=1, seed=seed)
+        key = canonical(s, xg)
+        hit = [sol for sol in out.solutions
+               if same_mechanism(key, canonical(s, sol.x), task_scale(poses))]
+        assert hit, (topology, seed, len(out))
+        qd_found, qdd_found = s.rate_columns(hit[0].x)
+        # the rates of the same description (its lines' signs as the generator's)
+        got = s.x_from_mechanism(s.mechanism(hit[0].x))
+        assert np.abs(np.asarray(s.residual(got, task))).max() < 1e-9
+        assert len(qd_found) == V and len(qdd_found) == A
+
+
+def _pinocchio_rates_hold(topology, task, joints):
+    pin = pytest.importorskip("pinocchio")
+    from treesynth_cas.export.urdf import urdf_text
+    tips = {ee: p[0] for ee, p in task.poses.items()}
+    model = pin.buildModelFromXML(urdf_text(compile(topology, task.m).topology, joints, tips))
+    data = model.createData()
+    by_label = {label: sc for j in joints for label, sc in zip(primitive_labels(j), j["screws"])}
+    frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    worst = 0.0
+    for k in task.rates.velocity_positions:
+        q, v, a = np.zeros(model.nq), np.zeros(model.nv), np.zeros(model.nv)
+        for i in range(1, model.njoints):
+            sc = by_label[model.names[i]]
+            q[model.joints[i].idx_q] = 0.0 if k == 1 else sc["values"][k - 2]
+            v[model.joints[i].idx_v] = dict(sc["rates"])[k]
+            if k in task.rates.acceleration_positions:
+                a[model.joints[i].idx_v] = dict(sc["accelerations"])[k]
+        pin.forwardKinematics(model, data, q, v, a)
+        for ee in task.poses:
+            f = model.getFrameId(ee)
+            vel = pin.getFrameVelocity(model, data, f, frame)
+            worst = max(worst, np.abs(np.concatenate([vel.angular, vel.linear])
+                                      - task.rates.velocities[ee][k]).max())
+            if k in task.rates.acceleration_positions:
+                acc = pin.getFrameClassicalAcceleration(model, data, f, frame)
+                worst = max(worst, np.abs(np.concatenate([acc.angular, acc.linear])
+                                          - task.rates.accelerations[ee][k]).max())
+    return worst
+
+
+@pytest.mark.parametrize("topology, argv", [("3R", ["--positions", "3", "--velocities", "2"]),
+                                            ("3R", ["--velocities", "1", "--accelerations", "1"]),
+                                            ("RR-(RR,R,R)", ["--velocities", "1"])])
+def test_every_solution_of_a_solve_has_the_task_s_rates_in_pinocchio(topology, argv, tmp_path,
+                                                                     capsys):
+    from treesynth_cas.task import load_task
+    task_file, sols = tmp_path / "t.json", tmp_path / "s.json"
+    assert main(["task", topology, "-o", str(task_file), "--seed", "3", *argv]) == 0
+    assert main(["solve", str(task_file), "--starts", "32", "--jobs", "1", "-o", str(sols)]) == 0
+    data = json.loads(sols.read_text())
+    assert data["task"]["velocities"] and data["solutions"]
+    task = load_task(sols)
+    for sol in data["solutions"]:
+        assert _pinocchio_rates_hold(topology, task, sol["joints"]) < 1e-9
+    capsys.readouterr()
+    assert main(["check", topology, str(task_file), str(sols)]) == 0
+    out = capsys.readouterr().out
+    assert "velocity and acceleration rows" in out and " 0 of" not in out
+    sc = data["solutions"][0]["joints"][0]["screws"][0]
+    sc["rates"][0][1] += 0.1                    # a wrong rate: not verified
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(data))
+    assert main(["check", topology, str(task_file), str(bad)]) == 1
+    del sc["rates"]
+    bad.write_text(json.dumps(data))
+    assert main(["check", topology, str(task_file), str(bad)]) == 2
+    assert "its screws give no rates at position" in capsys.readouterr().err
+
+
+def test_a_mixed_task_off_its_count_is_refused(tmp_path, capsys):
+    task_file = tmp_path / "t.json"
+    assert main(["task", "3R", "--positions", "4", "--velocities", "2", "-o", str(task_file)]) == 0
+    capsys.readouterr()
+    assert main(["solve", str(task_file)]) == 2
+    err = capsys.readouterr().err
+    assert "4 positions, 2 velocities and 0 accelerations" in err and "--velocities 2" in err
