@@ -115,6 +115,21 @@ class MixedSystem(DesignSystem):
         return x
 
 
+def compiled_mixed(system: MixedSystem, build) -> MixedSystem:
+    """``system`` evaluated by its generated library (``build``:
+    :func:`~treesynth_cas.codegen.generate`'s), its layout kept: a cached entry's manifest
+    does not describe a mixed layout, so it is not loaded from one."""
+    import casadi as ca
+    man = build.manifest
+    so = str((build.directory / man["files"]["so"]).resolve())
+    symbols = [man["functions"][k]["symbol"] for k in ("residual", "jacobian", "fk")]
+    out = MixedSystem(system.topology, system.m, system.layout, counts=system.counts,
+                      name=system.name, functions=lambda: [ca.external(s, so) for s in symbols],
+                      shape=system.shape)
+    out.manifest, out.library = man, so
+    return out
+
+
 def compile_mixed(topology, positions: int, velocities: list, accelerations: list = (),
                   constraints=None) -> MixedSystem:
     """The design equations of a mixed task (module doc): poses at ``positions``

@@ -130,9 +130,15 @@ def prepare(system, method: str = "oriented"):
     graph = system if system.counts is not None and hasattr(system.residual, "expand") else None
     if method == "ipopt" or getattr(system, "library", None) is not None:
         return system, graph
-    if system.layout.n_specs:       # a mixed task's system: built here, not cached (mixed.py)
-        return system.expand(), graph
     where = cache_dir(system)
+    if system.layout.n_specs:       # a mixed task's system: its C, its layout kept (mixed.py)
+        from ..equations.mixed import compiled_mixed
+        try:
+            return compiled_mixed(system, generate(system, where)), graph
+        except (BuildError, OSError, ValueError) as err:
+            warn(f"cannot use compiled C in {where} ({str(err).strip()[:200]}); solving on "
+                 "CasADi's SX virtual machine instead")
+            return system.expand(), graph
     why = None
     for force in (False, True):       # a cache entry that does not load is built again
         try:

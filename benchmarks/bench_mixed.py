@@ -1,0 +1,129 @@
+"""Mixed tasks against pose tasks of the same size (issue 32), in one script.
+
+    python benchmarks/bench_mixed.py [TASKS] [STARTS]
+
+* RR-(RR,R,R): on TASKS random mechanisms (seeds 0..TASKS-1), the 3-pose task they reach and
+  the 2-pose + 1-velocity task (`feasible_mixed_task`), each solved with STARTS starts on
+  one process: CPU seconds, distinct verified solutions, whether the generator is among
+  them, and the mixed run's CPU time over the pose run's.
+* 3R-(3R,3R,3R): 3 poses, each with a twist and an acceleration of every fingertip (3 + 3 + 3
+  = m), 3 tasks: distinct verified solutions per CPU-second.
+* The whole `treesynth solve` process on one mixed task of each, next to `treesynth solve`
+  on the pose task of the same size.
+
+Writes benchmarks/results/mixed.json.
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import CLI, children_cpu, header, write_results  # noqa: E402
+
+from treesynth_cas.equations import compile  # noqa: E402
+from treesynth_cas.equations.mixed import compile_mixed  # noqa: E402
+from treesynth_cas.equations.rates import feasible_mixed_task  # noqa: E402
+from treesynth_cas.solver import solve  # noqa: E402
+from treesynth_cas.solver.identity import canonical, same_mechanism  # noqa: E402
+from treesynth_cas.task import Task, feasible_task, task_scale  # noqa: E402
+
+TASKS = int(sys.argv[1]) if len(sys.argv) > 1 else 20
+STARTS = int(sys.argv[2]) if len(sys.argv) > 2 else 64
+
+
+def spread(v) -> dict:
+    return {"median": round(statistics.median(v), 3), "min": round(min(v), 3),
+            "max": round(max(v), 3), "n": len(v)}
+
+
+def mixed_run(topology, m, V, A, seed, starts):
+    pose_system = compile(topology, m)
+    x, poses, rates, qd, qdd = feasible_mixed_task(pose_system, V, A, seed=seed)
+    s = compile_mixed(topology, m, rates.velocity_positions, rates.acceleration_positions)
+    xg = np.concatenate([x] + [qd[k] for k in rates.velocity_positions]
+                        + [qdd[k] for k in rates.acceleration_positions])
+    solve(s, Task(topology, poses, rates=rates), starts=2, jobs=1, seed=seed)   # its C built
+    c0 = time.process_time()
+    out = solve(s, Task(topology, poses, rates=rates), starts=starts, jobs=1, seed=seed)
+    cpu = time.process_time() - c0
+    key = canonical(s, xg)
+    found = any(same_mechanism(key, canonical(s, sol.x), task_scale(poses)) for sol in out.solutions)
+    return cpu, len(out), found, (poses, rates)
+
+
+def pose_run(topology, m, seed, starts):
+    s = compile(topology, m)
+    x, poses = feasible_task(s, seed=seed)
+    solve(s, Task(topology, poses), starts=2, jobs=1, seed=seed)
+    c0 = time.process_time()
+    out = solve(s, Task(topology, poses), starts=starts, jobs=1, seed=seed)
+    return time.process_time() - c0, len(out)
+
+
+def process(args, cwd) -> tuple:
+    c0, t0 = children_cpu(), time.perf_counter()
+    p = subprocess.run(CLI + args, cwd=cwd, capture_output=True, text=True)
+    if p.returncode:
+        raise SystemExit(p.stderr[-500:])
+    return round(time.perf_counter() - t0, 2), round(children_cpu() - c0, 2)
+
+
+def main() -> None:
+    result = header("mixed tasks (poses, velocities, accelerations) against pose tasks")
+    rows = []
+    for seed in range(TASKS):
+        pc, pn = pose_run("RR-(RR,R,R)", 3, seed, STARTS)
+        mc, mn, found, _ = mixed_run("RR-(RR,R,R)", 2, 1, 0, seed, STARTS)
+        rows.append({"seed": seed, "pose_cpu_s": round(pc, 3), "pose_distinct": pn,
+                     "mixed_cpu_s": round(mc, 3), "mixed_distinct": mn, "generator": found,
+                     "mixed_over_pose": round(mc / pc, 2)})
+        print(rows[-1], flush=True)
+    result["RR-(RR,R,R)"] = {
+        "starts": STARTS, "tasks": rows,
+        "pose_cpu_s": spread([r["pose_cpu_s"] for r in rows]),
+        "mixed_cpu_s": spread([r["mixed_cpu_s"] for r in rows]),
+        "mixed_over_pose": spread([r["mixed_over_pose"] for r in rows]),
+        "mixed_distinct": spread([r["mixed_distinct"] for r in rows]),
+        "generator_found": sum(r["generator"] for r in rows)}
+    hand = []
+    for seed in range(3):
+        mc, mn, found, _ = mixed_run("3R-(3R,3R,3R)", 3, 3, 3, seed, STARTS)
+        hand.append({"seed": seed, "cpu_s": round(mc, 2), "distinct": mn, "generator": found,
+                     "per_cpu_s": round(mn / mc, 2)})
+        print(hand[-1], flush=True)
+    result["3R-(3R,3R,3R) 3+3+3"] = {"starts": STARTS, "tasks": hand,
+                                     "per_cpu_s": spread([h["per_cpu_s"] for h in hand])}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, mixed, pose in (
+                ("RR-(RR,R,R)", ["task", "RR-(RR,R,R)", "--velocities", "1", "-o", "m.json"],
+                 ["task", "RR-(RR,R,R)", "-m", "3", "-o", "p.json"]),
+                ("3R-(3R,3R,3R)", ["task", "3R-(3R,3R,3R)", "--velocities", "3",
+                                   "--accelerations", "3", "-o", "m.json"],
+                 ["task", "3R-(3R,3R,3R)", "-m", "9", "-o", "p.json"])):
+            process(mixed, tmp), process(pose, tmp)
+            for f in ("m.json", "p.json"):          # once untimed: the C of each is built
+                process(["solve", f, "--starts", "2", "--jobs", "1"], tmp)
+            runs = {f: process(["solve", f, "--starts", str(STARTS), "--jobs", "1", "-o",
+                                f"s_{f}"], tmp) for f in ("m.json", "p.json")}
+            found = {f: len(json.loads((Path(tmp) / f"s_{f}").read_text())["solutions"])
+                     for f in ("m.json", "p.json")}
+            result[f"treesynth solve, {name}"] = {
+                "mixed": {"wall_s": runs["m.json"][0], "cpu_s": runs["m.json"][1],
+                          "distinct": found["m.json"]},
+                "poses at m": {"wall_s": runs["p.json"][0], "cpu_s": runs["p.json"][1],
+                               "distinct": found["p.json"]}}
+            print(name, result[f"treesynth solve, {name}"], flush=True)
+    write_results("mixed", result)
+
+
+if __name__ == "__main__":
+    main()
