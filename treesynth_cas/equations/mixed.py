@@ -149,7 +149,10 @@ def compile_mixed(topology, positions: int, velocities: list, accelerations: lis
             and int(m_top) != positions:
         # square as the pose system at the topology's m is: with the rows that remove its
         # gauge (a slide two joints share, :mod:`treesynth_cas.normalize`), if it has them
-        rows = compile_poses(topology, int(m_top), constraints=constraints).layout.normalization
+        from .layout import _layout, gauge_of
+        at_m = _layout(base.topology, int(m_top), plan=base.layout.__dict__.get("_plan"))
+        rows = compile_poses(topology, int(m_top), constraints=constraints).layout.normalization \
+            if gauge_of(at_m, base.counts)[0] > 0 else []      # (a layout costs no graph)
         if rows:
             base = compile_poses(topology, positions, normalization=rows,
                                  constraints=constraints)
