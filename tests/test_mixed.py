@@ -111,3 +111,25 @@ def test_a_mixed_task_off_its_count_is_refused(tmp_path, capsys):
     assert main(["solve", str(task_file)]) == 2
     err = capsys.readouterr().err
     assert "4 positions, 2 velocities and 0 accelerations" in err and "--velocities 2" in err
+
+
+def test_the_pictures_exports_and_report_take_a_mixed_solutions_file(tmp_path, capsys):
+    """`plot` draws an arrow for each given velocity (in the panels of its positions);
+    `export`, `rank` and `report` read the file as the poses' mechanisms."""
+    pytest.importorskip("matplotlib")
+    from treesynth_cas.plot import mechanism_figure
+    from treesynth_cas.task import load_task
+    task_file, sols = tmp_path / "t.json", tmp_path / "s.json"
+    assert main(["task", "3R", "--positions", "3", "--velocities", "2", "-o", str(task_file)]) == 0
+    assert main(["solve", str(task_file), "--starts", "16", "--jobs", "1", "-o", str(sols)]) == 0
+    task = load_task(sols)
+    joints = json.loads(sols.read_text())["solutions"][0]["joints"]
+    fig = mechanism_figure(compile("3R", 3).topology, joints, task.poses, rates=task.rates)
+    panels = [ax for ax in fig.axes if ax.name == "3d"]
+    given = [any(t.get_text().strip() == "v E1" for t in ax.texts) for ax in panels]
+    assert given == [k in task.rates.velocity_positions for k in (1, 2, 3)]
+    for argv in (["plot", str(sols), "-o", str(tmp_path / "m.png")],
+                 ["export", str(sols), "--format", "mjcf", "-o", str(tmp_path / "m.xml")],
+                 ["rank", str(sols), "--by", "travel"],
+                 ["report", str(sols), "-o", str(tmp_path / "r.html")]):
+        assert main(argv) == 0, argv

@@ -31,6 +31,7 @@ from .palette import SHARED, TARGET, path_colour
 from .task import task_size
 
 PANELS = 6
+GIVEN = "#d6007e"       # a mixed task's given velocities
 
 
 def panel_positions(m: int, asked=None) -> list:
@@ -148,7 +149,7 @@ def _finish(ax, centre, radius):
         getattr(ax, f"set_{name}label")(name, fontsize=7, labelpad=-4)
 
 
-def _legend(fig, ees):
+def _legend(fig, ees, given: bool = False):
     from matplotlib.lines import Line2D
     handles = [Line2D([], [], color=path_colour(i), lw=3.5, label=f"{ee}'s path")
                for i, ee in enumerate(ees)]
@@ -157,6 +158,8 @@ def _legend(fig, ees):
                        label="joint axis (dot: its direction)"),
                 Line2D([], [], color=TARGET[0], lw=1.2, marker="o", mfc="none", mec="0.3",
                        markevery=[0], label="task frame x, y, z (ring: its tip's colour)")]
+    if given:
+        handles.append(Line2D([], [], color=GIVEN, lw=2.0, label="given velocity of the origin"))
     fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 5), fontsize=7,
                frameon=False)
 
@@ -166,8 +169,24 @@ def _posed(topology, joints, poses):
                       reach=task_size(poses))
 
 
-def mechanism_figure(topology, joints: list, poses: dict, title: str = "", positions=None):
-    """One panel per task position shown (:func:`panel_positions`)."""
+def _velocity_arrows(ax, poses: dict, rates, k: int, ees: list, length: float) -> None:
+    """A mixed task's given velocities at position k: an arrow at each task frame's origin
+    along the linear velocity, the longest ``length`` long, magenta (no path's colour)."""
+    if not rates or k not in rates.velocity_positions:
+        return
+    vs = {ee: np.asarray(rates.velocities[ee][k][3:], dtype=float) for ee in ees}
+    top = max(float(np.linalg.norm(v)) for v in vs.values()) or 1.0
+    for i, ee in enumerate(ees):
+        p = matrix_of(poses[ee][k - 1])[:3, 3]
+        d = vs[ee] * (length / top)
+        ax.quiver(*p, *d, color=GIVEN, lw=2.0, arrow_length_ratio=0.25)
+        ax.text(*(p + d), f" v {ee}", fontsize=7, color=GIVEN)
+
+
+def mechanism_figure(topology, joints: list, poses: dict, title: str = "", positions=None,
+                     rates=None):
+    """One panel per task position shown (:func:`panel_positions`); ``rates``: a mixed
+    task's (:mod:`~treesynth_cas.twists`), its given velocities drawn as arrows."""
     plt = pyplot()
     m = len(next(iter(poses.values())))
     ks = panel_positions(m, positions)
@@ -181,18 +200,21 @@ def mechanism_figure(topology, joints: list, poses: dict, title: str = "", posit
     for n, k in enumerate(ks):
         ax = fig.add_subplot(rows, cols, n + 1, projection="3d")
         Scene(ax, posed, poses, ees, 0.12 * radius).pose(values_at(joints, k, tracks), k)
-        ax.set_title(f"position {k} of {m}", fontsize=9)
+        _velocity_arrows(ax, poses, rates, k, ees, 0.5 * radius)
+        ax.set_title(f"position {k} of {m}" + (", velocity given" if rates and k in
+                                                rates.velocity_positions else ""), fontsize=9)
         _finish(ax, centre, radius)
     fig.suptitle(title or f"{topology} at its task positions", fontsize=10)
-    _legend(fig, ees)
+    _legend(fig, ees, given=bool(rates))
     fig.subplots_adjust(left=0.02, right=0.98, top=0.86 if rows == 1 else 0.92,
                         bottom=0.12 if rows == 1 else 0.07, wspace=0.05, hspace=0.12)
     return fig
 
 
-def plot_mechanism(topology, joints, poses, path, title: str = "", positions=None) -> None:
+def plot_mechanism(topology, joints, poses, path, title: str = "", positions=None,
+                   rates=None) -> None:
     picture_format(path)
-    save(mechanism_figure(topology, joints, poses, title, positions), path)
+    save(mechanism_figure(topology, joints, poses, title, positions, rates), path)
 
 
 def animate_mechanism(topology, joints: list, poses: dict, path, frames_per_step: int = 12,

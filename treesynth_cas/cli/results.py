@@ -126,7 +126,8 @@ def cmd_plot(args) -> int:
     system, task, joints = _one_solution(args)
     title = f"{system.topology}, solution {args.solution}"
     try:
-        plot_mechanism(system.topology, joints, task.poses, args.output, title, args.positions)
+        plot_mechanism(system.topology, joints, task.poses, args.output, title, args.positions,
+                       task.rates)
         frames = animate_mechanism(system.topology, joints, task.poses, args.animate,
                                    frames_per_step=args.frames_per_step,
                                    title=title) if args.animate else 0
