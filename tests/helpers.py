@@ -110,3 +110,39 @@ def assert_bennett(a1, b1, a2, b2, ratio: bool = True):
     assert l2 == pytest.approx(l4, rel=1e-6) and t2 == pytest.approx(t4, rel=1e-6)
     if ratio:
         assert np.sin(t1) / l1 == pytest.approx(np.sin(t2) / l2, rel=1e-5)
+
+
+def pinocchio_rate_error(topology, task, joints) -> float:
+    """The largest difference between a mixed task's velocities and classical accelerations
+    and pinocchio's (LOCAL_WORLD_ALIGNED) at every tip, for ``joints`` (solutions format,
+    with each screw's rates) exported as URDF and moved at each velocity's position."""
+    import pytest
+    pin = pytest.importorskip("pinocchio")
+    from treesynth_cas.equations import compile
+    from treesynth_cas.export.bodies import primitive_labels
+    from treesynth_cas.export.urdf import urdf_text
+    tips = {ee: p[0] for ee, p in task.poses.items()}
+    model = pin.buildModelFromXML(urdf_text(compile(topology, task.m).topology, joints, tips))
+    data = model.createData()
+    by_label = {label: sc for j in joints for label, sc in zip(primitive_labels(j), j["screws"])}
+    frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    worst = 0.0
+    for k in task.rates.velocity_positions:
+        q, v, a = np.zeros(model.nq), np.zeros(model.nv), np.zeros(model.nv)
+        for i in range(1, model.njoints):
+            sc = by_label[model.names[i]]
+            q[model.joints[i].idx_q] = 0.0 if k == 1 else sc["values"][k - 2]
+            v[model.joints[i].idx_v] = dict(sc["rates"])[k]
+            if k in task.rates.acceleration_positions:
+                a[model.joints[i].idx_v] = dict(sc["accelerations"])[k]
+        pin.forwardKinematics(model, data, q, v, a)
+        for ee in task.poses:
+            f = model.getFrameId(ee)
+            vel = pin.getFrameVelocity(model, data, f, frame)
+            worst = max(worst, np.abs(np.concatenate([vel.angular, vel.linear])
+                                      - task.rates.velocities[ee][k]).max())
+            if k in task.rates.acceleration_positions:
+                acc = pin.getFrameClassicalAcceleration(model, data, f, frame)
+                worst = max(worst, np.abs(np.concatenate([acc.angular, acc.linear])
+                                          - task.rates.accelerations[ee][k]).max())
+    return worst

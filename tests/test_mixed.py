@@ -5,7 +5,9 @@ in pinocchio's own forward kinematics (its URDF export moved with the solution's
 rates), the task's velocities and classical accelerations at every tip; `check` verifies
 the rows and refuses rates that are wrong."""
 
+import importlib.util
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,10 +16,14 @@ from treesynth_cas.cli import main
 from treesynth_cas.equations import compile
 from treesynth_cas.equations.mixed import compile_mixed
 from treesynth_cas.equations.rates import feasible_mixed_task
-from treesynth_cas.export.bodies import primitive_labels
 from treesynth_cas.solver import solve
 from treesynth_cas.solver.identity import canonical, same_mechanism
 from treesynth_cas.task import Task, task_scale
+
+_spec = importlib.util.spec_from_file_location("helpers", Path(__file__).with_name("helpers.py"))
+helpers = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(helpers)
+pinocchio_rate_error = helpers.pinocchio_rate_error
 
 
 @pytest.mark.parametrize("topology, m, V, A, starts", [
@@ -45,36 +51,6 @@ def test_the_generating_mechanism_is_found_with_its_rates(topology, m, V, A, sta
         assert len(qd_found) == V and len(qdd_found) == A
 
 
-def _pinocchio_rates_hold(topology, task, joints):
-    pin = pytest.importorskip("pinocchio")
-    from treesynth_cas.export.urdf import urdf_text
-    tips = {ee: p[0] for ee, p in task.poses.items()}
-    model = pin.buildModelFromXML(urdf_text(compile(topology, task.m).topology, joints, tips))
-    data = model.createData()
-    by_label = {label: sc for j in joints for label, sc in zip(primitive_labels(j), j["screws"])}
-    frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-    worst = 0.0
-    for k in task.rates.velocity_positions:
-        q, v, a = np.zeros(model.nq), np.zeros(model.nv), np.zeros(model.nv)
-        for i in range(1, model.njoints):
-            sc = by_label[model.names[i]]
-            q[model.joints[i].idx_q] = 0.0 if k == 1 else sc["values"][k - 2]
-            v[model.joints[i].idx_v] = dict(sc["rates"])[k]
-            if k in task.rates.acceleration_positions:
-                a[model.joints[i].idx_v] = dict(sc["accelerations"])[k]
-        pin.forwardKinematics(model, data, q, v, a)
-        for ee in task.poses:
-            f = model.getFrameId(ee)
-            vel = pin.getFrameVelocity(model, data, f, frame)
-            worst = max(worst, np.abs(np.concatenate([vel.angular, vel.linear])
-                                      - task.rates.velocities[ee][k]).max())
-            if k in task.rates.acceleration_positions:
-                acc = pin.getFrameClassicalAcceleration(model, data, f, frame)
-                worst = max(worst, np.abs(np.concatenate([acc.angular, acc.linear])
-                                          - task.rates.accelerations[ee][k]).max())
-    return worst
-
-
 @pytest.mark.parametrize("topology, argv", [("3R", ["--positions", "3", "--velocities", "2"]),
                                             ("3R", ["--velocities", "1", "--accelerations", "1"]),
                                             ("RR-(RR,R,R)", ["--velocities", "1"])])
@@ -88,7 +64,7 @@ def test_every_solution_of_a_solve_has_the_task_s_rates_in_pinocchio(topology, a
     assert data["task"]["velocities"] and data["solutions"]
     task = load_task(sols)
     for sol in data["solutions"]:
-        assert _pinocchio_rates_hold(topology, task, sol["joints"]) < 1e-9
+        assert pinocchio_rate_error(topology, task, sol["joints"]) < 1e-9
     capsys.readouterr()
     assert main(["check", topology, str(task_file), str(sols)]) == 0
     out = capsys.readouterr().out

@@ -181,39 +181,17 @@ def test_a_written_mixed_task_is_what_pinocchio_gives_its_mechanism(topology, ar
     mechanism, written beside it with each screw's rates, exported as URDF and moved by
     pinocchio at each velocity's position with those rates, has the task's velocities and
     classical accelerations at every tip, to 1e-9."""
-    pin = pytest.importorskip("pinocchio")
-    from treesynth_cas.export.urdf import urdf_text
+    import importlib.util
+    from pathlib import Path
     from treesynth_cas.task import load_task
+    spec = importlib.util.spec_from_file_location("helpers", Path(__file__).with_name("helpers.py"))
+    helpers = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(helpers)
     out = tmp_path / "t.json"
     assert main(["task", topology, "-o", str(out), "--seed", "2", *argv]) == 0
     task = load_task(out)
     mech = json.loads((tmp_path / "t.mechanism.json").read_text())["solutions"][0]["joints"]
-    tips = {ee: p[0] for ee, p in task.poses.items()}
-    model = pin.buildModelFromXML(urdf_text(compile(topology, task.m).topology, mech, tips))
-    data = model.createData()
-    by_label = {label: sc for j in mech for label, sc in zip(primitive_labels(j), j["screws"])}
-    frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-    for k in task.rates.velocity_positions:
-        q, v, a = np.zeros(model.nq), np.zeros(model.nv), np.zeros(model.nv)
-        for i in range(1, model.njoints):
-            sc = by_label[model.names[i]]
-            q[model.joints[i].idx_q] = 0.0 if k == 1 else sc["values"][k - 2]
-            v[model.joints[i].idx_v] = dict(sc["rates"])[k]
-            a[model.joints[i].idx_v] = dict(sc.get("accelerations", []))[k] \
-                if k in task.rates.acceleration_positions else 0.0
-        pin.forwardKinematics(model, data, q, v, a)
-        pin.updateFramePlacements(model, data)
-        for ee in task.poses:
-            f = model.getFrameId(ee)
-            vel = pin.getFrameVelocity(model, data, f, frame)
-            want = task.rates.velocities[ee][k]
-            assert np.allclose(vel.angular, want[:3], atol=1e-9)
-            assert np.allclose(vel.linear, want[3:], atol=1e-9)
-            if k in task.rates.acceleration_positions:
-                acc = pin.getFrameClassicalAcceleration(model, data, f, frame)
-                want = task.rates.accelerations[ee][k]
-                assert np.allclose(acc.angular, want[:3], atol=1e-9)
-                assert np.allclose(acc.linear, want[3:], atol=1e-9)
+    assert helpers.pinocchio_rate_error(topology, task, mech) < 1e-9
 
 
 def test_a_mixed_task_with_no_square_count_is_refused(tmp_path, capsys):
