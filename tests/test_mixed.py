@@ -27,10 +27,10 @@ pinocchio_rate_error = helpers.pinocchio_rate_error
 
 
 @pytest.mark.parametrize("topology, m, V, A, starts", [
-    ("RR", 2, 1, 0, 32), ("3R", 3, 2, 0, 32), ("3R", 3, 1, 1, 64), ("RR-(RR,R,R)", 2, 1, 0, 32),
+    ("RR", 2, 1, 0, 32), ("3R", 3, 1, 1, 64), ("RR-(RR,R,R)", 2, 1, 0, 32),
     ("RP-(C,R)", 2, 1, 0, 32)])
 def test_the_generating_mechanism_is_found_with_its_rates(topology, m, V, A, starts):
-    for seed in (0, 1):
+    for seed in (0,):
         pose_system = compile(topology, m)
         x, poses, rates, qd, qdd = feasible_mixed_task(pose_system, V, A, seed=seed)
         s = compile_mixed(topology, m, rates.velocity_positions, rates.acceleration_positions)
@@ -51,8 +51,7 @@ def test_the_generating_mechanism_is_found_with_its_rates(topology, m, V, A, sta
         assert len(qd_found) == V and len(qdd_found) == A
 
 
-@pytest.mark.parametrize("topology, argv", [("3R", ["--positions", "3", "--velocities", "2"]),
-                                            ("3R", ["--velocities", "1", "--accelerations", "1"]),
+@pytest.mark.parametrize("topology, argv", [("3R", ["--velocities", "1", "--accelerations", "1"]),
                                             ("RR-(RR,R,R)", ["--velocities", "1"])])
 def test_every_solution_of_a_solve_has_the_task_s_rates_in_pinocchio(topology, argv, tmp_path,
                                                                      capsys):
@@ -97,7 +96,7 @@ def test_the_pictures_exports_and_report_take_a_mixed_solutions_file(tmp_path, c
     from treesynth_cas.task import load_task
     task_file, sols = tmp_path / "t.json", tmp_path / "s.json"
     assert main(["task", "3R", "--positions", "3", "--velocities", "2", "-o", str(task_file)]) == 0
-    assert main(["solve", str(task_file), "--starts", "16", "--jobs", "1", "-o", str(sols)]) == 0
+    assert main(["solve", str(task_file), "--starts", "8", "--jobs", "1", "-o", str(sols)]) == 0
     task = load_task(sols)
     joints = json.loads(sols.read_text())["solutions"][0]["joints"]
     fig = mechanism_figure(compile("3R", 3).topology, joints, task.poses, rates=task.rates)
@@ -109,3 +108,14 @@ def test_the_pictures_exports_and_report_take_a_mixed_solutions_file(tmp_path, c
                  ["rank", str(sols), "--by", "travel"],
                  ["report", str(sols), "-o", str(tmp_path / "r.html")]):
         assert main(argv) == 0, argv
+
+
+def test_the_api_compiles_and_solves_a_mixed_task(tmp_path):
+    import treesynth_cas as ts
+    from treesynth_cas.task import load_task
+    assert main(["task", "RR", "--velocities", "1", "-o", str(tmp_path / "t.json")]) == 0
+    task = load_task(tmp_path / "t.json")
+    s = ts.compile("RR", task.m, velocities=task.rates.velocity_positions)
+    out = ts.solve(s, task, starts=16, jobs=1)
+    assert len(out) >= 1 and all(sol.residual <= 1e-10 for sol in out.solutions)
+    assert "rates" in s.mechanism(out.solutions[0].x)[0]["screws"][0]

@@ -195,12 +195,10 @@ def test_the_page_in_a_browser(browser, table5_report, tmp_path):
 def test_a_100_design_hand_report_opens_in_under_5_seconds(browser, tmp_path):
     from treesynth_cas.report import write_report
     s = compile("3R-(3R,3R,3R)", 9)
-    sols = []
-    for seed in range(100):
-        x, poses = feasible_task(s, seed=seed % 4)
-        sols.append(({"residual": 0.0, "criteria": {"joint_travel": float(seed)}},
-                     s.mechanism(x)))
-    x, poses = feasible_task(s, seed=0)
+    made = [feasible_task(s, seed=seed) for seed in range(4)]
+    sols = [({"residual": 0.0, "criteria": {"joint_travel": float(n)}},
+             s.mechanism(made[n % 4][0])) for n in range(100)]
+    poses = made[0][1]
     page = tmp_path / "hand.html"
     write_report(page, s.topology, s.m, poses, sols, "100 designs")
     seconds = _open(browser, page)

@@ -38,9 +38,16 @@ def analyze(topology, constraints=None):
     return _analyze(topology, plan)
 
 
-def compile(topology, positions=None, constraints=None):
+def compile(topology, positions=None, constraints=None, velocities=None, accelerations=None):
     """CasADi design equations of a topology, with design constraints if given: see
-    :mod:`treesynth_cas.equations`."""
+    :mod:`treesynth_cas.equations`.  ``velocities`` and ``accelerations`` (task positions,
+    1-based): a mixed task's system (:mod:`treesynth_cas.equations.mixed`), which
+    :func:`solve` takes with a task that carries its rates (``load_task`` of a mixed task
+    file)."""
+    if velocities or accelerations:
+        from .equations.mixed import compile_mixed
+        return compile_mixed(topology, positions, velocities or [], accelerations or [],
+                             constraints=constraints)
     from .equations import compile as _compile
     return _compile(topology, positions, constraints=constraints)
 
