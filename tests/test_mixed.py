@@ -119,3 +119,19 @@ def test_the_api_compiles_and_solves_a_mixed_task(tmp_path):
     out = ts.solve(s, task, starts=16, jobs=1)
     assert len(out) >= 1 and all(sol.residual <= 1e-10 for sol in out.solutions)
     assert "rates" in s.mechanism(out.solutions[0].x)[0]["screws"][0]
+
+
+def test_a_mixed_task_with_design_constraints(tmp_path, capsys):
+    """The planar RR (both axes along z): m = 5 by rank with its constraints, so 4 poses
+    and a velocity; its solutions verified, rates included, and checked in pinocchio."""
+    from treesynth_cas.task import load_task
+    cons = ["--constraint", "direction R1 0 0 1", "--constraint", "direction R2 0 0 1"]
+    assert main(["analyze", "RR", *cons, "--velocities", "1"]) == 0
+    assert "positions: 4 (4 + 1 + 0 = m = 5)" in capsys.readouterr().out
+    task_file, sols = tmp_path / "t.json", tmp_path / "s.json"
+    assert main(["task", "RR", *cons, "--velocities", "1", "-o", str(task_file)]) == 0
+    assert main(["solve", str(task_file), "--starts", "16", "--jobs", "1", "-o", str(sols)]) == 0
+    assert main(["check", "RR", str(task_file), str(sols)]) == 0
+    task = load_task(sols)
+    for sol in json.loads(sols.read_text())["solutions"]:
+        assert pinocchio_rate_error("RR", task, sol["joints"]) < 1e-9

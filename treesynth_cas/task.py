@@ -284,7 +284,9 @@ def onto_constraints(system, x, iterations: int = 40):
     L = system.layout
     rows = np.flatnonzero(np.asarray(L.r_position) == 0)
     cols = np.arange(L.n_structural)
-    task = np.tile([1.0, 0, 0, 0, 0, 0, 0, 0], L.n_task // 8)
+    poses = 8 * L.m * len(L.end_effectors)     # (a mixed task's rate targets after: 0)
+    task = np.concatenate([np.tile([1.0, 0, 0, 0, 0, 0, 0, 0], poses // 8),
+                           np.zeros(L.n_task - poses)])
     x = np.array(x, dtype=float)
     e = np.inf
     for _ in range(iterations):
