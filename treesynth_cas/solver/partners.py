@@ -116,11 +116,13 @@ def conditions(system, slot, through=None, support=None) -> int:
 
 def applicable(problem, method: str) -> bool:
     """Parts are solved again after the dense LM methods' roots, on square systems
-    without design constraints whose library has the loop on a part."""
+    without design constraints whose library has the loop on a part -- not a mixed task's
+    (a part's columns are its joints' values, not their rates: on the 12-joint tree's
+    3 + 3 + 3 they took half of a run's time and found nothing, docs/mixed.md)."""
     s = problem.system
     return (method in ("oriented", "lm") and problem.clm is not None
             and getattr(problem.clm, "part", None) is not None and s.square
-            and not s.layout.constraints and not s.layout.aux)
+            and not s.layout.constraints and not s.layout.aux and not s.layout.n_specs)
 
 
 class PartSolver:
