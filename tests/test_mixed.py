@@ -28,7 +28,7 @@ pinocchio_rate_error = helpers.pinocchio_rate_error
 
 @pytest.mark.parametrize("topology, m, V, A, starts", [
     ("RR", 2, 1, 0, 32), ("3R", 3, 1, 1, 64), ("RR-(RR,R,R)", 2, 1, 0, 32),
-    ("RP-(C,R)", 2, 1, 0, 32)])
+    ("RP-(C,R)", 2, 1, 0, 32), ("ER", 2, 1, 1, 32)])
 def test_the_generating_mechanism_is_found_with_its_rates(topology, m, V, A, starts):
     for seed in (0,):
         pose_system = compile(topology, m)

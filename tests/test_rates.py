@@ -115,7 +115,8 @@ def test_pinocchio_gives_the_same_frame_velocity_and_classical_acceleration(topo
 
 @pytest.mark.parametrize("topology, V, A, positions", [
     ("3R", 2, 0, 3), ("3R", 0, 0, 5), ("3R", 1, 1, 3), ("RR-(RR,R,R)", 1, 0, 2),
-    ("3R-(3R,3R,3R)", 3, 3, 3), ("RR", 1, 0, 2), ("3R", 1, 2, None), ("3R", 4, 0, None),
+    ("3R-(3R,3R,3R)", 3, 3, 3), ("RR", 1, 0, 2), ("ER", 1, 1, 2), ("3R", 1, 2, None),
+    ("3R", 4, 0, None),
     ("R", 1, 0, None)])
 def test_the_mixed_counts_by_rank(topology, V, A, positions):
     """m_p + V + A = m where each specification adds what a position adds (the authors'

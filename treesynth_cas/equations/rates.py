@@ -81,7 +81,8 @@ def rate_ranks(system, seed: int = 20131122) -> dict:
     """What one velocity and one acceleration specification add to the design equations,
     by rank at a random mechanism and configuration (generic ranks: a random point gives
     them with probability 1): for each, the independent rows (equations) and the rank of
-    those rows on its own rates (unknowns), all end-effectors together.  The structural
+    those rows on its own rates (unknowns) where the joints' own constraints let them move,
+    all end-effectors together.  The structural
     unknowns are the pose equations' already (Eq. 28), so they are not counted again."""
     from ..task import random_mechanism
     rng = np.random.default_rng(seed)
@@ -115,9 +116,23 @@ def rate_ranks(system, seed: int = 20131122) -> dict:
         s = np.linalg.svd(M, compute_uv=False)
         return int(np.sum(s > 1e-9 * max(1.0, s[0]))) if s.size else 0
 
-    return {"velocity": {"equations": sum(rank(t) for t in Jv_target), "rates": rank(np.vstack(Jv))},
+    # the joints' own per-position constraints hold along the motion too (the planar
+    # joint's slide stays in its plane): the rates move only in the null space of their
+    # derivative, d/dt c(q) = (dc/dq) qdot, and so do the accelerations
+    from .kernels import constraint_rows
+    uu, qq = ca.SX.sym("u", L.n_structural), ca.SX.sym("q", L.n_q)
+    cq = constraint_rows(L, list(uu.nz), list(qq.nz))[1]
+    if cq:
+        C = np.asarray(ca.Function("C", [uu, qq], [ca.jacobian(ca.vertcat(*cq), qq)])(u, q).full())
+        _, sv, vt = np.linalg.svd(C)
+        N = vt[int(np.sum(sv > 1e-9 * max(1.0, sv[0]))):].T
+    else:
+        N = np.eye(L.n_q)
+
+    return {"velocity": {"equations": sum(rank(t) for t in Jv_target),
+                         "rates": rank(np.vstack(Jv) @ N)},
             "acceleration": {"equations": sum(rank(t) for t in Ja_target),
-                             "rates": rank(np.vstack(Ja))}}
+                             "rates": rank(np.vstack(Ja) @ N)}}
 
 
 def spread(count: int, m: int) -> list:
@@ -142,9 +157,18 @@ def feasible_mixed_task(system, velocities: int, accelerations: int = 0, seed: i
     L = system.layout
     rng = np.random.default_rng([seed, 32])
     ks = spread(velocities, system.m)
-    qd = {k: rng.normal(size=L.n_q) for k in ks}
-    qdd = {k: rng.normal(size=L.n_q) for k in ks[:accelerations]}
     u = x[:L.n_structural]
+    held = _held_rates(L, u)
+
+    def values_at(k):
+        return np.zeros(L.n_q) if k == 1 else x[L.n_structural + (k - 2) * L.n_q:
+                                                L.n_structural + (k - 1) * L.n_q]
+    qd, qdd = {}, {}
+    for n, k in enumerate(ks):      # rates that keep the joints' own constraints
+        qd[k], a = held(values_at(k), rng.normal(size=L.n_q),
+                        rng.normal(size=L.n_q) if n < accelerations else None)
+        if a is not None:
+            qdd[k] = a
     rates = Rates({ee: {} for ee in L.end_effectors},
                   {ee: {} for ee in L.end_effectors} if accelerations else {})
     for (u_index, q_rows, (twist, dtwist, _, _)), ee in zip(path_rate_functions(system),
@@ -160,6 +184,29 @@ def feasible_mixed_task(system, velocities: int, accelerations: int = 0, seed: i
                 dxi = np.asarray(dtwist(*args, qdd[k][q_rows])).ravel()
                 rates.accelerations[ee][k] = np.concatenate(frame_acceleration(xi, dxi, p))
     return x, poses, rates, qd, qdd
+
+
+def _held_rates(L, u):
+    """(q, qdot, qddot or None) -> the nearest rates (and accelerations) that keep every
+    joint's own per-position constraint c(q) = 0 along the motion: (dc/dq) qdot = 0 and
+    (dc/dq) qddot + d/dt((dc/dq) qdot) = 0 (the planar joint's slide in its plane)."""
+    from .kernels import constraint_rows
+    uu, qq, vv = ca.SX.sym("u", L.n_structural), ca.SX.sym("q", L.n_q), ca.SX.sym("v", L.n_q)
+    cq = constraint_rows(L, list(uu.nz), list(qq.nz))[1]
+    if not cq:
+        return lambda q, qd, qdd: (qd, qdd)
+    c = ca.vertcat(*cq)
+    f = ca.Function("held", [uu, qq, vv], [ca.jacobian(c, qq), ca.jtimes(ca.jtimes(c, qq, vv), qq, vv)])
+
+    def held(q, qd, qdd):
+        C, h = (np.asarray(M.full()) for M in f(u, q, qd))
+        P = np.linalg.pinv(C)
+        qd = qd - P @ (C @ qd)
+        if qdd is None:
+            return qd, None
+        h = np.asarray(f(u, q, qd)[1].full()).ravel()
+        return qd, qdd - P @ (C @ qdd + h)
+    return held
 
 
 def screw_rates(system, x, column: dict) -> dict:
