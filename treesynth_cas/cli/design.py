@@ -160,10 +160,9 @@ def cmd_analyze(args) -> int:
 def _mixed(args, a, plan) -> dict:
     """``analyze --velocities V --accelerations A``: the positions a mixed task needs."""
     from ..counts import fmt, mixed_positions
-    from ..equations import compile as compile_system
     from ..equations.rates import rate_ranks
     c = a.counts
-    rates = rate_ranks(compile_system(args.topology, 2, constraints=plan))
+    rates = rate_ranks(_loaded(args.topology, 2, plan))    # (its layout is enough: cached)
     positions, why = mixed_positions(c, args.velocities, args.accelerations, rates)
     return {"velocities": args.velocities, "accelerations": args.accelerations,
             "per_specification": rates, "positions": positions, "why": why, "m": fmt(c.m),
@@ -232,19 +231,18 @@ def _mixed_task(args, out, mech, plan) -> int:
     accelerations) from random joint rates; the mechanism beside it with its rates."""
     from .. import task as tasks
     from ..analysis import analyze
-    from ..counts import mixed_positions
-    from ..equations.rates import feasible_mixed_task, rate_ranks, screw_rates
+    from ..equations.rates import feasible_mixed_task, screw_rates
     from ..solutions_file import solutions_dict
     if args.smooth:
         raise UsageError("--smooth: not with --velocities (the rates are drawn at random)")
     m = args.m
     if m is None:
-        probe = _loaded(args.topology, 2, plan)
-        m, why = mixed_positions(analyze(topo.parse(args.topology), plan).counts,
-                                 args.velocities, args.accelerations, rate_ranks(probe))
+        counted = _mixed(args, analyze(topo.parse(args.topology), plan), plan)
+        m = counted["positions"]
         if m is None:
             raise UsageError(f"--velocities {args.velocities} --accelerations "
-                             f"{args.accelerations}: {why}; give the positions with -m")
+                             f"{args.accelerations}: {counted['why']}; give the positions "
+                             "with -m")
     system = _loaded(args.topology, m, plan)
     try:
         x, poses, rates, qd, qdd = feasible_mixed_task(system, args.velocities,

@@ -17,8 +17,9 @@ The pose system (:func:`~treesynth_cas.equations.compile`) is kept whole; after 
 
 The Jacobian of the rate rows is CasADi's exact sparse one.  A velocity or acceleration
 adds what a position adds (:func:`~treesynth_cas.counts.mixed_positions`), so the system is
-square where m_p + V + A is the topology's m.  Mixed systems are built in the process, not
-cached or generated as C.
+square where m_p + V + A is the topology's m.  A mixed system is built in the process and
+its C generated into the cache (:func:`compiled_mixed`); a cached manifest does not
+describe its layout, so it is not loaded from one.
 """
 
 from __future__ import annotations
@@ -99,14 +100,14 @@ class MixedSystem(DesignSystem):
         L = self.layout
         by_name = {j["name"]: j for j in joints}
         start = L.n_structural + (self.m - 1) * L.n_q
-        for i, (key, ks) in enumerate([("rates", k) for k in L.velocity_positions] +
-                                      [("accelerations", k) for k in L.acceleration_positions]):
+        for i, (key, k) in enumerate([("rates", k) for k in L.velocity_positions] +
+                                     [("accelerations", k) for k in L.acceleration_positions]):
             for b in L.blocks:
                 screws = by_name[b.joint]["screws"]
                 try:
-                    per = [{kk: v for kk, v in sc[key]}[ks] for sc in screws]
+                    per = [dict(sc[key])[k] for sc in screws]
                 except (KeyError, TypeError, ValueError):
-                    raise KeyError(f"{b.joint}: its screws give no {key} at position {ks}") \
+                    raise KeyError(f"{b.joint}: its screws give no {key} at position {k}") \
                         from None
                 fake = [dict(sc, values=[v]) for sc, v in zip(screws, per)]
                 _, values = JOINTS[b.type].model.from_screws(fake)
@@ -137,8 +138,7 @@ def compile_mixed(topology, positions: int, velocities: list, accelerations: lis
     ``accelerations`` (each with a velocity)."""
     import casadi as ca
     from . import compile as compile_poses
-    from .kernels import constraint_rows
-    from .rates import path_rate_functions
+    from .rates import constraint_rates, path_rate_functions
     V, A = sorted(set(velocities)), sorted(set(accelerations))
     if not set(A) <= set(V) or any(not 1 <= k <= positions for k in V):
         raise ValueError(f"velocities at {V} and accelerations at {A} on {positions} "
@@ -187,15 +187,9 @@ def compile_mixed(topology, positions: int, velocities: list, accelerations: lis
     rate.update({("qdd", k): x[col + (len(V) + i) * nq:col + (len(V) + i + 1) * nq]
                  for i, k in enumerate(A)})
     kernels = path_rate_functions(base)
-    uq, qq = ca.SX.sym("u", L.n_structural), ca.SX.sym("q", nq)
-    qd_s, qdd_s = ca.SX.sym("qd", nq), ca.SX.sym("qdd", nq)
-    cq = constraint_rows(L, list(uq.nz), list(qq.nz))[1]
-    cq = ca.vertcat(*cq) if cq else ca.SX(0, 1)
-    dcq = ca.jtimes(cq, qq, qd_s)
-    ddcq = ca.jtimes(cq, qq, qdd_s) + ca.jtimes(dcq, qq, qd_s)
-    dcons = ca.Function("dcons", [uq, qq, qd_s], [dcq])
-    ddcons = ca.Function("ddcons", [uq, qq, qd_s, qdd_s], [ddcq])
-    per_q = [f"c{i}" for i in range(cq.numel())]
+    F = constraint_rates(L)
+    n_c = F.numel_out(1) if F is not None else 0
+    per_q = [f"c{i}" for i in range(n_c)]
     rows, b = [], len(L.end_effectors)
     for kind, ks in (("v", V), ("a", A)):
         first = tb + (0 if kind == "v" else 6 * len(V) * b)    # ee-major, as task_vector
@@ -212,11 +206,11 @@ def compile_mixed(topology, positions: int, velocities: list, accelerations: lis
                 names = _rate_row_names(L, i, r.numel())
                 L.r_names += [f"{ee}.{kind}{k}.{c}" for c in names]
                 L.r_position += [-k] * r.numel()
-            if cq.numel():
-                rows.append(dcons(u, q_at(k), rate[("qd", k)]) if kind == "v" else
-                            ddcons(u, q_at(k), rate[("qd", k)], rate[("qdd", k)]))
+            if n_c:
+                qdd_k = rate[("qdd", k)] if kind == "a" else ca.DM.zeros(nq, 1)
+                rows.append(F(u, q_at(k), rate[("qd", k)], qdd_k)[1 if kind == "v" else 2])
                 L.r_names += [f"{kind}{k}.{c}" for c in per_q]
-                L.r_position += [-k] * cq.numel()
+                L.r_position += [-k] * n_c
     rr = ca.vertcat(*rows)
     Jr = ca.jacobian(rr, x)
     J = ca.vertcat(ca.horzcat(J0, ca.MX(J0.size1(), L.n_x - nb)), Jr)

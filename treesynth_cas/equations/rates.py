@@ -66,6 +66,25 @@ def rate_functions(local: list, nrow: int, P=None, name: str = "path") -> tuple:
                         ["u", "q", "qd", "qdd", "A"], ["r"]))
 
 
+def constraint_rates(L) -> ca.Function:
+    """``(u, q, qd, qdd) -> (C, dc, ddc)`` of the joints' own per-position constraints
+    c(u, q) = 0 (the planar joint's slide in its plane; the gauge rows of one position):
+    C = dc/dq, and their first and second time derivatives along q(t) with rates qd and
+    accelerations qdd, which a motion through a valid configuration keeps at 0.  None
+    where the layout has none."""
+    from .kernels import constraint_rows
+    u, q = ca.SX.sym("u", L.n_structural), ca.SX.sym("q", L.n_q)
+    qd, qdd = ca.SX.sym("qd", L.n_q), ca.SX.sym("qdd", L.n_q)
+    cq = constraint_rows(L, list(u.nz), list(q.nz))[1]
+    if not cq:
+        return None
+    c = ca.vertcat(*cq)
+    dc = ca.jtimes(c, q, qd)
+    return ca.Function("constraint_rates", [u, q, qd, qdd],
+                       [ca.jacobian(c, q), dc, ca.jtimes(c, q, qdd) + ca.jtimes(dc, q, qd)],
+                       ["u", "q", "qd", "qdd"], ["C", "dc", "ddc"])
+
+
 def path_rate_functions(system) -> list:
     """Per end-effector of a compiled ``system``: (u_index, q_rows, rate_functions)."""
     L = system.layout
@@ -82,8 +101,8 @@ def rate_ranks(system, seed: int = 20131122) -> dict:
     by rank at a random mechanism and configuration (generic ranks: a random point gives
     them with probability 1): for each, the independent rows (equations) and the rank of
     those rows on its own rates (unknowns) where the joints' own constraints let them move,
-    all end-effectors together.  The structural
-    unknowns are the pose equations' already (Eq. 28), so they are not counted again."""
+    all end-effectors together.  The structural unknowns are the pose equations' already
+    (Eq. 28), so they are not counted again."""
     from ..task import random_mechanism
     rng = np.random.default_rng(seed)
     x = random_mechanism(system, rng)
@@ -119,11 +138,9 @@ def rate_ranks(system, seed: int = 20131122) -> dict:
     # the joints' own per-position constraints hold along the motion too (the planar
     # joint's slide stays in its plane): the rates move only in the null space of their
     # derivative, d/dt c(q) = (dc/dq) qdot, and so do the accelerations
-    from .kernels import constraint_rows
-    uu, qq = ca.SX.sym("u", L.n_structural), ca.SX.sym("q", L.n_q)
-    cq = constraint_rows(L, list(uu.nz), list(qq.nz))[1]
-    if cq:
-        C = np.asarray(ca.Function("C", [uu, qq], [ca.jacobian(ca.vertcat(*cq), qq)])(u, q).full())
+    F = constraint_rates(L)
+    if F is not None:
+        C = np.asarray(F(u, q, qd, qdd)[0].full())
         _, sv, vt = np.linalg.svd(C)
         N = vt[int(np.sum(sv > 1e-9 * max(1.0, sv[0]))):].T
     else:
@@ -174,9 +191,7 @@ def feasible_mixed_task(system, velocities: int, accelerations: int = 0, seed: i
     for (u_index, q_rows, (twist, dtwist, _, _)), ee in zip(path_rate_functions(system),
                                                             L.end_effectors):
         for k in ks:
-            q = np.zeros(L.n_q) if k == 1 else x[L.n_structural + (k - 2) * L.n_q:
-                                                 L.n_structural + (k - 1) * L.n_q]
-            args = (u[u_index], q[q_rows], qd[k][q_rows])
+            args = (u[u_index], values_at(k)[q_rows], qd[k][q_rows])
             xi = np.asarray(twist(*args)).ravel()
             p = np.asarray(dq.translation(poses[ee][k - 1]), dtype=float)
             rates.velocities[ee][k] = np.concatenate(frame_velocity(xi, p))
@@ -190,21 +205,18 @@ def _held_rates(L, u):
     """(q, qdot, qddot or None) -> the nearest rates (and accelerations) that keep every
     joint's own per-position constraint c(q) = 0 along the motion: (dc/dq) qdot = 0 and
     (dc/dq) qddot + d/dt((dc/dq) qdot) = 0 (the planar joint's slide in its plane)."""
-    from .kernels import constraint_rows
-    uu, qq, vv = ca.SX.sym("u", L.n_structural), ca.SX.sym("q", L.n_q), ca.SX.sym("v", L.n_q)
-    cq = constraint_rows(L, list(uu.nz), list(qq.nz))[1]
-    if not cq:
+    F = constraint_rates(L)
+    if F is None:
         return lambda q, qd, qdd: (qd, qdd)
-    c = ca.vertcat(*cq)
-    f = ca.Function("held", [uu, qq, vv], [ca.jacobian(c, qq), ca.jtimes(ca.jtimes(c, qq, vv), qq, vv)])
+    zero = np.zeros(L.n_q)
 
     def held(q, qd, qdd):
-        C, h = (np.asarray(M.full()) for M in f(u, q, qd))
+        C = np.asarray(F(u, q, qd, zero)[0].full())
         P = np.linalg.pinv(C)
         qd = qd - P @ (C @ qd)
         if qdd is None:
             return qd, None
-        h = np.asarray(f(u, q, qd)[1].full()).ravel()
+        h = np.asarray(F(u, q, qd, zero)[2].full()).ravel()    # the qd-only second term
         return qd, qdd - P @ (C @ qdd + h)
     return held
 

@@ -104,8 +104,10 @@ class DesignSystem:
         return gauge_of(self.layout, self.counts)[0]
 
     # -- numbers in and out ---------------------------------------------------------
-    def task_vector(self, poses: dict) -> np.ndarray:
-        """Absolute poses {E1: [8-vectors, m of them], ...} -> the task input."""
+    def task_vector(self, poses: dict, rates=None) -> np.ndarray:
+        """Absolute poses {E1: [8-vectors, m of them], ...} -> the task input.  ``rates``
+        (a mixed task's velocities and accelerations) is read by a mixed system
+        (:mod:`.mixed`); a pose system has no rows for them."""
         out = []
         for ee in self.layout.end_effectors:
             ps = poses[ee]

@@ -86,8 +86,7 @@ class Physical:
                  scale: float = 1.0):
         posed = PosedPaths(topology, joints, tips, reach=reach)
         by_name = {j["name"]: j for j in joints}
-        self.scale, self.density = scale, density
-        self.body_of = {b.name: b for b in bodies}
+        self.scale = scale
 
         def body(key) -> str:
             if not key:
@@ -99,7 +98,7 @@ class Physical:
         pts = [points] + [np.array([b.origin * scale for b in bodies])]
         extent = float(np.max(np.ptp(np.vstack(pts), axis=0))) if len(points) else 1.0
         self.radius = radius * scale if radius is not None else RADIUS_FRACTION * max(extent, 1e-6)
-        self.posed, self.ends = posed, ends
+        self.posed = posed
         self.segments = {b.name: [] for b in bodies}   # body -> [(a, b)]: rows of posed.reference
         self.segments["base"] = []
         seen = set()
@@ -146,7 +145,7 @@ class Physical:
     def touching(self, values: dict, off: list) -> list:
         """The pairs of bodies, not in ``off``, whose capsules are closer than two radii at
         the joint ``values`` (:func:`~treesynth_cas.motion.values_at`).  The spheres of the
-        massless bodies inside a compound joint are left out (they sit on its axis, next to
+        small bodies inside a compound joint are left out (they sit on its axis, next to
         bodies it joins)."""
         T = self.posed.transforms(values)
         ref, r = self.posed.reference * self.scale, self.radius
@@ -170,15 +169,24 @@ class Physical:
                 for a, b in self.touching(values_at(joints, k, tracks), off)]
 
     def _pairs(self, geo: dict, skip: set) -> list:
-        from ..criteria import segment_distance
-        names, out = list(geo), []
+        """The pairs of ``geo``'s bodies (body -> [(p, q, radius)]), not in ``skip``,
+        whose capsules overlap: every segment pair at once (criteria's vectorized
+        distances; a 33-frame hand asks for some 10^5 of them)."""
+        from ..criteria import segment_distances
+        names = list(geo)
+        pairs, rows = [], []
         for i, a in enumerate(names):
             for b in names[i + 1:]:
-                if frozenset((a, b)) not in skip and any(
-                        segment_distance(p, q, u, v) < (ra + rb) * (1 - 1e-9)
-                        for p, q, ra in geo[a] for u, v, rb in geo[b]):
-                    out.append((a, b))
-        return out
+                if frozenset((a, b)) not in skip:
+                    rows += [(len(pairs), p, q, u, v, ra + rb)
+                             for p, q, ra in geo[a] for u, v, rb in geo[b]]
+                    pairs.append((a, b))
+        if not rows:
+            return []
+        who, p, q, u, v, reach = (np.array(c) for c in zip(*rows))
+        close = segment_distances(p, q, u, v) < reach * (1 - 1e-9)
+        hit = set(who[close].tolist())
+        return [pair for n, pair in enumerate(pairs) if n in hit]
 
     def excluded(self, adjacent: list) -> list:
         """The pairs of bodies whose contacts are off: ``adjacent`` (joined by a joint) and

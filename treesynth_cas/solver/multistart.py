@@ -124,7 +124,7 @@ def solve(system, poses, starts: int = 256, time_limit: float = None,
     # enough are known (chunks are sized by time below that bound: executors.CHUNK_SECONDS)
     chunk = chunk or (8 if until_distinct else 32)
     system, graph = prepare(system, method)
-    task = system.task_vector(poses, rates) if system.layout.n_specs else system.task_vector(poses)
+    task = system.task_vector(poses, rates)
     if getattr(system, "check_task", None) is not None:
         system.check_task(poses)     # a pose outside a constrained path's locus space
     scale = _starts.BOX_FRACTION * _starts.task_scale(poses)

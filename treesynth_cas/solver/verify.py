@@ -90,7 +90,7 @@ def verify(system, poses: dict, x, rates=None) -> dict:
     """Residual per end-effector and position, constraints (and a mixed task's rate rows,
     ``rates``), and isolation of one x."""
     L = system.layout
-    task = system.task_vector(poses, rates) if L.n_specs else system.task_vector(poses)
+    task = system.task_vector(poses, rates)
     r, J = system.jacobian(x, task)
     r = np.asarray(r).ravel()
     per = {}
