@@ -67,6 +67,7 @@ def normal_form(system, x) -> np.ndarray:
     # lines written s_B = s_A by a parallel constraint turn over with their group's first
     head = {j: g[0] for g in L.sign_groups for j in g}
     pinned = set(L.pinned)
+    rates = L.n_specs > 0           # a mixed task's rates turn with their lines
 
     def first_direction(joint):
         blk = L.block(joint)
@@ -95,7 +96,8 @@ def normal_form(system, x) -> np.ndarray:
                 flip(slice(p0, p0 + n0))
             for i in flips:
                 flip(L.value_track(b.joint, i))
-                flip(L.rate_track(b.joint, i))     # a mixed task's rates turn with it
+                if rates:
+                    flip(L.rate_track(b.joint, i))
         for i in model.angles:
             at = L.value_track(b.joint, i)
             xs[at] = [math.remainder(v, 2 * math.pi) for v in xs[at]]
