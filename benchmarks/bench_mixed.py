@@ -1,13 +1,13 @@
 """Mixed tasks against pose tasks of the same size (issue 32), in one script.
 
-    python benchmarks/bench_mixed.py [TASKS] [STARTS]
+    python benchmarks/bench_mixed.py [TASKS] [STARTS] [BIG]
 
 * RR-(RR,R,R): on TASKS random mechanisms (seeds 0..TASKS-1), the 3-pose task they reach and
   the 2-pose + 1-velocity task (`feasible_mixed_task`), each solved with STARTS starts on
   one process: CPU seconds, distinct verified solutions, whether the generator is among
   them, and the mixed run's CPU time over the pose run's.
 * 3R-(3R,3R,3R): 3 poses, each with a twist and an acceleration of every fingertip (3 + 3 + 3
-  = m), 3 tasks: distinct verified solutions per CPU-second.
+  = m), BIG tasks (seeds 0..BIG-1): distinct verified solutions per CPU-second.
 * The whole `treesynth solve` process on one mixed task of each, next to `treesynth solve`
   on the pose task of the same size.
 
@@ -38,6 +38,7 @@ from treesynth_cas.task import Task, feasible_task, task_scale  # noqa: E402
 
 TASKS = int(sys.argv[1]) if len(sys.argv) > 1 else 20
 STARTS = int(sys.argv[2]) if len(sys.argv) > 2 else 64
+BIG = int(sys.argv[3]) if len(sys.argv) > 3 else 8
 
 
 def spread(v) -> dict:
@@ -95,7 +96,7 @@ def main() -> None:
         "mixed_distinct": spread([r["mixed_distinct"] for r in rows]),
         "generator_found": sum(r["generator"] for r in rows)}
     hand = []
-    for seed in range(3):
+    for seed in range(BIG):
         mc, mn, found, _ = mixed_run("3R-(3R,3R,3R)", 3, 3, 3, seed, STARTS)
         hand.append({"seed": seed, "cpu_s": round(mc, 2), "distinct": mn, "generator": found,
                      "per_cpu_s": round(mn / mc, 2)})

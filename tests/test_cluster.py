@@ -346,3 +346,25 @@ def test_dask_without_compiled_c_here_still_solves(tmp_path):
                          timeout=240, env=env, cwd=tmp_path)
     assert run.returncode == 0 and "1 distinct solution" in run.stdout, run.stderr
     assert "Traceback" not in run.stderr and "came without compiled C" in run.stderr
+
+
+def test_the_installed_command_solves_a_mixed_task_on_a_local_cluster(tmp_path):
+    """The `treesynth` script itself with --dask: its LocalCluster's workers are spawned and
+    import the script as their main module (unguarded, each ran the command again: "Nanny
+    failed to start"); a mixed task's system travels to them with its manifest, and every
+    solution they find verifies."""
+    script = Path(sys.executable).with_name("treesynth")
+    if not script.exists():
+        pytest.skip("no installed treesynth script beside this Python")
+    env = dict(os.environ, TREESYNTH_CACHE=str(tmp_path / "c"))
+    t, s = tmp_path / "t.json", tmp_path / "s.json"
+    assert main(["task", "RR", "--velocities", "1", "-o", str(t)]) == 0
+    run = subprocess.run([str(script), "solve", str(t), "--dask", "--jobs", "2", "--starts",
+                          "16", "-o", str(s)], capture_output=True, text=True, timeout=300,
+                         env=env, cwd=tmp_path)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert "Traceback" not in run.stderr and "local Dask cluster: 2 Dask workers" in run.stderr
+    check = subprocess.run([str(script), "check", "RR", str(t), str(s)], capture_output=True,
+                           text=True, timeout=120, env=env)
+    assert check.returncode == 0 and "NOT verified" not in check.stdout, check.stdout
+    assert json.loads(s.read_text())["solutions"][0]["joints"][0]["screws"][0]["rates"]

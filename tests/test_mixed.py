@@ -135,3 +135,60 @@ def test_a_mixed_task_with_design_constraints(tmp_path, capsys):
     task = load_task(sols)
     for sol in json.loads(sols.read_text())["solutions"]:
         assert pinocchio_rate_error("RR", task, sol["joints"]) < 1e-9
+
+
+def test_compile_writes_a_mixed_system_whose_manifest_names_its_layout(tmp_path, capsys):
+    """`compile --velocities --accelerations`: the rate rows sit where `task` puts them; the
+    manifest records those positions, and `load` makes the same mixed system again from it
+    (every name of x, task and r; no CasADi graph), which reaches the task's generator."""
+    from treesynth_cas.codegen import load
+    from treesynth_cas.equations.mixed import MixedSystem
+    from treesynth_cas.task import load_task
+    out, t = tmp_path / "c", tmp_path / "t.json"
+    assert main(["compile", "3R", "--velocities", "1", "--accelerations", "1", "-o", str(out)]) == 0
+    said = capsys.readouterr().out
+    assert "velocity rows at positions 1, acceleration rows at 1" in said
+    man = json.loads((out / "manifest.json").read_text())
+    assert man["velocity_positions"] == [1] and man["acceleration_positions"] == [1]
+    assert man["m"] == 3 and "R1.qd1" in man["x_names"] and "R3.qdd1" in man["x_names"]
+    assert "E1.a1.dz" in man["r_names"] and "E1.A1[5]" in man["task_names"]
+    loaded = load(out)
+    built = compile_mixed("3R", 3, [1], [1])
+    assert isinstance(loaded, MixedSystem) and loaded.exact and loaded.square
+    for key in ("x_names", "task_names", "r_names", "x_position", "r_position",
+                "rate_rotational"):
+        assert getattr(loaded.layout, key) == getattr(built.layout, key), key
+    assert main(["task", "3R", "--velocities", "1", "--accelerations", "1", "-o", str(t)]) == 0
+    capsys.readouterr()
+    task = load_task(t)
+    mech = json.loads(t.with_suffix(".mechanism.json").read_text())["solutions"][0]["joints"]
+    xg = loaded.x_from_mechanism(mech)
+    r = np.asarray(loaded.residual(xg, loaded.task_vector(task.poses, task.rates))).ravel()
+    assert np.abs(r).max() < 1e-10
+
+
+def test_a_mixed_system_comes_from_the_cache_without_its_graph(tmp_path, monkeypatch, capsys):
+    """The second solve of a mixed task loads its compiled system (a manifest with the
+    rates' positions) instead of building the CasADi graph again."""
+    import treesynth_cas.equations.mixed as mixed
+    monkeypatch.setenv("TREESYNTH_CACHE", str(tmp_path / "cache"))
+    t = tmp_path / "t.json"
+    assert main(["task", "RR", "--velocities", "1", "-o", str(t)]) == 0
+    assert main(["solve", str(t), "--starts", "8", "--jobs", "1", "-o",
+                 str(tmp_path / "a.json")]) == 0
+    monkeypatch.setattr(mixed, "compile_mixed",
+                        lambda *a, **k: pytest.fail("the graph was built again"))
+    assert main(["solve", str(t), "--starts", "8", "--jobs", "1", "-o",
+                 str(tmp_path / "b.json")]) == 0
+    assert main(["check", "RR", str(t), str(tmp_path / "b.json")]) == 0
+    said = capsys.readouterr().out
+    assert "NOT verified" not in said and "velocity and acceleration rows" in said
+
+
+@pytest.mark.parametrize("topology, distinct", [("3R-(3R,3R,3R)", 1), ("RR-(RR,R,R)", 2),
+                                                ("RP-(C,R)", 2)])
+def test_paths_of_one_shape_share_their_rate_functions(topology, distinct):
+    """The fingers of a hand have one set of rate kernels, so the generated C has it once."""
+    from treesynth_cas.equations.rates import path_rate_functions
+    fns = {id(f[2]) for f in path_rate_functions(compile(topology, 2))}
+    assert len(fns) == distinct

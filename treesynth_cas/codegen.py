@@ -115,7 +115,7 @@ def content_hash(system, command: list) -> str:
 # what the generated files are made from: a cached system whose manifest records the
 # same hash of these sources is loaded without building its CasADi graph again
 _SOURCES = ("equations/__init__.py", "equations/layout.py", "equations/kernels.py",
-            "equations/system.py", "normalize.py", "dualquat.py", "joints.py", "algebra.py",
+            "equations/system.py", "equations/mixed.py", "equations/rates.py", "normalize.py", "dualquat.py", "joints.py", "algebra.py",
             "topology.py", "parse.py", "codegen.py", "solver/c/lm.c",
             "constraints/__init__.py", "constraints/spec.py", "constraints/plan.py",
             "constraints/rows.py", "constraints/place.py")
@@ -145,13 +145,15 @@ def source_hash(name: str, topology: str, m: int, command: list) -> str:
                               "m": m, "command": command}, sort_keys=True).encode()).hexdigest()
 
 
-def cached(topology, m: int, prefer: str = "so", plan=None):
+def cached(topology, m: int, prefer: str = "so", plan=None, velocities=(), accelerations=()):
     """The compiled system of ``topology`` at ``m`` positions from the cache, if an
     entry built from these very sources is there and undamaged; else None.  Loading
     it builds no CasADi graph and derives no counts (0.3 s and 1 s of the Table 5
     run before, docs/speed.md).  ``m`` None: the topology's own m, as an entry's manifest
-    records it (the counts that gave it are not derived again)."""
+    records it (the counts that gave it are not derived again).  ``velocities`` and
+    ``accelerations``: a mixed task's positions with them (its own entry, issue 32)."""
     from .equations import c_name
+    from .equations.mixed import mixed_name
     from .topology import format_topology
     from .topology import parse as parse_topology
     t = parse_topology(topology) if isinstance(topology, str) else topology
@@ -160,6 +162,8 @@ def cached(topology, m: int, prefer: str = "so", plan=None):
         if m is None:
             return None
     name = c_name(t, m, plan)
+    if velocities:
+        name = mixed_name(name, velocities, accelerations)
     d = cache_root() / entry_name(name)
     man = _read_manifest(d / "manifest.json")
     try:
@@ -344,13 +348,17 @@ def _layout_fields(system) -> dict:
     return {"x_names": L.x_names, "task_names": L.task_names, "r_names": L.r_names,
             "rows_per_position": L.rows_per_position, "normalization": L.normalization,
             "constraints": L.constraints, "projections": L.projections,
-            "undetermined": L.undetermined}
+            "undetermined": L.undetermined,
+            # a mixed task's (issue 32): where its velocities and accelerations are
+            "velocity_positions": L.velocity_positions,
+            "acceleration_positions": L.acceleration_positions}
 
 
 def load(directory, prefer: str = "so"):
     """A :class:`~treesynth_cas.equations.DesignSystem` from a generated directory:
-    its Functions are the compiled C (``prefer="so"``) or the serialized ones."""
-    from .equations import DesignSystem
+    its Functions are the compiled C (``prefer="so"``) or the serialized ones; a
+    :class:`~treesynth_cas.equations.mixed.MixedSystem` where the manifest has a mixed
+    task's velocities."""
 
     d = Path(directory)
     mpath = d / "manifest.json"
@@ -371,6 +379,7 @@ def load(directory, prefer: str = "so"):
         raise ValueError(f"{mpath}: its layout does not match this version of treesynth_cas; "
                          "regenerate it with `treesynth compile`")
     so = str((d / man["files"]["so"]).resolve())
+    cls = _system_class(layout)
     try:
         if prefer == "so":
             import ctypes
@@ -386,12 +395,12 @@ def load(directory, prefer: str = "so"):
                 except RuntimeError as err:
                     raise ValueError(f"{d}: cannot load the compiled functions "
                                      f"({str(err)[:300]})") from None
-            system = DesignSystem(t, man["m"], layout, counts=None, name=man["name"],
-                                  functions=functions, shape=shape)
+            system = cls(t, man["m"], layout, counts=None, name=man["name"],
+                         functions=functions, shape=shape)
         else:
             import casadi as ca
             fns = ca.FileDeserializer(str(d / man["files"]["casadi"])).unpack()
-            system = DesignSystem(t, man["m"], layout, *fns, counts=None, name=man["name"])
+            system = cls(t, man["m"], layout, *fns, counts=None, name=man["name"])
     except (RuntimeError, KeyError, TypeError, IndexError, OSError) as err:
         raise ValueError(f"{d}: cannot load the compiled functions ({str(err)[:300]})") from None
     system.manifest = man
@@ -528,15 +537,27 @@ def _manifest_layout(man: dict):
     layout = _layout(t, man["m"], rows if isinstance(rows, list) else None,
                      man.get("normalization") or [], plan=plan, projections=projections)
     layout.undetermined = man.get("undetermined") or []
+    if man.get("velocity_positions"):
+        from .equations.mixed import mixed_layout
+        layout = mixed_layout(layout, man["velocity_positions"],
+                              man.get("acceleration_positions") or [])
     return t, layout
 
 
-def _serialized(path: Path, man: dict):
+def _system_class(layout):
+    """The system class a manifest's layout is of: mixed where it has rate columns."""
+    if layout.n_specs:
+        from .equations.mixed import MixedSystem
+        return MixedSystem
     from .equations import DesignSystem
+    return DesignSystem
+
+
+def _serialized(path: Path, man: dict):
     import casadi as ca
     t, layout = _manifest_layout(man)
     fns = ca.FileDeserializer(str(path)).unpack()
-    system = DesignSystem(t, man["m"], layout, *fns, counts=None, name=man["name"]).expand()
+    system = _system_class(layout)(t, man["m"], layout, *fns, counts=None, name=man["name"]).expand()
     system.manifest = man
     return system
 

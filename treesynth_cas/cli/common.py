@@ -26,15 +26,26 @@ def _compile(topology: str, m, plan=None):
         raise UsageError(str(err)) from None
 
 
-def _loaded(topology: str, m, plan=None):
+def _loaded(topology: str, m, plan=None, rates=None, where: str = None):
     """The design system: from the cache when it holds one built from these sources (no
-    CasADi graph, no counts: the hand's in 0.1 s against 3 s), else compiled."""
+    CasADi graph, no counts: the hand's in 0.1 s against 3 s), else compiled.  ``rates``
+    (a mixed task's :class:`~treesynth_cas.twists.Rates`): its mixed system, the same way;
+    ``where`` names the task in an error."""
     from ..codegen import cached
+    V, A = (rates.velocity_positions, rates.acceleration_positions) if rates else ((), ())
     try:
-        system = cached(topology, m, plan=plan)
+        system = cached(topology, m, plan=plan, velocities=V, accelerations=A)
     except ValueError as err:
         raise UsageError(str(err)) from None
-    return system or _compile(topology, m, plan)
+    if system is not None:
+        return system
+    if not V:
+        return _compile(topology, m, plan)
+    from ..equations.mixed import compile_mixed
+    try:
+        return compile_mixed(topology, m, V, A, constraints=plan)
+    except ValueError as err:
+        raise UsageError(f"{where}: {err}" if where else str(err)) from None
 
 
 def _plan(topology: str, given=None, task=None):

@@ -225,25 +225,46 @@ def cmd_task(args) -> int:
     return 0
 
 
+def _mixed_m(args, plan) -> int:
+    """The positions of a mixed task: ``-m``, else the derived m less its rate
+    specifications (or the reason there is no such number, as bad input)."""
+    from ..analysis import analyze
+    if args.m is not None:
+        return args.m
+    counted = _mixed(args, analyze(topo.parse(args.topology), plan), plan)
+    if counted["positions"] is None:
+        raise UsageError(f"--velocities {args.velocities} --accelerations "
+                         f"{args.accelerations}: {counted['why']}; give the positions with -m")
+    return counted["positions"]
+
+
+def _mixed_compile(args, plan):
+    """``compile --velocities V --accelerations A``: the mixed system whose rate rows sit
+    where ``treesynth task`` puts a mixed task's (:func:`~treesynth_cas.equations.rates.spread`)."""
+    from ..equations.mixed import compile_mixed
+    from ..equations.rates import spread
+    m = _mixed_m(args, plan)
+    if not 0 <= args.accelerations <= args.velocities <= m:
+        raise UsageError(f"--velocities {args.velocities} --accelerations {args.accelerations} "
+                         f"on {m} positions: at most one velocity a position, and an "
+                         "acceleration only where there is a velocity")
+    ks = spread(args.velocities, m)
+    try:
+        return compile_mixed(args.topology, m, ks, ks[:args.accelerations], constraints=plan)
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+
+
 def _mixed_task(args, out, mech, plan) -> int:
     """``treesynth task TOPO --velocities V --accelerations A``: a random mechanism's poses
     and, at V of its positions, the end-effectors' velocities (and at A of those their
     accelerations) from random joint rates; the mechanism beside it with its rates."""
     from .. import task as tasks
-    from ..analysis import analyze
     from ..equations.rates import feasible_mixed_task, screw_rates
     from ..solutions_file import solutions_dict
     if args.smooth:
         raise UsageError("--smooth: not with --velocities (the rates are drawn at random)")
-    m = args.m
-    if m is None:
-        counted = _mixed(args, analyze(topo.parse(args.topology), plan), plan)
-        m = counted["positions"]
-        if m is None:
-            raise UsageError(f"--velocities {args.velocities} --accelerations "
-                             f"{args.accelerations}: {counted['why']}; give the positions "
-                             "with -m")
-    system = _loaded(args.topology, m, plan)
+    system = _loaded(args.topology, _mixed_m(args, plan), plan)
     try:
         x, poses, rates, qd, qdd = feasible_mixed_task(system, args.velocities,
                                                        args.accelerations, seed=args.seed,
@@ -323,7 +344,9 @@ def cmd_compile(args) -> int:
     out = Path(args.output)
     if out.exists() and not out.is_dir():
         raise UsageError(f"{args.output}: is a file; -o names the directory to write")
-    system = _compile(args.topology, args.m, _plan(args.topology, args.constraint))
+    plan = _plan(args.topology, args.constraint)
+    system = _mixed_compile(args, plan) if (args.velocities or args.accelerations) else \
+        _compile(args.topology, args.m, plan)
     try:
         b = generate(system, out, cflags=cflags, force=args.force)
     except BuildError as err:
@@ -336,6 +359,11 @@ def cmd_compile(args) -> int:
     if man.get("constraints"):
         print("design constraints: " + "; ".join(c.text for c in _plan(
             args.topology, [], _Given(man["constraints"])).items))
+    if man.get("velocity_positions"):
+        print(f"velocity rows at positions {', '.join(map(str, man['velocity_positions']))}"
+              + (", acceleration rows at "
+                 + ", ".join(map(str, man["acceleration_positions"]))
+                 if man.get("acceleration_positions") else ""))
     print(f"{man['name']}: {man['topology']}, m = {man['m']}, x {len(man['x_names'])}, "
           f"r {len(man['r_names'])}, J {J['rows']}x{J['cols']} ({J['nnz']} nonzeros)\n"
           f"  {b.directory}/{man['files']['c']} ({man['c_bytes'] / 1e3:.0f} kB), .h, .so, .casadi, "

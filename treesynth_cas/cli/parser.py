@@ -134,6 +134,13 @@ def _compile(sub) -> None:
     sc.add_argument("--force", action="store_true", help="regenerate even if up to date")
     sc.add_argument("--constraint", action="append", metavar="'KIND JOINT... [NUMBER...]'",
                     help=CON_HELP + "; recorded in the manifest")
+    sc.add_argument("--velocities", type=_whole(0, 100, "a number of velocities"), default=0,
+                    metavar="V", help="a mixed task's equations: velocity rows at V positions "
+                                      "spread over the task, as `treesynth task --velocities` "
+                                      "places them (default -m: the derived m less V + A)")
+    sc.add_argument("--accelerations", type=_whole(0, 100, "a number of accelerations"),
+                    default=0, metavar="A",
+                    help="and acceleration rows at the first A of those positions")
     sc.set_defaults(func=design.cmd_compile)
 
 

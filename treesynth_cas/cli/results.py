@@ -14,12 +14,8 @@ def cmd_check(args) -> int:
     from ..task import TaskError
     task = _load_task(args.task, args.topology)
     plan = _plan(task.topology, [], task)
-    if task.rates:              # velocities and accelerations too (issue 32)
-        from ..equations.mixed import compile_mixed
-        system = compile_mixed(task.topology, task.m, task.rates.velocity_positions,
-                               task.rates.acceleration_positions, constraints=plan)
-    else:
-        system = _loaded(args.topology, task.m, plan)
+    # (a mixed task's system, with its velocities and accelerations: issue 32)
+    system = _loaded(args.topology, task.m, plan, task.rates, task.file)
     try:
         xs = load_solutions(args.solutions, system)
     except TaskError as err:

@@ -182,7 +182,7 @@ def cmd_solve(args) -> int:
     try:
         plan = _plan(task.topology, args.constraint, task)
         carried = None if task.rates else _carrier(task, plan, args.method)
-        system = _mixed_system(args, task, plan, client) if task.rates else \
+        system = _mixed_system(args, task, plan) if task.rates else \
             carried[0] if carried else _system_for(task, task.topology, args.method, plan)
         _below_m(args, system)
         if common.FREEZE:
@@ -420,23 +420,15 @@ def _report(args, system, task, data) -> str:
     return f"wrote the report {args.report} ({len(data['solutions'])} designs; open it in a browser)"
 
 
-def _mixed_system(args, task, plan, client):
-    """A mixed task's system (poses, velocities, accelerations: issue 32), built in this
-    process; what it does not take yet is refused by name."""
-    from ..equations.mixed import compile_mixed
+def _mixed_system(args, task, plan):
+    """A mixed task's system (poses, velocities, accelerations: issue 32), from the cache
+    or built; what it does not take yet is refused by name."""
     r = task.rates
     where = task.file or "the task"
-    if client is not None:
-        raise UsageError(f"{where}: a mixed task is solved in this process, not on Dask (its "
-                         "system is not cached for the workers)")
     if args.conditions is not None:
         raise UsageError(f"{where}: motion conditions are not taken with velocities and "
                          "accelerations yet")
-    try:
-        system = compile_mixed(task.topology, task.m, r.velocity_positions,
-                               r.acceleration_positions, constraints=plan)
-    except ValueError as err:
-        raise UsageError(f"{where}: {err}") from None
+    system = _loaded(task.topology, task.m, plan, r, where)
     if not system.exact:
         V, A = len(r.velocity_positions), len(r.acceleration_positions)
         raise UsageError(f"{where}: {task.m} positions, {V} velocities and {A} accelerations "

@@ -57,6 +57,10 @@ class Layout:
     # each, their targets in the task after the poses, 6 per end-effector each
     velocity_positions: list = field(default_factory=list)
     acceleration_positions: list = field(default_factory=list)
+    # for each row after the pose system's (a mixed task's rate rows): does it read no
+    # position of a line (the twist's and acceleration's angular part, the joints' own
+    # constraint rates)?  The ``oriented`` method's first stage keeps those alone
+    rate_rotational: list = field(default_factory=list)
 
     @property
     def n_specs(self) -> int:

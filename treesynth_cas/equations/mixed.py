@@ -17,9 +17,9 @@ The pose system (:func:`~treesynth_cas.equations.compile`) is kept whole; after 
 
 The Jacobian of the rate rows is CasADi's exact sparse one.  A velocity or acceleration
 adds what a position adds (:func:`~treesynth_cas.counts.mixed_positions`), so the system is
-square where m_p + V + A is the topology's m.  A mixed system is built in the process and
-its C generated into the cache (:func:`compiled_mixed`); a cached manifest does not
-describe its layout, so it is not loaded from one.
+square where m_p + V + A is the topology's m.  Its C is generated and cached as a pose
+system's is; the manifest records the positions with velocities and accelerations, and
+:func:`mixed_layout` names every scalar again from them without a CasADi graph.
 """
 
 from __future__ import annotations
@@ -116,21 +116,6 @@ class MixedSystem(DesignSystem):
         return x
 
 
-def compiled_mixed(system: MixedSystem, build) -> MixedSystem:
-    """``system`` evaluated by its generated library (``build``:
-    :func:`~treesynth_cas.codegen.generate`'s), its layout kept: a cached entry's manifest
-    does not describe a mixed layout, so it is not loaded from one."""
-    import casadi as ca
-    man = build.manifest
-    so = str((build.directory / man["files"]["so"]).resolve())
-    symbols = [man["functions"][k]["symbol"] for k in ("residual", "jacobian", "fk")]
-    out = MixedSystem(system.topology, system.m, system.layout, counts=system.counts,
-                      name=system.name, functions=lambda: [ca.external(s, so) for s in symbols],
-                      shape=system.shape)
-    out.manifest, out.library = man, so
-    return out
-
-
 def compile_mixed(topology, positions: int, velocities: list, accelerations: list = (),
                   constraints=None) -> MixedSystem:
     """The design equations of a mixed task (module doc): poses at ``positions``
@@ -157,21 +142,8 @@ def compile_mixed(topology, positions: int, velocities: list, accelerations: lis
             base = compile_poses(topology, positions, normalization=rows,
                                  constraints=constraints)
     Lb = base.layout
-    L = copy.copy(Lb)           # the pose system's layout, its plan and caches with it
-    L.x_names, L.task_names, L.r_names = list(Lb.x_names), list(Lb.task_names), list(Lb.r_names)
-    L.x_position, L.r_position = list(Lb.x_position), list(Lb.r_position)
-    L.velocity_positions, L.acceleration_positions = V, A
+    L = mixed_layout(Lb, V, A)
     m, nq = positions, L.n_q
-    for kind, ks in (("qd", V), ("qdd", A)):
-        for k in ks:
-            for b in L.blocks:
-                L.x_names += ([f"{b.joint}.{kind}{k}"] if b.per_position == 1 else
-                              [f"{b.joint}.{kind}{k}[{i}]" for i in range(b.per_position)])
-            L.x_position += [-k] * nq
-    for kind, ks in (("V", V), ("A", A)):
-        for ee in L.end_effectors:
-            L.task_names += [f"{ee}.{kind}{k}[{c}]" for k in ks for c in range(6)]
-
     x = ca.MX.sym("x", L.n_x)
     task = ca.MX.sym("task", L.n_task)
     nb, tb = Lb.n_x, Lb.n_task
@@ -189,7 +161,7 @@ def compile_mixed(topology, positions: int, velocities: list, accelerations: lis
     kernels = path_rate_functions(base)
     F = constraint_rates(L)
     n_c = F.numel_out(1) if F is not None else 0
-    per_q = [f"c{i}" for i in range(n_c)]
+    assert n_c == _constraint_count(L)
     rows, b = [], len(L.end_effectors)
     for kind, ks in (("v", V), ("a", A)):
         first = tb + (0 if kind == "v" else 6 * len(V) * b)    # ee-major, as task_vector
@@ -202,24 +174,66 @@ def compile_mixed(topology, positions: int, velocities: list, accelerations: lis
                 args = (u[u_index.tolist()], qk, rate[("qd", k)][q_rows.tolist()])
                 r = vel(*args, target) if kind == "v" else \
                     acc(*args, rate[("qdd", k)][q_rows.tolist()], target)
+                assert r.numel() == L.rows_per_position[i]
                 rows.append(r)
-                names = _rate_row_names(L, i, r.numel())
-                L.r_names += [f"{ee}.{kind}{k}.{c}" for c in names]
-                L.r_position += [-k] * r.numel()
             if n_c:
                 qdd_k = rate[("qdd", k)] if kind == "a" else ca.DM.zeros(nq, 1)
                 rows.append(F(u, q_at(k), rate[("qd", k)], qdd_k)[1 if kind == "v" else 2])
-                L.r_names += [f"{kind}{k}.{c}" for c in per_q]
-                L.r_position += [-k] * n_c
     rr = ca.vertcat(*rows)
     Jr = ca.jacobian(rr, x)
     J = ca.vertcat(ca.horzcat(J0, ca.MX(J0.size1(), L.n_x - nb)), Jr)
-    name = f"{base.name}_v{'_'.join(map(str, V))}" + (f"_a{'_'.join(map(str, A))}" if A else "")
+    name = mixed_name(base.name, V, A)
     residual = ca.Function(f"{name}_residual", [x, task], [ca.vertcat(r0, rr)], ["x", "task"], ["r"])
     jacobian = ca.Function(f"{name}_jacobian", [x, task], [ca.vertcat(r0j, rr), J],
                            ["x", "task"], ["r", "J"])
     fk = ca.Function(f"{name}_fk", [x], [base.fk(x[:nb])], ["x"], ["poses"])
     return MixedSystem(base.topology, m, L, residual, jacobian, fk, base.counts, name)
+
+
+def mixed_name(name: str, velocities, accelerations) -> str:
+    """The C name of a mixed system: its pose system's, then the positions with a
+    velocity and with an acceleration (``treesynth_3Ro3Rc3Rc3Rx_m3_v1_2_3_a1_2_3``)."""
+    V, A = sorted(velocities), sorted(accelerations)
+    return f"{name}_v{'_'.join(map(str, V))}" + (f"_a{'_'.join(map(str, A))}" if A else "")
+
+
+def mixed_layout(Lb, velocities, accelerations):
+    """The layout of a mixed system over its pose system's layout ``Lb`` (module doc),
+    every scalar of x, task and r named, built on numbers alone: a manifest's mixed layout
+    is made again from it without a CasADi graph (:func:`~treesynth_cas.codegen.load`)."""
+    V, A = sorted(set(velocities)), sorted(set(accelerations))
+    L = copy.copy(Lb)           # the pose system's layout, its plan and caches with it
+    L.x_names, L.task_names, L.r_names = list(Lb.x_names), list(Lb.task_names), list(Lb.r_names)
+    L.x_position, L.r_position = list(Lb.x_position), list(Lb.r_position)
+    L.velocity_positions, L.acceleration_positions = V, A
+    L.rate_rotational = []
+    for kind, ks in (("qd", V), ("qdd", A)):
+        for k in ks:
+            for b in L.blocks:
+                L.x_names += ([f"{b.joint}.{kind}{k}"] if b.per_position == 1 else
+                              [f"{b.joint}.{kind}{k}[{i}]" for i in range(b.per_position)])
+            L.x_position += [-k] * L.n_q
+    for kind, ks in (("V", V), ("A", A)):
+        for ee in L.end_effectors:
+            L.task_names += [f"{ee}.{kind}{k}[{c}]" for k in ks for c in range(6)]
+    n_c = _constraint_count(L)
+    for kind, ks in (("v", V), ("a", A)):
+        for k in ks:
+            for i, ee in enumerate(L.end_effectors):
+                names = _rate_row_names(L, i, L.rows_per_position[i])
+                L.r_names += [f"{ee}.{kind}{k}.{c}" for c in names]
+                L.r_position += [-k] * len(names)
+                L.rate_rotational += L.rotational(i)
+            L.r_names += [f"{kind}{k}.c{i}" for i in range(n_c)]
+            L.r_position += [-k] * n_c
+            L.rate_rotational += [True] * n_c
+    return L
+
+
+def _constraint_count(L) -> int:
+    """The joints' own per-position constraint rows, counted on numbers."""
+    from .kernels import constraint_rows
+    return len(constraint_rows(L, [0.0] * L.n_structural, [0.0] * L.n_q)[1])
 
 
 def _rate_row_names(L, i: int, n: int) -> list:

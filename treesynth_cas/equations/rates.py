@@ -34,6 +34,45 @@ def _twist(Q, Qd) -> list:
     return [xi[1], xi[2], xi[3], xi[5], xi[6], xi[7]]
 
 
+def _path_rates(local: list, u, q, qd, qdd) -> tuple:
+    """(xi, dxi/dt) of a path, six each, summed joint by joint over the product
+    Q = M_1 M_2 ... M_n of the joints' motions (Eq. 3; each M_i from the registry):
+
+        xi    = sum_i Z_i,   Z_i = P_i zeta_i conj(P_i),   P_i = M_1 ... M_(i-1),
+        dxi   = sum_i P_i dzeta_i conj(P_i) + (xi_i Z_i - Z_i xi_i) / 2,
+
+    with zeta_i = 2 dM_i/dt conj(M_i) the joint's own twist in the reference frame,
+    dzeta_i its derivative (both CasADi ``jtimes`` of M_i alone) and xi_i the twist of the
+    joints before i: the Lie brackets between the joint twists.  Linear in the joints
+    where ``jtimes`` of the whole product is quadratic, and its Jacobian a tenth of the
+    size (3R-(3R,3R,3R)'s mixed C: see docs/mixed.md)."""
+    from .kernels import _unknowns
+    from ..joints import JOINTS
+    zero = (0,) * 8
+    P, xi, dxi = (1, 0, 0, 0, 0, 0, 0, 0), zero, zero
+    for b in local:
+        model = JOINTS[b.type].model
+        rows = list(range(b.q_offset, b.q_offset + b.per_position))
+        vals = ca.vertcat(*[q[i] for i in rows])
+        M = ca.vertcat(*model.motion(_unknowns(b, u), [vals[i] for i in range(len(rows))],
+                                     ca.cos, ca.sin))
+        v1, v2 = ca.vertcat(*[qd[i] for i in rows]), ca.vertcat(*[qdd[i] for i in rows])
+        Md = ca.jtimes(M, vals, v1)
+        Mdd = ca.jtimes(M, vals, v2) + ca.jtimes(Md, vals, v1)
+        Mc, Mdc = dq.dqconj([M[i] for i in range(8)]), dq.dqconj([Md[i] for i in range(8)])
+        zeta = dq.dqmul([2 * Md[i] for i in range(8)], Mc)
+        dzeta = dq.add(dq.dqmul([2 * Mdd[i] for i in range(8)], Mc),
+                       dq.dqmul([2 * Md[i] for i in range(8)], Mdc))
+        Pc = dq.dqconj(P)
+        Z = dq.dqmul(dq.dqmul(P, zeta), Pc)
+        bracket = dq.sub(dq.dqmul(xi, Z), dq.dqmul(Z, xi))
+        dxi = dq.add(dxi, dq.add(dq.dqmul(dq.dqmul(P, dzeta), Pc), dq.scale(0.5, bracket)))
+        xi = dq.add(xi, Z)
+        P = dq.dqmul(P, [M[i] for i in range(8)])
+    return (ca.vertcat(xi[1], xi[2], xi[3], xi[5], xi[6], xi[7]),
+            ca.vertcat(dxi[1], dxi[2], dxi[3], dxi[5], dxi[6], dxi[7]))
+
+
 def _rows(e, nrow: int, P):
     return ca.vertcat(*(project(e, P) if P is not None else e if nrow == 6 else e[3:]))
 
@@ -49,13 +88,7 @@ def rate_functions(local: list, nrow: int, P=None, name: str = "path") -> tuple:
     u, q = ca.SX.sym("u", n_u), ca.SX.sym("q", n_q)
     qd, qdd = ca.SX.sym("qd", n_q), ca.SX.sym("qdd", n_q)
     V, A = ca.SX.sym("V", 6), ca.SX.sym("A", 6)
-    Q = ca.vertcat(*_chain_motion(local, u, q, ca.cos, ca.sin))     # the pose kernel's own
-    Qd = ca.jtimes(Q, q, qd)
-    Qdd = ca.jtimes(Q, q, qdd) + ca.jtimes(Qd, q, qd)
-    xi = ca.vertcat(*_twist(Q, Qd))
-    a = dq.add(dq.dqmul([2 * Qdd[i] for i in range(8)], dq.dqconj([Q[i] for i in range(8)])),
-               dq.dqmul([2 * Qd[i] for i in range(8)], dq.dqconj([Qd[i] for i in range(8)])))
-    dxi = ca.vertcat(a[1], a[2], a[3], a[5], a[6], a[7])
+    xi, dxi = _path_rates(local, u, q, qd, qdd)
     ev = [xi[i] - V[i] for i in range(6)]
     ea = [dxi[i] - A[i] for i in range(6)]
     return (ca.Function(f"twist_{name}", [u, q, qd], [xi], ["u", "q", "qd"], ["xi"]),
@@ -86,13 +119,21 @@ def constraint_rates(L) -> ca.Function:
 
 
 def path_rate_functions(system) -> list:
-    """Per end-effector of a compiled ``system``: (u_index, q_rows, rate_functions)."""
+    """Per end-effector of a compiled ``system``: (u_index, q_rows, rate_functions).
+    Paths of one shape (their joints' types and unknowns, rows and projection alike: the
+    fingers of a hand) share their functions, so that the generated C has each once
+    (3R-(3R,3R,3R)'s mixed C: a third of the size, docs/mixed.md)."""
     L = system.layout
-    out = []
+    out, made = [], {}
     for i, (ee, nrow) in enumerate(zip(system.topology.end_effectors, L.rows_per_position)):
         u_index, q_rows, local = path_blocks(L, ee)
         P = L.projections[i] if L.projections else None
-        out.append((u_index, q_rows, rate_functions(local, nrow, P, ee.name)))
+        shape = (tuple((b.type, b.per_position, tuple((n, size) for n, _, size in b.structural))
+                       for b in local), nrow,
+                 None if P is None else tuple(tuple(float(c) for c in row) for row in P))
+        if shape not in made:
+            made[shape] = rate_functions(local, nrow, P, ee.name)
+        out.append((u_index, q_rows, made[shape]))
     return out
 
 

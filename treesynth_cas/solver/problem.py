@@ -87,7 +87,8 @@ class Problem:
             w = []
             for i in range(len(s.layout.rows_per_position)):
                 w += [1.0 if rot else 0.0 for rot in s.layout.rotational(i)] * (s.m - 1)
-            return np.array(w + [1.0] * (s.shape[0] - len(w)))
+            rates = [1.0 if rot else 0.0 for rot in s.layout.rate_rotational]
+            return np.array(w + [1.0] * (s.shape[0] - len(w) - len(rates)) + rates)
         return self.memo("rotation_weights", build)
 
     def square_solver(self):
@@ -131,14 +132,6 @@ def prepare(system, method: str = "oriented"):
     if method == "ipopt" or getattr(system, "library", None) is not None:
         return system, graph
     where = cache_dir(system)
-    if system.layout.n_specs:       # a mixed task's system: its C, its layout kept (mixed.py)
-        from ..equations.mixed import compiled_mixed
-        try:
-            return compiled_mixed(system, generate(system, where)), graph
-        except (BuildError, OSError, ValueError) as err:
-            warn(f"cannot use compiled C in {where} ({str(err).strip()[:200]}); solving on "
-                 "CasADi's SX virtual machine instead")
-            return system.expand(), graph
     why = None
     for force in (False, True):       # a cache entry that does not load is built again
         try:
