@@ -71,7 +71,7 @@ def test_joint_names_and_paths_follow_the_paper():
     ("R,R", 2, "',' outside a fork"),
     ("R-((R,R),R)", 4, "must start with a joint"),
     ("R3", 3, "ends too early"),
-    ("R-", 3, "ends too early: expected '('"),
+    ("R-", 3, "ends too early: expected a joint letter (R P H C T E S), a count, '(' or '['"),
     ("R*", 2, "unexpected character '*'"),
 ])
 def test_errors_name_the_column(text, column, words):

@@ -56,6 +56,28 @@ class TopologyError(ValueError):
 
 
 @record(frozen=True)
+class Loop:
+    """A kinematic loop written where a chain may stand (``[3R|3R]``, Section 5.1): its
+    two paths between the same two bodies, each a chain of joint letters, and the column
+    of its ``[``."""
+
+    paths: tuple
+    column: int = 0
+
+
+def has_loops(branch) -> bool:
+    """Does a parsed text hold a kinematic loop anywhere?"""
+    return any(isinstance(c, Loop) for c in branch.chain) or \
+        any(has_loops(b) for b in branch.children)
+
+
+class _Letters(tuple):
+    """A chain's letters and the column of its first one (for a loop's messages)."""
+
+    column = 0
+
+
+@record(frozen=True)
 class Branch:
     """A serial chain of joint letters followed by the branches that fork from its end.
 
@@ -120,6 +142,9 @@ _TERMINALS = {
     "LPAR": "'('",
     "RPAR": "')'",
     "COMMA": "','",
+    "LSQB": "'['",
+    "RSQB": "']'",
+    "VBAR": "'|'",
     "$END": "the end of the text",
 }
 
@@ -169,17 +194,42 @@ class _ToBranches:
             else:
                 reason = f"unknown joint letter '{letter}'; the joints are {_JOINT_LIST}"
             raise TopologyError(reason, self.text, letter.start_pos + 1)
-        return (str(letter),) * n
+        out = _Letters((str(letter),) * n)
+        out.column = (count[0] if count else letter).start_pos + 1
+        return out
 
     def chain(self, items):
-        return tuple(letter for item in items for letter in item)
+        out = _Letters(letter for item in items for letter in item)
+        out.column = items[0].column
+        return out
+
+    def loop(self, paths):
+        at = max(paths[0].column - 1, 1)
+        if len(paths) != 2:
+            where = paths[2].column if len(paths) > 2 else at
+            raise TopologyError(f"a loop has two paths between the same two bodies, "
+                                f"'[A|B]'; this one has {len(paths)}"
+                                + ("" if len(paths) > 1 else ": write its second path after '|'"),
+                                self.text, where)
+        return Loop(tuple(tuple(p) for p in paths), at)
+
+    def part(self, children):
+        return children[0]
 
     def fork(self, trees):
         return tuple(trees)
 
     def tree(self, children):
-        chain, *fork = children
-        return Branch(chain, fork[0] if fork else ())
+        *parts, last = children
+        fork = ()
+        if not isinstance(last, (_Letters, Loop)):
+            fork = last
+        else:
+            parts.append(last)
+        chain = []
+        for p in parts:
+            chain += [p] if isinstance(p, Loop) else list(p)
+        return Branch(tuple(chain), fork)
 
     def start(self, children):
         return children[0]
@@ -206,6 +256,9 @@ def _syntax_error(err, text: str) -> TopologyError:
             column = _column_of_end(text)
             if not text.strip():
                 return TopologyError("empty topology: expected a joint letter or '('", text, 1)
+            if "RSQB" in expected or "VBAR" in expected:
+                return TopologyError("unbalanced brackets: a loop's '[' is not closed "
+                                     f"(expected {_describe(expected)})", text, column)
             if "RPAR" in expected and text.count("(") > text.count(")"):
                 return TopologyError("unbalanced parentheses: a '(' is not closed "
                                      f"(expected {_describe(expected)})", text, column)
@@ -218,6 +271,19 @@ def _syntax_error(err, text: str) -> TopologyError:
                                  "a fork ends the chain it follows", text, column)
         if tok.type == "RPAR" and "RPAR" not in expected and text[:tok.start_pos].count("(") == 0:
             return TopologyError("')' without a matching '('", text, column)
+        if tok.type in ("VBAR", "RSQB") and before.endswith(("[", "|")):
+            return TopologyError("an empty path in a loop: each path is a chain of joints",
+                                 text, column)
+        if tok.type == "VBAR" and "VBAR" not in expected or \
+                tok.type == "VBAR" and text[:tok.start_pos].count("[") <= \
+                text[:tok.start_pos].count("]"):
+            return TopologyError("'|' outside a loop: a loop's two paths are written in "
+                                 "brackets, '[A|B]'", text, column)
+        if tok.type == "RSQB" and "RSQB" not in expected:
+            return TopologyError("']' without a matching '['", text, column)
+        if tok.type == "LSQB" and "MINUS" in expected:
+            return TopologyError("a loop is joined to the chain before it by '-': "
+                                 "'R-[RR|RR]'", text, column)
         if tok.type == "LPAR" and before.endswith("("):
             return TopologyError("a branch must start with a joint, not with another fork", text, column)
         if tok.type in ("COMMA", "RPAR") and before.endswith(("(", ",")):
@@ -339,5 +405,6 @@ def parse_branches(text: str) -> Branch:
         if isinstance(err.orig_exc, TopologyError):
             raise err.orig_exc from None
         raise
-    _remember(text, branch, memo)
+    if not has_loops(branch):           # (the memo holds trees only)
+        _remember(text, branch, memo)
     return branch

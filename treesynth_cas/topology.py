@@ -415,5 +415,17 @@ def format_topology(t: Topology) -> str:
 
 
 def parse(text: str) -> Topology:
-    """Parse topology text (DESIGN.md section 2) into a contracted :class:`Topology`."""
-    return Topology(parse_branches(text))
+    """Parse topology text (DESIGN.md section 2) into a contracted :class:`Topology`.
+    A text with a kinematic loop is refused here, at the loop's column: a tree is what
+    the equations take, and :mod:`treesynth_cas.loops` reduces a graph to one."""
+    from .parse import Loop, TopologyError, has_loops
+    b = parse_branches(text)
+    if has_loops(b):
+        def first(br):
+            for c in br.chain:
+                if isinstance(c, Loop):
+                    return c
+            return next((f for f in map(first, br.children) if f), None)
+        raise TopologyError("a kinematic loop: this takes a tree (`treesynth analyze` shows "
+                            "the tree the loops become)", text, first(b).column)
+    return Topology(b)

@@ -29,6 +29,9 @@ def _describe_topology(t: topo.Topology) -> str:
 
 
 def cmd_parse(args) -> int:
+    from .linkage import cmd_parse_loops, loop_text
+    if loop_text(args.topology):
+        return cmd_parse_loops(args)
     t = topo.parse(args.topology)
     rerooting = _rerooted(t, args.root) if args.root else None
     if args.json:
@@ -125,6 +128,9 @@ def _describe_analysis(a) -> str:
 
 def cmd_analyze(args) -> int:
     from ..analysis import analyze
+    from .linkage import cmd_analyze_loops, loop_text
+    if loop_text(args.topology):
+        return cmd_analyze_loops(args)
     plan = _plan(args.topology, args.constraint)
     try:
         a = analyze(topo.parse(args.topology), plan)

@@ -1,0 +1,257 @@
+"""Topologies with kinematic loops (Section 5.1, issue 33: treesynth_cas/loops/): the
+grammar and its errors, the joints' numbering, each loop's class, mobility and substitute
+against classical answers (Sarrus -> P, planar and spherical four-bars, the generic spatial
+4R rigid and Bennett's moving), and every loop of up to six R and P joints' mobility
+against an independent numpy computation at a random configuration of the loop."""
+
+import itertools
+import json
+import random
+
+import numpy as np
+import pytest
+import sympy as sp
+
+from treesynth_cas import constraints as cons
+from treesynth_cas import topology as topo
+from treesynth_cas.cli import main
+from treesynth_cas.loops import analyze_loop, parse_graph, reduce
+from treesynth_cas.parse import TopologyError
+
+
+def _analysis(text, *constraints, loop=0):
+    g = parse_graph(text)
+    plan = cons.resolve([cons.parse(c, f"c{i}") for i, c in enumerate(constraints)], g) \
+        if constraints else None
+    return reduce(g, plan), g
+
+
+# -- the grammar ----------------------------------------------------------------------
+
+@pytest.mark.parametrize("text, loops, joints", [
+    ("R-[3R|3R]-(RR,R)", [["R2 R3 R4", "R5 R6 R7"]], 10),
+    ("[RR|RR]", [["R1 R2", "R3 R4"]], 4),
+    ("RR-[RRR|RR]", [["R3 R4 R5", "R6 R7"]], 7),
+    ("R-([RR|RR]-R,R)", [["R2 R3", "R4 R5"]], 7),
+    ("[RR|PR]-[R|RR]-R", [["R1 R2", "P3 R4"], ["R5", "R6 R7"]], 8)])
+def test_joints_are_numbered_depth_first_a_loop_s_first_path_first(text, loops, joints):
+    g = parse_graph(text)
+    assert len(g.joints) == joints
+    assert [[" ".join(j.name for j in p) for p in lp.paths] for lp in g.loops] == loops
+
+
+@pytest.mark.parametrize("text, column, words", [
+    ("[RR]", 1, "a loop has two paths between the same two bodies, '[A|B]'; this one has 1"),
+    ("R-[RR|R|R]", 9, "this one has 3"),
+    ("[|RR]", 2, "an empty path in a loop"),
+    ("[RR|]", 5, "an empty path in a loop"),
+    ("R|R", 2, "'|' outside a loop"),
+    ("R-(R|R)", 5, "'|' outside a loop"),
+    ("[RR|RR", 7, "a loop's '[' is not closed"),
+    ("RR]", 3, "']' without a matching '['"),
+    ("R[RR|RR]", 2, "a loop is joined to the chain before it by '-'"),
+    ("R-[RX|RR]", 5, "unknown joint letter 'X'")])
+def test_a_malformed_loop_is_one_positioned_error(text, column, words):
+    with pytest.raises(TopologyError) as info:
+        parse_graph(text)
+    assert info.value.column == column and words in str(info.value), str(info.value)
+
+
+def test_a_tree_command_refuses_a_loop_at_its_column():
+    with pytest.raises(TopologyError) as info:
+        topo.parse("R-[3R|3R]-(RR,R)")
+    assert info.value.column == 3 and "kinematic loop" in str(info.value)
+
+
+# -- classical loops --------------------------------------------------------------------
+
+SARRUS = ("parallel R1 R2 R3", "parallel R4 R5 R6")
+
+
+@pytest.mark.parametrize("text, constraints, kind, dims, inter, mobility, substitute", [
+    # Sarrus: two planar 3R in planes that are not parallel; they meet in one translation
+    ("[3R|3R]", SARRUS, "exceptional", (3, 3), 1, 1, "P"),
+    # a planar four-bar: both dyads se(2); Eq. 21 with lambda = 3 gives its 1
+    ("[RR|RR]", ("parallel R1 R2 R3 R4",), "trivial", (3, 3), 3, 1, "RR"),
+    # a spherical four-bar: so(3) about the common point
+    ("[RR|RR]", ("concurrent R1 R2 R3 R4",), "trivial", (3, 3), 3, 1, "RR"),
+    # the generic spatial 4R: rigid, CKG -2
+    ("[RR|RR]", (), "trivial", (6, 6), 6, 0, "RR"),
+    # two planes of slides meet in a line
+    ("[PP|PP]", (), "exceptional", (2, 2), 1, 1, "P"),
+    ("[PPP|PP]", (), "trivial", (3, 2), 2, 2, "PP"),
+    # a planar joint against two slides: the slides' plane meets the planar's in one line
+    ("[E|PP]", (), "exceptional", (3, 2), 1, 1, "P"),
+    ("[R|R]", (), "partitioned", (1, 1), 0, 0, ""),
+    ("[P|R]", (), "partitioned", (1, 1), 0, 0, "")])
+def test_classical_loops(text, constraints, kind, dims, inter, mobility, substitute):
+    r, _ = _analysis(text, *constraints)
+    a = r.loops[0]
+    assert (a.kind, a.dims, a.intersection, a.mobility, a.substitute) == \
+        (kind, dims, inter, mobility, substitute), a
+
+
+def test_the_generic_spatial_4r_is_rigid_by_eq_21_too():
+    a = _analysis("[RR|RR]")[0].loops[0]
+    assert a.ckg == -2 and a.mobility == 0 and "rigid" in a.why
+
+
+def _bennett_lines(a, b, alpha, beta):
+    """The joint lines of a closed 4R (Denavit-Hartenberg, link lengths a, b, a, b and
+    twists alpha, beta, alpha, beta as (cos, sin), joint angles 0, pi, 0, pi), exact, as
+    the loop [R1 R2 | R3 R4] from the base: path 2 is joints 4 then 3."""
+    def Rz(c):
+        return sp.Matrix([[c, 0, 0, 0], [0, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]])
+
+    def link(length, cs):
+        c, s = cs
+        return sp.Matrix([[1, 0, 0, length], [0, c, -s, 0], [0, s, c, 0], [0, 0, 0, 1]])
+    T, frames = sp.eye(4), []
+    for i, (length, cs) in enumerate([(a, alpha), (b, beta), (a, alpha), (b, beta)]):
+        frames.append(T)
+        T = T * Rz(1 if i % 2 == 0 else -1) * link(length, cs)
+    assert T == sp.eye(4)                               # closed
+    tw = [tuple(F[:3, 2]) + tuple(F[:3, 3].cross(F[:3, 2])) for F in frames]
+    return {"R1": [tw[0]], "R2": [tw[1]], "R3": [tw[3]], "R4": [tw[2]]}
+
+
+def test_a_bennett_4r_moves_and_is_named_paradoxical():
+    """Bennett's condition a / sin(alpha) = b / sin(beta) (3 / (3/5) = 4 / (4/5)): the loop
+    moves with one freedom where Eq. 21 gives -2; the same angles with b = 5 are rigid."""
+    g = parse_graph("[RR|RR]")
+    third, fourth = (sp.Rational(4, 5), sp.Rational(3, 5)), (sp.Rational(3, 5), sp.Rational(4, 5))
+    a = analyze_loop(g.loops[0], lines=_bennett_lines(3, 4, third, fourth))
+    assert (a.kind, a.mobility, a.ckg) == ("paradoxical", 1, -2), a
+    assert "no general rule" in a.why
+    rigid = analyze_loop(g.loops[0], lines=_bennett_lines(3, 5, third, fourth))
+    assert (rigid.kind, rigid.mobility) == ("trivial", 0)
+    assert reduce(g, lines=_bennett_lines(3, 4, third, fourth)).topology is None
+
+
+def test_the_tree_a_graph_becomes_and_what_its_joints_stand_for():
+    r, _ = _analysis("R-[3R|3R]-(RR,R)", "parallel R2 R3 R4", "parallel R5 R6 R7")
+    assert str(r.topology) == "RP-(RR,R)"
+    assert r.joint_map == {"R1": "R1", "P2": "L1", "R3": "R8", "R4": "R9", "R5": "R10"}
+    r, _ = _analysis("[R|R]-RR")
+    assert str(r.topology) == "RR" and r.joint_map == {"R1": "R3", "R2": "R4"}
+
+
+def test_a_constraint_across_a_loop_s_boundary_is_refused():
+    g = parse_graph("R-[RR|RR]")
+    plan = cons.resolve([cons.parse("parallel R1 R2", "--constraint 1")], g)
+    with pytest.raises(cons.ConstraintError, match="inside L1 .* and outside it"):
+        reduce(g, plan)
+
+
+# -- every small loop against numpy ---------------------------------------------------------
+
+def _exp(kind, s, p, q):
+    """4x4 motion of an R (about the line through p along s) or a P (along s) by q."""
+    T = np.eye(4)
+    if kind == "P":
+        T[:3, 3] = q * s
+        return T
+    K = np.array([[0, -s[2], s[1]], [s[2], 0, -s[0]], [-s[1], s[0], 0]])
+    R = np.eye(3) + np.sin(q) * K + (1 - np.cos(q)) * K @ K
+    T[:3, :3], T[:3, 3] = R, p - R @ p
+    return T
+
+
+def _numpy_mobility(paths, rng) -> int:
+    """The loop's freedoms less the rank of its closure map's Jacobian (central differences)
+    at a random configuration reached from the assembled one along the loop's motion:
+    random lines, then steps along the Jacobian's null space, each corrected back onto
+    T_path1(q) = T_path2(q) by Gauss-Newton."""
+    joints = [(k, (lambda v: v / np.linalg.norm(v))(rng.normal(size=3)), rng.normal(size=3))
+              for k in "".join(paths)]
+    n1, n = len(paths[0]), len(joints)
+
+    def F(q):
+        T1, T2 = np.eye(4), np.eye(4)
+        for i, (k, s, p) in enumerate(joints):
+            if i < n1:
+                T1 = T1 @ _exp(k, s, p, q[i])
+            else:
+                T2 = T2 @ _exp(k, s, p, q[i])
+        return (T1 - T2)[:3].ravel()
+
+    def jac(q, h=1e-6):
+        return np.array([(F(q + h * e) - F(q - h * e)) / (2 * h) for e in np.eye(n)]).T
+
+    def rank(M):
+        s = np.linalg.svd(M, compute_uv=False)
+        return int(np.sum(s > 1e-6 * max(1.0, s[0])))
+    q = np.zeros(n)
+    for _ in range(5):
+        J = jac(q)
+        _, s, vt = np.linalg.svd(J)
+        null = vt[rank(J):]
+        if not len(null):
+            break
+        q = q + 0.3 * null.T @ rng.normal(size=len(null))
+        for _ in range(30):
+            r = F(q)
+            if np.linalg.norm(r) < 1e-12:
+                break
+            q = q - np.linalg.lstsq(jac(q), r, rcond=None)[0]
+        assert np.linalg.norm(F(q)) < 1e-9
+    return n - rank(jac(q))
+
+
+def _small_loops():
+    out = []
+    for n1, n2 in [(1, 1), (1, 2), (2, 2), (1, 3)]:
+        for a in itertools.product("RP", repeat=n1):
+            for b in itertools.product("RP", repeat=n2):
+                out.append(("".join(a), "".join(b)))
+    rng = random.Random(33)
+    for _ in range(16):
+        n1 = rng.randint(2, 4)
+        n2 = rng.randint(max(1, 5 - n1), 6 - n1)
+        out.append(("".join(rng.choice("RP") for _ in range(n1)),
+                    "".join(rng.choice("RP") for _ in range(n2))))
+    return out
+
+
+@pytest.mark.parametrize("paths", _small_loops(), ids="|".join)
+def test_a_loop_s_mobility_matches_numpy_at_a_random_configuration(paths):
+    a = _analysis(f"[{paths[0]}|{paths[1]}]")[0].loops[0]
+    assert a.mobility == _numpy_mobility(paths, np.random.default_rng(len(paths[0]) * 7 + 1)), a
+
+
+# -- the commands -----------------------------------------------------------------------------
+
+def test_parse_shows_the_graph_its_loops_and_the_tree(capsys):
+    assert main(["parse", "R-[3R|3R]-(RR,R)"]) == 0
+    out = capsys.readouterr().out
+    assert "path 1 R2 R3 R4 | path 2 R5 R6 R7" in out and "the tree it becomes  4R-(RR,R)" in out
+    assert "reduced path matrix" in out
+
+
+def test_analyze_prints_every_loop_then_the_counts_of_its_tree(capsys):
+    argv = ["analyze", "R-[3R|3R]-(RR,R)", "--constraint", "parallel R2 R3 R4",
+            "--constraint", "parallel R5 R6 R7"]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "exceptional: path algebras of dimension 3 and 3, intersection 1; mobility 1" in out
+    assert "substitute: P" in out and "RP-(RR,R): solvable" in out
+    assert main(argv + ["--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    (lp,) = data["loops"]
+    assert (lp["class"], lp["intersection_dimension"], lp["mobility"], lp["substitute"]) == \
+        ("exceptional", 1, 1, "P")
+    assert data["tree"] == "RP-(RR,R)" and data["counts"]
+
+
+def test_analyze_names_a_loop_it_cannot_reduce(capsys, monkeypatch):
+    import importlib
+    red = importlib.import_module("treesynth_cas.loops.reduce")
+    real = red.analyze_loop
+
+    def bennett(loop, plan=None, lines=None):
+        return real(loop, plan, lines=_bennett_lines(3, 4, (sp.Rational(4, 5), sp.Rational(3, 5)),
+                                                     (sp.Rational(3, 5), sp.Rational(4, 5))))
+    monkeypatch.setattr(red, "analyze_loop", bennett)
+    assert main(["analyze", "[RR|RR]"]) == 0
+    out = capsys.readouterr().out
+    assert "paradoxical" in out and "no tree: L1 [RR|RR] is paradoxical" in out
