@@ -255,3 +255,188 @@ def test_analyze_names_a_loop_it_cannot_reduce(capsys, monkeypatch):
     assert main(["analyze", "[RR|RR]"]) == 0
     out = capsys.readouterr().out
     assert "paradoxical" in out and "no tree: L1 [RR|RR] is paradoxical" in out
+
+
+# -- synthesis through the loops ----------------------------------------------------------------
+
+def _line_motion(joint, q):
+    """numpy 4x4 of a solutions-format R or P joint at value q (s0 = p x s)."""
+    (sc,) = joint["screws"]
+    s = np.asarray(sc["s"], float)
+    p = np.cross(s, np.asarray(sc.get("s0", [0, 0, 0]), float)) / (s @ s)
+    return _exp(sc["kind"], s / np.linalg.norm(s), p, q)
+
+
+def _chain(joints, k):
+    T = np.eye(4)
+    for j in joints:
+        T = T @ _line_motion(j, 0.0 if k == 0 else j["screws"][0]["values"][k - 1])
+    return T
+
+
+def _solve_file(tmp_path, capsys, topology, m, constraints=(), seed=2, starts="16"):
+    t, s = tmp_path / "t.json", tmp_path / "s.json"
+    argv = ["task", topology, "-o", str(t), "--seed", str(seed)] + (["-m", str(m)] if m else [])
+    for c in constraints:
+        argv += ["--constraint", c]
+    assert main(argv) == 0
+    assert main(["solve", str(t), "--starts", starts, "--jobs", "1", "-o", str(s)]) == 0
+    capsys.readouterr()
+    return json.loads(t.read_text()), json.loads(s.read_text())
+
+
+def test_sarrus_end_to_end_inside_a_tree(tmp_path, capsys):
+    """Fig. 2: R-[3R|3R]-(RR,R) with parallel axes in each branch is solved as RP-(RR,R);
+    each design's two 3R branches are planar in planes that are not parallel, and each
+    moves its platform along one line (the P's) at every position; the written graph
+    reaches every task pose through its first branch (numpy, not the package's kinematics)."""
+    from treesynth_cas.dualquat import quat_from_matrix  # noqa: F401 (the task's convention)
+    from treesynth_cas.task import load_task
+    task, sols = _solve_file(tmp_path, capsys, "R-[3R|3R]-(RR,R)", 3, SARRUS_TREE)
+    assert sols["tree"]["topology"] == "RP-(RR,R)" and sols["loops"][0]["substitute"] == "P"
+    assert len(sols["solutions"]) >= 4
+    poses = load_task(tmp_path / "t.json").poses
+    for sol in sols["solutions"]:
+        J = {j["name"]: j for j in sol["joints"]}
+        a, b = [J[f"R{i}"] for i in (2, 3, 4)], [J[f"R{i}"] for i in (5, 6, 7)]
+        na, nb = (np.asarray(x[0]["screws"][0]["s"]) for x in (a, b))
+        for branch in (a, b):
+            assert all(np.allclose(np.cross(j["screws"][0]["s"], branch[0]["screws"][0]["s"]), 0,
+                                   atol=1e-9) for j in branch)
+        assert np.linalg.norm(np.cross(na, nb)) > 0.1                # not one plane
+        moves = []
+        for k in range(3):
+            Ta, Tb = _chain(a, k), _chain(b, k)
+            assert np.allclose(Ta, Tb, atol=1e-9)                        # closed
+            assert np.allclose(Ta[:3, :3], np.eye(3), atol=1e-9)         # a translation
+            moves.append(Ta[:3, 3])
+        line = np.array(moves[1:])
+        assert np.linalg.matrix_rank(line, tol=1e-8) <= 1               # along one line
+        assert abs(line[0] @ na) < 1e-8 and abs(line[0] @ nb) < 1e-8    # in both planes
+        # every end-effector, through the first branch, reaches its task poses
+        for ee, path in (("E1", ["R1", "R2", "R3", "R4", "R8", "R9"]),
+                         ("E2", ["R1", "R2", "R3", "R4", "R10"])):
+            P1 = _dq_matrix(poses[ee][0])
+            for k in range(3):
+                assert np.allclose(_chain([J[n] for n in path], k) @ P1,
+                                   _dq_matrix(poses[ee][k]), atol=1e-8)
+        assert all(lp["closure"] < 1e-10 and lp["family"] for lp in sol["loops"])
+
+
+SARRUS_TREE = ("parallel R2 R3 R4", "parallel R5 R6 R7")
+
+
+def _dq_matrix(Q):
+    """4x4 of a unit dual quaternion (w, x, y, z; dual part), numpy."""
+    w, x, y, z = Q[:4]
+    R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                  [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                  [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    d = np.asarray(Q[4:], float)
+    # t = 2 d conj(r): the vector part of the quaternion product
+    rw, rv = Q[0], -np.asarray(Q[1:4], float)
+    t = 2 * (d[0] * rv + rw * d[1:] + np.cross(d[1:], rv))
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R, t
+    return T
+
+
+def _axis(j):
+    sc = j["screws"][0]
+    s = np.asarray(sc["s"], float)
+    return s, np.cross(s, np.asarray(sc["s0"], float))
+
+
+def _normal(j1, j2):
+    """(distance, angle) between two joint lines: their common normal and twist."""
+    (s1, p1), (s2, p2) = _axis(j1), _axis(j2)
+    c = np.cross(s1, s2)
+    return abs((p2 - p1) @ c) / np.linalg.norm(c), np.arcsin(min(1.0, np.linalg.norm(c)))
+
+
+def test_two_rr_dyads_through_three_poses_make_a_bennett_linkage(tmp_path, capsys):
+    """[RR|RR] through 3 spatial poses: the tree is RR (2 solutions); the removed path is
+    the other dyad, and the four lines close a 4R that moves (rank 3 of its closure
+    equations, numpy) and meets Bennett's conditions: opposite sides and twists equal,
+    a / sin(alpha) the same for both pairs."""
+    _, sols = _solve_file(tmp_path, capsys, "[RR|RR]", None, seed=4)
+    assert len(sols["solutions"]) == 2
+    for sol in sols["solutions"]:
+        J = [sol["joints"][i] for i in (0, 1, 3, 2)]           # around the loop: R1 R2 R4 R3
+        sides = [_normal(J[i], J[(i + 1) % 4]) for i in range(4)]
+        (a1, t1), (a2, t2), (a3, t3), (a4, t4) = sides
+        assert np.isclose(a1, a3, rtol=1e-6) and np.isclose(a2, a4, rtol=1e-6)
+        assert np.isclose(t1, t3, atol=1e-7) and np.isclose(t2, t4, atol=1e-7)
+        assert np.isclose(a1 / np.sin(t1), a2 / np.sin(t2), rtol=1e-6)
+        tw = [np.concatenate([s, np.cross(p, s)]) for s, p in map(_axis, sol["joints"])]
+        M = np.array([tw[0], tw[1], -tw[2], -tw[3]]).T
+        assert np.linalg.matrix_rank(M, tol=1e-8) == 3                 # it moves
+
+
+def _burmester_circle_points(frames, grid=41):
+    """The moving-plane points whose five positions lie on one circle (Burmester), found
+    by numpy alone: a grid of starts, Newton on the two conditions that positions 4 and 5
+    lie on the circle through positions 1-3, merged."""
+    def positions(z):
+        return [R @ z + t for R, t in frames]
+
+    def F(z):
+        P = positions(z)
+        A = np.array([[2 * (P[1] - P[0]) @ e for e in np.eye(2)],
+                      [2 * (P[2] - P[0]) @ e for e in np.eye(2)]])
+        b = np.array([P[1] @ P[1] - P[0] @ P[0], P[2] @ P[2] - P[0] @ P[0]])
+        try:
+            c = np.linalg.solve(A, b)
+        except np.linalg.LinAlgError:
+            return np.array([1e3, 1e3])
+        r2 = (P[0] - c) @ (P[0] - c)
+        return np.array([(P[3] - c) @ (P[3] - c) - r2, (P[4] - c) @ (P[4] - c) - r2])
+    found = []
+    for x in np.linspace(-4, 4, grid):
+        for y in np.linspace(-4, 4, grid):
+            z = np.array([x, y])
+            for _ in range(40):
+                f = F(z)
+                h = 1e-7
+                Jm = np.array([(F(z + h * e) - f) / h for e in np.eye(2)]).T
+                try:
+                    step = np.linalg.solve(Jm, f)
+                except np.linalg.LinAlgError:
+                    break
+                z = z - step
+                if np.linalg.norm(step) < 1e-13 or np.linalg.norm(z) > 1e3:
+                    break
+            if np.linalg.norm(F(z)) < 1e-9 and np.linalg.norm(z) < 1e3 and \
+                    not any(np.linalg.norm(z - w) < 1e-6 for w in found):
+                found.append(z)
+    return found
+
+
+def test_a_planar_four_bar_through_five_poses_is_two_burmester_dyads(tmp_path, capsys):
+    """[RR|RR], every axis along z, 5 planar positions: every design's two dyads have
+    their moving pivots among the Burmester circle points that numpy finds on its own
+    (the positions of each on a circle about its fixed pivot), and the two differ."""
+    cs = ("parallel R1 R2 R3 R4", "direction R1 0 0 1")
+    task, sols = _solve_file(tmp_path, capsys, "[RR|RR]", None, cs, seed=5, starts="32")
+    from treesynth_cas.task import load_task
+    poses = load_task(tmp_path / "t.json").poses["E1"]
+    # the coupler's planar motion relative to position 1: (R, t) in the plane z = 0
+    frames = []
+    P1inv = np.linalg.inv(_dq_matrix(poses[0]))
+    for P in poses:
+        D = _dq_matrix(P) @ P1inv
+        frames.append((D[:2, :2], D[:2, 3]))
+    circle = _burmester_circle_points(frames)
+    assert 1 <= len(circle) <= 4
+    assert sols["solutions"]
+    for sol in sols["solutions"]:
+        J = {j["name"]: j for j in sol["joints"]}
+        pivots = []
+        for fixed, moving in (("R1", "R2"), ("R3", "R4")):
+            p = _axis(J[moving])[1][:2]
+            assert any(np.linalg.norm(p - z) < 1e-6 for z in circle), (p, circle)
+            c = _axis(J[fixed])[1][:2]
+            radii = [np.linalg.norm(R @ p + t - c) for R, t in frames]
+            assert np.ptp(radii) < 1e-8
+            pivots.append(p)
+        assert np.linalg.norm(pivots[0] - pivots[1]) > 1e-6            # two dyads

@@ -148,23 +148,31 @@ def _read(path, what: str) -> dict:
 def _topology_of(data: dict, path, key: str = "topology"):
     """The topology a file names, as a Topology; faults name the file."""
     from .parse import TopologyError
-    from .topology import parse as parse_topology
     text = data[key]
     if not isinstance(text, str):
         raise TaskError(f"{path}: {key} must be a topology string such as \"RR-(RR,R,R)\", "
                         f"not {json.dumps(text)[:40]}")
     try:
-        return parse_topology(text)
+        return _parsed(text)
     except TopologyError as err:
         raise TaskError(f"{path}: {key}: {err}") from None
+
+
+def _parsed(text: str):
+    """A Topology, or for a text with kinematic loops its :class:`~treesynth_cas.loops.
+    LinkageGraph` (the graph's joints, which constraints name, and its end-effectors)."""
+    from .topology import parse as parse_topology
+    if "[" in text:
+        from .parse import has_loops, parse_branches
+        if has_loops(parse_branches(text)):
+            from .loops import LinkageGraph
+            return LinkageGraph(text)
+    return parse_topology(text)
 
 
 def load_task(path, topology=None) -> Task:
     """Read and check a task file against a topology (text or Topology); a solutions
     file written by ``solve`` gives the task it solved."""
-    from .topology import format_topology
-    from .topology import parse as parse_topology
-
     data = _read(path, "task file")
     if data.get("format") == SOLUTIONS_FORMAT:      # a solutions file carries its task
         if not isinstance(data.get("task"), dict):
@@ -182,17 +190,16 @@ def load_task(path, topology=None) -> Task:
             raise TaskError(f"{path}: the task names no topology; give one")
         t = _topology_of(data, path)
     else:
-        t = parse_topology(topology) if isinstance(topology, str) else topology
+        t = _parsed(topology) if isinstance(topology, str) else topology
         if "topology" in data and _topology_of(data, path) != t:
-            raise TaskError(f"{path}: the task is for {data['topology']}, not "
-                            f"{format_topology(t)}")
+            raise TaskError(f"{path}: the task is for {data['topology']}, not {t}")
     ees = data.get("end_effectors")
     if not isinstance(ees, dict):
         raise TaskError(f"{path}: end_effectors must be an object {{\"E1\": [poses], ...}}")
     want = [ee.name for ee in t.end_effectors]
     missing, extra = [n for n in want if n not in ees], [n for n in ees if n not in want]
     if missing or extra:
-        raise TaskError(f"{path}: {format_topology(t)} has end-effectors {', '.join(want)}; "
+        raise TaskError(f"{path}: {t} has end-effectors {', '.join(want)}; "
                         + "; ".join(filter(None, [
                             f"missing {', '.join(missing)}" if missing else "",
                             f"unknown {', '.join(map(_printable, extra))}" if extra else ""])))
@@ -236,7 +243,7 @@ def load_task(path, topology=None) -> Task:
         except TwistError as err:
             raise TaskError(str(err)) from None
     units = data.get("units")
-    return Task(format_topology(t), poses, source if isinstance(source, str) else None,
+    return Task(str(t), poses, source if isinstance(source, str) else None,
                 constraints, str(path), conditions, units if isinstance(units, str) else None,
                 rates)
 

@@ -204,6 +204,9 @@ def cmd_task(args) -> int:
         return _grasp_task(args, out, mech)
     if args.noise is not None:
         raise UsageError("--noise: only with --grasp (a random mechanism's task is exact)")
+    from .linkage import cmd_task_loops, loop_text
+    if loop_text(args.topology):
+        return cmd_task_loops(args, out, mech)
     plan = _plan(args.topology, args.constraint)
     if args.velocities or args.accelerations:
         return _mixed_task(args, out, mech, plan)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 
+from ..loops.reduce import tree_plan
 from .common import UsageError
 
 
@@ -40,20 +41,6 @@ def reduced(text: str, given=None, task=None):
         return g, plan, reduce(g, plan)
     except ConstraintError as err:
         raise UsageError(str(err)) from None
-
-
-def tree_plan(reduction, plan):
-    """The constraints the tree takes, in its joints' names: those outside every loop,
-    and those within one dominant path (a planar dyad's parallel axes); None if none."""
-    from dataclasses import replace
-
-    from ..constraints import resolve
-    if plan is None or reduction.topology is None:
-        return None
-    back = {v: k for k, v in reduction.joint_map.items()}
-    items = [replace(c, joints=tuple(back[j] for j in c.joints)) for c in plan.items
-             if all(j in back for j in c.joints)]
-    return resolve(items, reduction.topology) if items else None
 
 
 def describe_loops(g, r) -> str:
@@ -121,4 +108,114 @@ def cmd_analyze_loops(args) -> int:
     if a is not None:
         print()
         print(_describe_analysis(a))
+    return 0
+
+
+
+def cmd_solve_loops(args, task) -> int:
+    """`treesynth solve` on a task for a topology with loops: the tree it becomes is
+    solved as any tree, then every loop of every solution is made again
+    (:mod:`treesynth_cas.loops.synthesis`) and verified by both of its paths."""
+    from ..files import FileError, write_json
+    from ..loops.reduce import loop_plan
+    from ..loops.synthesis import LoopError, close_loops
+    from ..solutions_file import solutions_dict
+    from ..solver import solve
+    from ..task import Task, task_dict, task_scale
+    from .common import _system_for
+    where = task.file or "the task"
+    for flag, name in ((getattr(args, "dask", False) or getattr(args, "scheduler", None)
+                        or getattr(args, "scheduler_file", None), "Dask"),
+                       (task.conditions is not None or any(
+                           getattr(args, k, None) is not None for k in (
+                               "joint_range", "max_step", "min_sigma", "optimize",
+                               "tolerance")), "motion conditions"),
+                       (getattr(args, "report", None), "--report")):
+        if flag:
+            raise UsageError(f"{where}: {task.topology} has loops; {name} is not taken with "
+                             "loops yet")
+    g, plan, r = reduced(task.topology, args.constraint, task)
+    if r.topology is None:
+        raise UsageError(f"{where}: {task.topology} becomes no tree: {r.why}")
+    tree_task = Task(str(r.topology), task.poses, file=task.file)
+    system = _system_for(tree_task, str(r.topology), args.method, tree_plan(r, plan))
+    out = solve(system, tree_task, starts=args.starts,
+                time_limit=args.time_limit, until_distinct=args.until_distinct,
+                jobs=args.jobs, seed=args.seed, method=args.method)
+    plans, scale = loop_plan(g, plan), task_scale(task.poses)
+    entries, failed = [], []
+    for n, sol in enumerate(out.solutions, start=1):
+        tree_joints = system.mechanism(sol.x)
+        try:
+            joints, closed = close_loops(r, tree_joints, task.m, plans, scale, seed=args.seed)
+        except LoopError as err:
+            failed.append(f"tree solution {n}: {err}")
+            continue
+        entries.append({"residual": sol.residual, "approximate": bool(sol.approximate),
+                        "joints": joints, "loops": [c.to_dict() for c in closed],
+                        "tree_joints": tree_joints})
+    print(f"{task.topology}: the tree {r.topology} at {task.m} positions: {len(out)} "
+          f"solution(s) from {out.starts} starts; {len(entries)} with every loop made again")
+    for a in r.loops:
+        print(f"  {a.name} {a.text}: {a.kind}"
+              + (f", substitute {a.substitute}" if a.kind == "exceptional" else
+                 f", dominant path {a.dominant + 1}" if a.kind == "trivial" else ""))
+    for line in failed[:5]:
+        print(f"  {line}")
+    for n, e in enumerate(entries, start=1):
+        loops = "; ".join(f"{c['name']} closed to {c['closure']:.1e}"
+                          + (" (one member of a family)" if c["family"] else
+                             f" ({c['alternatives']} other path(s) close it too)"
+                             if c["alternatives"] else "") for c in e["loops"])
+        print(f"\nsolution {n}: largest residual {e['residual']:.1e}; {loops}")
+        for j in e["joints"]:
+            for sc in j["screws"]:
+                vals = " ".join(f"{v:8.3f}" for v in sc["values"])
+                print(f"  {j['name']:<5} {sc['kind']} s ({', '.join(f'{c:6.3f}' for c in sc['s'])})"
+                      f"  s0 ({', '.join(f'{c:7.3f}' for c in sc.get('s0', [0, 0, 0]))})  {vals}")
+    if args.output:
+        data = solutions_dict(task.topology, task.m, entries)
+        data["tree"] = {"topology": str(r.topology), "joint_map": r.joint_map}
+        data["loops"] = [a.to_dict() for a in r.loops]
+        data["task"] = task_dict(task.topology, task.poses, source=task.source,
+                                 **({"constraints": [c.to_dict() for c in plan.items]}
+                                    if plan else {}))
+        try:
+            write_json(args.output, data)
+        except FileError as err:
+            raise UsageError(str(err)) from None
+        print(f"\nwrote {len(entries)} solution(s) to {args.output}")
+    return 0 if entries else 1
+
+
+def cmd_task_loops(args, out, mech) -> int:
+    """`treesynth task` for a topology with loops: the poses of a random mechanism of the
+    tree it becomes (which its loops, made again, move alike), with the graph's text and
+    constraints; the tree's mechanism beside it, with what its joints stand for."""
+    from .. import task as tasks
+    from ..files import write_json
+    from ..solutions_file import solutions_dict
+    from .common import _loaded
+    if args.velocities or args.accelerations or args.smooth:
+        raise UsageError(f"{args.topology} has loops: --velocities, --accelerations and "
+                         "--smooth are taken on trees")
+    g, plan, r = reduced(args.topology, args.constraint)
+    if r.topology is None:
+        raise UsageError(f"{args.topology} becomes no tree: {r.why}")
+    system = _loaded(str(r.topology), args.m, tree_plan(r, plan))
+    try:
+        x, poses = tasks.feasible_task(system, seed=args.seed, scale=args.scale)
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+    info = {"constraints": [c.to_dict() for c in plan.items]} if plan else {}
+    write_json(out, tasks.task_dict(
+        args.topology, poses, source=f"treesynth task --seed {args.seed} --scale "
+        f"{args.scale}: poses of a random mechanism of the tree {r.topology} its loops "
+        f"become, written beside it as {out.stem}.mechanism.json", **info))
+    data = solutions_dict(str(r.topology), system.m, [{"joints": system.mechanism(x)}])
+    data["joint_map"] = r.joint_map
+    write_json(mech, data)
+    print(f"wrote {out} ({args.topology}: the tree {r.topology}, {system.m} positions, "
+          f"end-effectors {', '.join(system.layout.end_effectors)}) and the tree's mechanism "
+          f"{mech}")
     return 0

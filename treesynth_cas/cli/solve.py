@@ -177,6 +177,9 @@ def cmd_solve(args) -> int:
         task = _load_task(args.task, args.topology)
     else:
         task = builtin_task()
+    from .linkage import cmd_solve_loops, loop_text
+    if loop_text(task.topology):
+        return cmd_solve_loops(args, task)
     args.conditions = _conditions(args, task)
     client, cluster = _cluster(args)
     try:

@@ -51,6 +51,12 @@ class Constraint:
             nums += [f"{c:g}" for c in (v if isinstance(v, tuple) else (v,))]
         return " ".join((self.kind,) + self.joints + tuple(nums))
 
+    def on(self, joints) -> "Constraint":
+        """The same constraint on other joints (a loop's path renamed as a chain of its
+        own, a graph's joints as the tree's)."""
+        return Constraint(self.kind, tuple(joints), self.point, self.vector, self.value,
+                          self.where)
+
     def to_dict(self) -> dict:
         out = {"kind": self.kind, "joints": list(self.joints)}
         for key, _ in KINDS[self.kind].numbers:

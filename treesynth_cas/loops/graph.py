@@ -69,6 +69,22 @@ class LinkageGraph:
     def __str__(self) -> str:
         return self.text
 
+    def __eq__(self, other) -> bool:
+        return isinstance(other, LinkageGraph) and \
+            "".join(self.text.split()) == "".join(other.text.split())
+
+    def __hash__(self) -> int:
+        return hash("".join(self.text.split()))
+
+    @property
+    def end_effectors(self) -> list:
+        """The leaves, as a tree's: every loop stands for one of its paths here (a loop
+        joins two bodies and makes no leaf of its own)."""
+        if not hasattr(self, "_leaves"):
+            first = {lp.name: tuple((j.type, j.name) for j in lp.paths[0]) for lp in self.loops}
+            self._leaves = self.tree(first)[0].end_effectors
+        return self._leaves
+
     @property
     def has_loops(self) -> bool:
         return bool(self.loops)

@@ -63,3 +63,22 @@ def reduce(graph: LinkageGraph, plan=None, lines: dict = None) -> Reduction:
     except ValueError as err:
         return Reduction(graph, found, why=str(err))
     return Reduction(graph, found, t, jmap)
+
+
+def tree_plan(reduction, plan):
+    """The constraints the tree takes, in its joints' names: those outside every loop,
+    and those within one dominant path (a planar dyad's parallel axes); None if none."""
+    from ..constraints import resolve
+    if plan is None or reduction.topology is None:
+        return None
+    back = {v: k for k, v in reduction.joint_map.items()}
+    items = []
+    for c in plan.items:
+        held = [j for j in c.joints if j in back]
+        if len(held) == len(c.joints):
+            items.append(c.on(back[j] for j in c.joints))
+        elif c.kind in ("parallel", "concurrent") and len(held) >= 2:
+            # a group across a loop's paths: its members on the dominant path hold in the
+            # tree (a planar four-bar's dyad is planar); the removed path takes the rest
+            items.append(c.on(back[j] for j in held))
+    return resolve(items, reduction.topology) if items else None
