@@ -440,3 +440,83 @@ def test_a_planar_four_bar_through_five_poses_is_two_burmester_dyads(tmp_path, c
             assert np.ptp(radii) < 1e-8
             pivots.append(p)
         assert np.linalg.norm(pivots[0] - pivots[1]) > 1e-6            # two dyads
+
+
+@pytest.fixture(scope="module")
+def sarrus_files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("sarrus")
+    t, s = d / "t.json", d / "s.json"
+    argv = ["task", "R-[3R|3R]-(RR,R)", "-m", "3", "-o", str(t), "--seed", "7"]
+    for c in SARRUS_TREE:
+        argv += ["--constraint", c]
+    assert main(argv) == 0
+    assert main(["solve", str(t), "--starts", "6", "--jobs", "1", "-o", str(s)]) == 0
+    return d, t, s
+
+
+def test_check_verifies_a_loop_solution_by_both_paths_and_refuses_a_broken_one(sarrus_files,
+                                                                               capsys):
+    d, t, s = sarrus_files
+    capsys.readouterr()
+    assert main(["check", "R-[3R|3R]-(RR,R)", str(t), str(s)]) == 0
+    out = capsys.readouterr().out
+    assert "NOT verified" not in out and "L1 closed to" in out
+    data = json.loads(s.read_text())
+    data["solutions"][0]["joints"][5]["screws"][0]["values"][0] += 0.01      # R6 at position 2
+    bad = d / "bad.json"
+    bad.write_text(json.dumps(data))
+    assert main(["check", "R-[3R|3R]-(RR,R)", str(t), str(bad)]) == 1
+    assert "solution 1: NOT verified" in capsys.readouterr().out
+
+
+def test_mjcf_closes_the_loop_with_a_weld_that_holds_in_mujoco(sarrus_files, capsys):
+    """The MJCF export: the closing path's end welded to the main path's, its joints passive;
+    MuJoCo holds every keyframe for 1000 steps with the loop closed (relative pose of the
+    two ends as at qpos 0, to 1e-4) and every tip at its task pose."""
+    mujoco = pytest.importorskip("mujoco")
+    d, t, s = sarrus_files
+    xml = d / "s.xml"
+    assert main(["export", str(s), "--format", "mjcf", "-o", str(xml)]) == 0
+    text = xml.read_text()
+    assert '<weld body1="R4_link" body2="R7_link"' in text and 'name="L1.closing"' in text
+    m = mujoco.MjModel.from_xml_path(str(xml))
+    data = mujoco.MjData(m)
+    assert m.nu == 7 and m.nq == 10 and m.neq == 1       # R5-R7 passive
+    a, b = m.body("R4_link").id, m.body("R7_link").id
+
+    def rel():
+        Ra = data.xmat[a].reshape(3, 3)
+        return np.concatenate([Ra.T @ (data.xpos[b] - data.xpos[a]),
+                               (Ra.T @ data.xmat[b].reshape(3, 3)).ravel()])
+    mujoco.mj_forward(m, data)
+    ref = rel()
+    from treesynth_cas.task import load_task
+    poses = load_task(t).poses
+    for k in range(m.nkey):
+        mujoco.mj_resetDataKeyframe(m, data, k)
+        mujoco.mj_forward(m, data)
+        assert np.abs(rel() - ref).max() < 1e-12
+        for _ in range(1000):
+            mujoco.mj_step(m, data)
+        assert np.abs(rel() - ref).max() < 1e-4
+        for ee in ("E1", "E2"):
+            want = _dq_matrix(poses[ee][k])[:3, 3]
+            assert np.abs(data.site(ee).xpos - want).max() < 1e-3
+
+
+def test_urdf_says_it_cannot_close_the_loop_and_still_loads(sarrus_files, capsys):
+    yourdfpy = pytest.importorskip("yourdfpy")
+    d, _, s = sarrus_files
+    urdf = d / "s.urdf"
+    assert main(["export", str(s), "--format", "urdf", "-o", str(urdf)]) == 0
+    assert "URDF cannot close" in urdf.read_text() and "R4 and R7" in urdf.read_text()
+    robot = yourdfpy.URDF.load(str(urdf))
+    assert "L1.closing" in robot.link_map and len(robot.actuated_joints) == 10
+    assert main(["export", str(s), "--format", "dh", "-o", str(d / "s.txt")]) == 2
+
+
+def test_solve_refuses_by_name_what_it_does_not_take_with_loops(sarrus_files, capsys):
+    _, t, _ = sarrus_files
+    assert main(["solve", str(t), "--max-step", "0.5", "--starts", "2"]) == 2
+    assert "motion conditions is not taken with loops yet" in capsys.readouterr().err
+    assert main(["parse", "[RR|RR]", "--root", "E1"]) == 2

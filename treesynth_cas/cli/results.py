@@ -9,6 +9,9 @@ from .common import UsageError, _load_task, _loaded, _plan, _writable
 
 
 def cmd_check(args) -> int:
+    from .linkage import cmd_check_loops, loop_text
+    if loop_text(args.topology):
+        return cmd_check_loops(args)
     from ..solver.verify import verify
     from ..solutions_file import load_solutions
     from ..task import TaskError
@@ -200,6 +203,9 @@ def cmd_export(args) -> int:
     from ..export.urdf import urdf_text
     from ..files import write_bytes
     from ..task import task_size
+    from .linkage import cmd_export_loops, solutions_topology
+    if solutions_topology(args.solutions):
+        return cmd_export_loops(args)
     _writable(args.output)
     system, task, joints = _one_solution(args)
     tips = {ee: p[0] for ee, p in task.poses.items()}

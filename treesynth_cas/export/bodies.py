@@ -48,12 +48,14 @@ class Tip:
 
 
 def primitive_labels(joint: dict) -> list:
+    """The names a joint's primitives take in a file: its own (``label``, a graph joint's
+    name where a loop's tree renumbers it, else ``name``), then the primitive's."""
     kinds = [sc["kind"] for sc in joint["screws"]]
+    name = joint.get("label", joint["name"])
     if len(kinds) == 1:
-        return [joint["name"]]
+        return [name]
     unique = len(set(kinds)) == len(kinds)
-    return [f"{joint['name']}.{k}" if unique else f"{joint['name']}.{k}{i}"
-            for i, k in enumerate(kinds, start=1)]
+    return [f"{name}.{k}" if unique else f"{name}.{k}{i}" for i, k in enumerate(kinds, start=1)]
 
 
 def body_tree(topology, joints: list, tips: dict, fmt: str) -> tuple:

@@ -59,11 +59,13 @@ CONTACTS = {"task": "bodies joined by a joint, or touching at a task position, d
 
 def mjcf_text(topology, joints: list, tips: dict, name: str = None, reach: float = None,
               radius: float = None, density: float = DENSITY, units: str = None,
-              contacts: str = "task", notes: list = None) -> str:
+              contacts: str = "task", notes: list = None, welds=(), passive=()) -> str:
     """The MJCF text; ``contacts`` one of :data:`CONTACTS`; ``notes`` (a list), if given,
     gets a line naming the pairs of bodies that touch at a task position (excluded from
     contact under ``"task"``; under ``"apart"``, MuJoCo's contacts push the held keyframe
-    off)."""
+    off).  ``welds``: pairs of joint labels whose bodies an equality constraint welds (a
+    loop's main path's last body and its closing path's: :mod:`treesynth_cas.loops.export`);
+    ``passive``: joint labels with no actuator (a closing path's)."""
     if contacts not in CONTACTS:
         raise ExportError(f"--contacts {contacts}: one of {', '.join(CONTACTS)}")
     scale = unit_scale(units)
@@ -139,6 +141,16 @@ def mjcf_text(topology, joints: list, tips: dict, name: str = None, reach: float
             body_lines(b, np.zeros(3), "    ")
     tip_lines("base", np.zeros(3), "    ")
     lines += ["  </worldbody>"]
+    if welds:
+        # the bodies' frames are world-aligned at qpos 0: the relative pose is an offset
+        at = {b.joint: b for b in bodies}
+        lines += ["  <!-- each loop closed: its closing path's last body welded to its main "
+                  "path's last body, as they are at every task position -->", "  <equality>"]
+        for a, b in welds:
+            rel = (at[b].origin - at[a].origin) * scale
+            lines.append(f"    <weld body1={quoteattr(at[a].name)} body2={quoteattr(at[b].name)} "
+                         f'relpose="{_vec(rel)} 1 0 0 0"/>')
+        lines += ["  </equality>"]
     off = phys.excluded(adjacent_pairs(bodies))
     m = len(next(iter(track.values()))) if track else 0
     touch = phys.touching_over(joints, m, off) if contacts != "none" else []
@@ -158,14 +170,18 @@ def mjcf_text(topology, joints: list, tips: dict, name: str = None, reach: float
                                     for a, c in off] + ["  </contact>"]
     lines += ["  <actuator>"]
     for b in bodies:
+        if b.joint in passive:
+            continue
         kp, _ = phys.gains[b.joint]
         lo, hi = limits(tracks[b.joint][1:])
         lines.append(f"    <position name={quoteattr(b.joint)} joint={quoteattr(b.joint)} "
                      f'kp="{num(kp)}" dampratio="1" ctrlrange="{num(lo)} {num(hi)}"/>')
     lines += ["  </actuator>", "  <keyframe>"]
+    driven = [j for j in order if j not in passive]
     for k in range(m):
         q = _vec([tracks[j][k] for j in order])
-        lines.append(f'    <key name="position_{k + 1}" qpos="{q}" ctrl="{q}"/>')
+        c = _vec([tracks[j][k] for j in driven])
+        lines.append(f'    <key name="position_{k + 1}" qpos="{q}" ctrl="{c}"/>')
     lines += ["  </keyframe>", "</mujoco>"]
     return "\n".join(lines) + "\n"
 

@@ -228,3 +228,30 @@ def _same_lines(a: list, b: list, tol: float = 1e-6) -> bool:
                 return False
     return True
 
+
+
+def verify_graph(graph, loops: list, joints: list, poses: dict) -> dict:
+    """A graph mechanism checked as it will be built, from its own joints: every
+    end-effector's poses through each loop's main path (M_k P_1 = P_k), and every loop's
+    closure by its two paths at every position.  {"poses": worst, "closure": {loop:
+    worst}}."""
+    from .export import export_tree
+    t, named, stands, _, _ = export_tree(graph, loops, joints)
+    by = {j["name"]: j for j in named}
+    m = len(next(iter(poses.values())))
+    worst = 0.0
+    for ee in t.end_effectors:
+        what = stands[ee.name]
+        if what not in poses:
+            continue
+        M = path_motion([by[j.name] for j in ee.joints], m)
+        P1 = np.asarray(poses[what][0], float)
+        for k in range(m):
+            worst = max(worst, _same(np.array(dq.dqmul(M[k], P1)), np.asarray(poses[what][k])))
+    mine = {j["name"]: j for j in joints}
+    closure = {}
+    for lp in graph.loops:
+        p1 = path_motion([mine[j.name] for j in lp.paths[0]], m)
+        p2 = path_motion([mine[j.name] for j in lp.paths[1]], m)
+        closure[lp.name] = max(_same(a, b) for a, b in zip(p1, p2))
+    return {"poses": worst, "closure": closure}
