@@ -1,11 +1,12 @@
-"""`parse` and `analyze` on a topology with kinematic loops (Section 5.1, issue 33): each
-loop's two paths, what it is equal to, and the tree it becomes, whose counts follow."""
+"""The commands on a topology with kinematic loops (Section 5.1, issue 33): `parse` and
+`analyze` (each loop's two paths, what it is equal to, and the tree it becomes, whose
+counts follow), `task`, `solve`, `check` and `export`.  The loop modules (sympy) are
+imported only when a text holds a loop: a tree's warm solve imports none of them."""
 
 from __future__ import annotations
 
 import json
 
-from ..loops.reduce import tree_plan
 from .common import UsageError
 
 
@@ -87,6 +88,7 @@ def cmd_parse_loops(args) -> int:
 
 def cmd_analyze_loops(args) -> int:
     from ..analysis import analyze
+    from ..loops.reduce import tree_plan
     from .design import _describe_analysis
     if args.velocities or args.accelerations:
         raise UsageError(f"{args.topology}: velocities and accelerations are analysed on trees; "
@@ -117,7 +119,7 @@ def cmd_solve_loops(args, task) -> int:
     solved as any tree, then every loop of every solution is made again
     (:mod:`treesynth_cas.loops.synthesis`) and verified by both of its paths."""
     from ..files import FileError, write_json
-    from ..loops.reduce import loop_plan
+    from ..loops.reduce import loop_plan, tree_plan
     from ..loops.synthesis import LoopError, close_loops
     from ..solutions_file import solutions_dict
     from ..solver import solve
@@ -194,6 +196,7 @@ def cmd_task_loops(args, out, mech) -> int:
     constraints; the tree's mechanism beside it, with what its joints stand for."""
     from .. import task as tasks
     from ..files import write_json
+    from ..loops.reduce import tree_plan
     from ..solutions_file import solutions_dict
     from .common import _loaded
     if args.velocities or args.accelerations or args.smooth:
