@@ -181,7 +181,8 @@ def lm(problem, x0) -> list:
 def oriented(problem, x0) -> list:
     """Orientation first: match every rotation (and the joint constraints) alone --
     underdetermined for long chains, and free of the flat region of the residual
-    near 180-degree rotation errors -- then solve everything from there.  In the least-
+    near 180-degree rotation errors -- then solve everything from there (a mixed task:
+    its poses before its rates).  In the least-
     squares sense the rotations cannot all be matched: the first stage is a warm start."""
     from .approximate import least_squares
     ls = least_squares(problem)
@@ -189,4 +190,13 @@ def oriented(problem, x0) -> list:
     x, r = levenberg_marquardt(problem, x0, weights=w)
     if not np.all(np.isfinite(r)) or (np.max(np.abs(r)) > 1e-8 and not ls):
         return [(x, np.full(1, np.inf))]
+    poses = problem.pose_weights
+    if poses is not None and not ls:
+        # a mixed task: the poses next, the rates left out (fewer positions than m: a
+        # family, reached from nearly every start), then every row.  3R-(3R,3R,3R) 3+3+3,
+        # 8 tasks x 64 starts in one process: 3.97 distinct solutions a CPU-s against 3.07
+        # without this stage; RR-(RR,R,R) 2+1, 10 tasks: 12.9 against 13.5 (docs/mixed.md)
+        x, r = levenberg_marquardt(problem, x, weights=poses)
+        if not np.all(np.isfinite(r)) or np.max(np.abs(r)) > 1e-8:
+            return [(x, np.full(1, np.inf))]
     return [levenberg_marquardt(problem, x, gtol=_gtol(problem), weights=_weights(problem))]

@@ -91,6 +91,16 @@ class Problem:
             return np.array(w + [1.0] * (s.shape[0] - len(w) - len(rates)) + rates)
         return self.memo("rotation_weights", build)
 
+    @property
+    def pose_weights(self):
+        """Row weights that keep every row of the pose system and leave a mixed task's rate
+        rows out (its ``oriented`` method's second stage), or None on a pose system."""
+        def build():
+            s = self.system
+            n = len(s.layout.rate_rotational)
+            return np.array([1.0] * (s.shape[0] - n) + [0.0] * n) if n else None
+        return self.memo("pose_weights", build)
+
     def square_solver(self):
         """J, b -> J^-1 b with CasADi's sparse QR (1.2 ms for the hand's 832 x 832
         Jacobian, against 52 ms dense), built once."""
