@@ -192,3 +192,20 @@ def test_paths_of_one_shape_share_their_rate_functions(topology, distinct):
     from treesynth_cas.equations.rates import path_rate_functions
     fns = {id(f[2]) for f in path_rate_functions(compile(topology, 2))}
     assert len(fns) == distinct
+
+
+def test_motion_conditions_judge_the_designs_of_a_mixed_task(tmp_path, capsys):
+    """--joint-range and --max-step on a mixed task: every design is judged (its margins and
+    whether it meets them in the file, the ones that meet them first) and keeps its rates."""
+    t, s = tmp_path / "t.json", tmp_path / "s.json"
+    assert main(["task", "RR-(RR,R,R)", "--velocities", "1", "-o", str(t), "--seed", "2"]) == 0
+    assert main(["solve", str(t), "--starts", "16", "--jobs", "1", "--max-step", "2.0",
+                 "--joint-range", "R1", "-120", "120", "-o", str(s)]) == 0
+    out = capsys.readouterr().out
+    assert "motion conditions (R1 within [-120, 120], steps <= 2)" in out
+    data = json.loads(s.read_text())
+    assert data["conditions"]["max_step"] == 2.0
+    meets = [e["meets"] for e in data["solutions"]]
+    assert meets == sorted(meets, reverse=True)                 # those that meet them first
+    assert all("margins" in e and e["joints"][0]["screws"][0]["rates"] for e in data["solutions"])
+    assert main(["check", "RR-(RR,R,R)", str(t), str(s)]) == 0

@@ -425,12 +425,9 @@ def _report(args, system, task, data) -> str:
 
 def _mixed_system(args, task, plan):
     """A mixed task's system (poses, velocities, accelerations: issue 32), from the cache
-    or built; what it does not take yet is refused by name."""
+    or built; a task off its count is refused (it would be least squares)."""
     r = task.rates
     where = task.file or "the task"
-    if args.conditions is not None:
-        raise UsageError(f"{where}: motion conditions are not taken with velocities and "
-                         "accelerations yet")
     system = _loaded(task.topology, task.m, plan, r, where)
     if not system.exact:
         V, A = len(r.velocity_positions), len(r.acceleration_positions)
