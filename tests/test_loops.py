@@ -82,6 +82,14 @@ SARRUS = ("parallel R1 R2 R3", "parallel R4 R5 R6")
     ("[PPP|PP]", (), "trivial", (3, 2), 2, 2, "PP"),
     # a planar joint against two slides: the slides' plane meets the planar's in one line
     ("[E|PP]", (), "exceptional", (3, 2), 1, 1, "P"),
+    # two planar joints: the slide along both planes; a spherical against a planar joint:
+    # the rotation about the line through the centre along the plane's normal
+    ("[E|E]", (), "exceptional", (3, 3), 1, 1, "P"),
+    ("[S|E]", (), "exceptional", (3, 3), 1, 1, "R"),
+    # a group as the dominant path moves as the group, whatever the other's redundancy
+    ("[CE|PP]", (), "trivial", (6, 2), 2, 2, "PP"),
+    # the algebras share translations that RP cannot make alone: rigid, the bodies merge
+    ("[RP|E]", (), "partitioned", (4, 3), 2, 0, ""),
     ("[R|R]", (), "partitioned", (1, 1), 0, 0, ""),
     ("[P|R]", (), "partitioned", (1, 1), 0, 0, "")])
 def test_classical_loops(text, constraints, kind, dims, inter, mobility, substitute):

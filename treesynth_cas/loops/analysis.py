@@ -18,14 +18,16 @@ The class, as the paper names them:
 
 * **trivial**: h is one path's algebra (the dominant path; if both, the one with fewer
   freedoms, then the first).  The other path is removed and the tree solved with the
-  dominant one; a trivial loop whose mobility exceeds ``F_ckg`` is
+  dominant one.  A trivial loop whose dominant path is no group (fewer freedoms than
+  dim h) and whose mobility exceeds ``F_ckg`` is
 * **paradoxical**: its motion comes from a special geometry that the algebra does not see
   (the Bennett 4R: F_ckg = -2, F = 1).  No general rule: named, not reduced;
 * **exceptional**: h is smaller than both: the loop is the catalogue joint, or chain,
   whose locus is h (Sarrus: two planar 3R, h a translation: P), where its relative mobility
-  is dim h; else it is paradoxical too.  An h no catalogue joint or chain has is named
-  with its dimensions, not guessed;
-* **partitioned**: h = 0, the two bodies have no relative motion and merge.
+  is dim h; paradoxical where it is another number but 0.  An h no catalogue joint or
+  chain has is named with its dimensions, not guessed;
+* **partitioned**: h = 0, or the two bodies have no relative motion with these axes (an
+  RP against an E: rigid): they merge.
 """
 
 from __future__ import annotations
@@ -221,21 +223,31 @@ def analyze_loop(loop, plan=None, seed: int = 7, lines: dict = None) -> LoopAnal
                                 "relative motion and merge")
     in1, in2 = _same_space(h, g1), _same_space(h, g2)
     if in1 or in2:
-        if mobility > max(ckg, 0):
-            return LoopAnalysis(**common, kind="paradoxical",
-                                why=f"the intersection is a path's algebra ({sig.describe()}), "
-                                    f"but it moves with {mobility} freedom(s) where Eq. 21 "
-                                    f"gives {ckg}: a special geometry, no general rule")
         if in1 and in2:
             dom = 0 if len(t1) <= len(t2) else 1
         else:
             dom = 0 if in1 else 1
+        group = (len(t1), len(t2))[dom] == len(h)
+        if not group and mobility > max(ckg, 0):
+            # a dominant path that is a group moves as its group whatever the other
+            # path's redundancy (a PP against CE); one that is not, Eq. 21 bounds
+            return LoopAnalysis(**common, kind="paradoxical",
+                                why=f"the intersection is a path's algebra ({sig.describe()}), "
+                                    f"but it moves with {mobility} freedom(s) where Eq. 21 "
+                                    f"gives {ckg}: a special geometry, no general rule")
         chain = "".join(j.type for j in loop.paths[dom])
         rigid = "" if mobility else (": rigid with these axes; the removed path is made to "
                                      "move with the dominant one")
         return LoopAnalysis(**common, kind="trivial", dominant=dom, substitute=chain,
                             why=f"the intersection is path {dom + 1}'s algebra "
                                 f"({sig.describe()}){rigid}")
+    if rel == 0:
+        # the algebras share motions that neither path can make alone with its freedoms
+        # (an RP against an E): with these axes the two bodies do not move
+        return LoopAnalysis(**common, kind="partitioned", substitute="",
+                            why=f"its paths' algebras meet in {sig.describe()}, but its two "
+                                "bodies have no relative motion with these axes (rigid): "
+                                "they merge")
     sub = substitute_for(h)
     if rel != len(h):
         return LoopAnalysis(**common, kind="paradoxical",
