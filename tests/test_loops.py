@@ -528,3 +528,15 @@ def test_solve_refuses_by_name_what_it_does_not_take_with_loops(sarrus_files, ca
     assert main(["solve", str(t), "--max-step", "0.5", "--starts", "2"]) == 2
     assert "motion conditions is not taken with loops yet" in capsys.readouterr().err
     assert main(["parse", "[RR|RR]", "--root", "E1"]) == 2
+
+
+@pytest.mark.parametrize("topology, substitute", [("[PP|PP]-RR", "P"), ("R-[S|E]-RR", "R"),
+                                                  ("RR-[RRR|RR]", "RR")])
+def test_other_loops_solve_end_to_end_and_check(topology, substitute, tmp_path, capsys):
+    """Loops whose paths are other joints: two slide pairs (a motion degenerate for each
+    PP: its plane is free), a spherical against a planar joint (their common rotation), and
+    a trivial loop of unequal paths; every design written checks."""
+    task, sols = _solve_file(tmp_path, capsys, topology, 3, seed=1, starts="6")
+    (lp,) = sols["loops"]
+    assert lp["substitute"] == substitute and sols["solutions"]
+    assert main(["check", topology, str(tmp_path / "t.json"), str(tmp_path / "s.json")]) == 0

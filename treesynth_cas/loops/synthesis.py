@@ -116,7 +116,29 @@ def synthesize_path(letters: str, motions: list, constraints=(), seed: int = 0,
     # m (a planar 3R through translations) reaches a consistent task exactly too
     tol = CLOSURE * max(1.0, max(float(np.abs(dq.translation(p)).max()) for p in motions))
     found = [system.mechanism(s.x) for s in out.solutions if s.residual <= tol]
+    if not found:
+        # a motion that is degenerate for the chain (a PP through translations along one
+        # line: the chain's plane is free) has a singular Jacobian at every root, which the
+        # multistart does not count as a solution; its family is reached all the same
+        return _degenerate(system, task, tol, seed, starts), True
     return found, bool(system.below) or system.least_squares
+
+
+def _degenerate(system, task, tol: float, seed: int, starts: int) -> list:
+    """Roots with a singular Jacobian: Levenberg-Marquardt from the multistart's own starts,
+    kept where every row vanishes, whatever the Jacobian's condition."""
+    from ..solver import lm
+    from ..solver.problem import Problem, prepare
+    from ..solver.starts import initial_point
+    from ..task import task_scale
+    compiled, _ = prepare(system)
+    problem = Problem(compiled, compiled.task_vector(task.poses))
+    for k in range(starts):
+        x, r = lm.levenberg_marquardt(problem, initial_point(system, seed, k,
+                                                            task_scale(task.poses)))
+        if np.all(np.isfinite(r)) and np.abs(r).max() <= tol:
+            return [system.mechanism(x)]
+    return []
 
 
 def _carried(loop_plan, path_names: list, chain_names: list, placed: dict) -> list:
