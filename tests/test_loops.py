@@ -540,3 +540,34 @@ def test_other_loops_solve_end_to_end_and_check(topology, substitute, tmp_path, 
     (lp,) = sols["loops"]
     assert lp["substitute"] == substitute and sols["solutions"]
     assert main(["check", topology, str(tmp_path / "t.json"), str(tmp_path / "s.json")]) == 0
+
+
+def test_plot_draws_a_loop_solution_with_the_graph_s_names(sarrus_files, capsys):
+    """`plot` of a Sarrus design: its graph's joint names on the axes (R1-R10, the tree's
+    own numbering not shown), the closing branch as a path of its own labelled L1.closing,
+    task frames at E1 and E2 only; the picture has every path's colour."""
+    pytest.importorskip("matplotlib")
+    import matplotlib.colors as mc
+    from PIL import Image
+    from treesynth_cas.palette import path_colour
+    d, _, s = sarrus_files
+    png = d / "s.png"
+    assert main(["plot", str(s), "-o", str(png), "--positions", "1,3"]) == 0
+    px = np.asarray(Image.open(png).convert("RGB")).astype(int)
+    for i in range(3):                       # E1's, E2's and the closing path's colours
+        want = np.array(mc.to_rgb(path_colour(i))) * 255
+        assert (np.abs(px - want).max(axis=2) < 12).sum() > 50, i
+    from treesynth_cas.cli.linkage import _graph_solution, _export_tips  # noqa: F401
+    from treesynth_cas.plot import mechanism_figure
+    from types import SimpleNamespace
+    args = SimpleNamespace(solutions=str(s), solution=1, task=None)
+    data, graph, task, t, named, stands, welds, _ = _graph_solution(args)
+    poses = {ee: task.poses[w] for ee, w in stands.items() if w in task.poses}
+    tips = _export_tips(graph, named, stands, welds, task)
+    poses.update({ee: [tips[ee]] * task.m for ee, w in stands.items() if w not in task.poses})
+    fig = mechanism_figure(t, named, poses, "t", [1], None, stands,
+                           {ee for ee, w in stands.items() if w in task.poses})
+    (ax,) = [a for a in fig.axes if a.name == "3d"]
+    texts = {x.get_text().strip() for x in ax.texts}
+    assert {f"R{i}" for i in range(1, 11)} | {"E1", "E2", "L1.closing"} <= texts
+    assert "E3" not in texts

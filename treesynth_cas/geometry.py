@@ -151,6 +151,7 @@ def common_normal(a: Axis, b: Axis, near=None, tol: float = TOL,
 def joint_axes(joint: dict) -> list:
     """The axes of one joint of the solutions format, primitives on one line merged."""
     name, screws = joint["name"], joint["screws"]
+    shown = joint.get("label", name)      # a graph joint's own name, where a tree renumbers it
     axes = []
     for i, sc in enumerate(screws, start=1):
         s = _unit(sc["s"])
@@ -159,14 +160,14 @@ def joint_axes(joint: dict) -> list:
             point = None                      # a direction: placed along the path
         else:
             point = cross(s, np.asarray(sc["s0"], dtype=float))   # foot from the origin
-        label = name if len(screws) == 1 else f"{name}.{kind}{i}"
+        label = shown if len(screws) == 1 else f"{shown}.{kind}{i}"
         if axes and abs(abs(float(axes[-1].s @ s)) - 1) <= TOL and (
                 point is None or axes[-1].point is None or
                 np.linalg.norm(cross(point - axes[-1].point, s)) <= TOL *
                 max(1.0, float(np.linalg.norm(point)))):
             prev = axes.pop()                 # the same line: one axis (C: R and P)
             point = prev.point if prev.point is not None else point
-            axes.append(Axis(name, name, prev.kinds + kind, prev.s, point))
+            axes.append(Axis(name, shown, prev.kinds + kind, prev.s, point))
             continue
         axes.append(Axis(name, label, kind, s, point))
     return axes

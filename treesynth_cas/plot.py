@@ -50,8 +50,13 @@ def panel_positions(m: int, asked=None) -> list:
 class Scene:
     """The artists of one panel, made once and moved by :meth:`pose`."""
 
-    def __init__(self, ax, posed: PosedPaths, poses: dict, ees: list, size: float):
+    def __init__(self, ax, posed: PosedPaths, poses: dict, ees: list, size: float,
+                 names: dict = None, targets=None):
+        """``names``: what each tip is shown as (a loop's tree renumbers them: E1..,
+        L1.closing); ``targets``: the tips that have task frames (all by default)."""
         self.ax, self.posed, self.poses, self.ees, self.size = ax, posed, poses, ees, size
+        names = names or {}
+        self.targeted = [ee for ee in ees if targets is None or ee in targets]
         self.links, self.axes, self.tips = posed.drawing()
         self.palm = self._palm()
         self.link_lines = [ax.plot([], [], [], color=SHARED if e < 0 else path_colour(e),
@@ -63,14 +68,16 @@ class Scene:
                             for _, _, label, _ in self.axes]
         self.tip_dots = [ax.plot([], [], [], "o", color=path_colour(e), ms=5)[0]
                          for _, e in self.tips]
-        self.tip_labels = [ax.text(0, 0, 0, ees[e], fontsize=8, color=path_colour(e),
-                                   fontweight="bold") for _, e in self.tips]
+        self.tip_labels = [ax.text(0, 0, 0, names.get(ees[e], ees[e]), fontsize=8,
+                                   color=path_colour(e), fontweight="bold")
+                           for _, e in self.tips]
         ax.plot([0], [0], [0], "s", color="0.3", ms=6)
         ax.text(0, 0, 0, "  base", fontsize=7, color="0.3")
-        self.triads = [[ax.plot([], [], [], color=c, lw=1.2)[0] for c in TARGET] for _ in ees]
+        self.triads = [[ax.plot([], [], [], color=c, lw=1.2)[0] for c in TARGET]
+                       for _ in self.targeted]
         # each target's origin a ring in its tip's colour: whose frame it is
-        self.rings = [ax.plot([], [], [], "o", mfc="none", mec=path_colour(i), ms=8, mew=1.2)[0]
-                      for i, _ in enumerate(ees)]
+        self.rings = [ax.plot([], [], [], "o", mfc="none", mec=path_colour(ees.index(ee)), ms=8,
+                              mew=1.2)[0] for ee in self.targeted]
         self.plate = None
 
     def _palm(self) -> list:
@@ -105,7 +112,7 @@ class Scene:
             dot.set_data_3d([p[i][0]], [p[i][1]], [p[i][2]])
             text.set_position((p[i][0], p[i][1]))
             text.set_3d_properties(p[i][2], None)
-        for lines, ring, ee in zip(self.triads, self.rings, self.ees):
+        for lines, ring, ee in zip(self.triads, self.rings, self.targeted):
             T = matrix_of(self.poses[ee][k - 1])
             ring.set_data_3d([T[0, 3]], [T[1, 3]], [T[2, 3]])
             for c, line in enumerate(lines):
@@ -184,9 +191,10 @@ def _velocity_arrows(ax, poses: dict, rates, k: int, ees: list, length: float) -
 
 
 def mechanism_figure(topology, joints: list, poses: dict, title: str = "", positions=None,
-                     rates=None):
+                     rates=None, names: dict = None, targets=None):
     """One panel per task position shown (:func:`panel_positions`); ``rates``: a mixed
-    task's (:mod:`~treesynth_cas.twists`), its given velocities drawn as arrows."""
+    task's (:mod:`~treesynth_cas.twists`), its given velocities drawn as arrows;
+    ``names`` and ``targets``: as :class:`Scene` takes them (a mechanism with loops)."""
     plt = pyplot()
     m = len(next(iter(poses.values())))
     ks = panel_positions(m, positions)
@@ -199,22 +207,24 @@ def mechanism_figure(topology, joints: list, poses: dict, title: str = "", posit
     tracks = path_tracks(joints)
     for n, k in enumerate(ks):
         ax = fig.add_subplot(rows, cols, n + 1, projection="3d")
-        Scene(ax, posed, poses, ees, 0.12 * radius).pose(values_at(joints, k, tracks), k)
+        Scene(ax, posed, poses, ees, 0.12 * radius, names, targets).pose(
+            values_at(joints, k, tracks), k)
         _velocity_arrows(ax, poses, rates, k, ees, 0.5 * radius)
         ax.set_title(f"position {k} of {m}" + (", velocity given" if rates and k in
                                                 rates.velocity_positions else ""), fontsize=9)
         _finish(ax, centre, radius)
     fig.suptitle(title or f"{topology} at its task positions", fontsize=10)
-    _legend(fig, ees, given=bool(rates))
+    _legend(fig, [(names or {}).get(ee, ee) for ee in ees], given=bool(rates))
     fig.subplots_adjust(left=0.02, right=0.98, top=0.86 if rows == 1 else 0.92,
                         bottom=0.12 if rows == 1 else 0.07, wspace=0.05, hspace=0.12)
     return fig
 
 
 def plot_mechanism(topology, joints, poses, path, title: str = "", positions=None,
-                   rates=None) -> None:
+                   rates=None, names: dict = None, targets=None) -> None:
     picture_format(path)
-    save(mechanism_figure(topology, joints, poses, title, positions, rates), path)
+    save(mechanism_figure(topology, joints, poses, title, positions, rates, names, targets),
+         path)
 
 
 def animate_mechanism(topology, joints: list, poses: dict, path, frames_per_step: int = 12,

@@ -235,47 +235,101 @@ def solutions_topology(path):
     return text if isinstance(text, str) and loop_text(text) else None
 
 
-def cmd_export_loops(args) -> int:
-    """`treesynth export` of a solution with loops: the tree with each loop's main path and
-    its closing path as a chain of its own; MJCF welds the two ends, URDF says it cannot."""
+def _export_tips(graph, named, stands, welds, task) -> dict:
+    """Pose 1 of every tip of a loop's export tree: the task's, and for a closing path's
+    end a frame on its last joint's line (world-aligned)."""
     import numpy as np
+    by_label = {j["label"]: j for j in named}
+    closing_ends = {w[1].split(".")[0] for w in welds}
+    tips = {}
+    for ee, what in stands.items():
+        if what in task.poses:
+            tips[ee] = task.poses[what][0]
+            continue
+        lp = graph.loop(what.split(".")[0])
+        other = [p for p in lp.paths if p[-1].name in closing_ends]
+        sc = by_label[(other[0] if other else lp.paths[1])[-1].name]["screws"][-1]
+        s = np.asarray(sc["s"], float)
+        foot = np.cross(s, np.asarray(sc.get("s0", [0, 0, 0]), float)) / (s @ s)
+        tips[ee] = np.array([1.0, 0, 0, 0, 0, *(foot / 2)])
+    return tips
 
-    from ..export.bodies import ExportError
-    from ..export.mjcf import mjcf_text
-    from ..export.urdf import urdf_text
-    from ..files import read_json, write_bytes
+
+def _graph_solution(args) -> tuple:
+    """(data, graph, task, export tree, named joints, tip names, welds, passive) of
+    solution ``args.solution`` of a solutions file with loops."""
+    from ..files import read_json
     from ..loops import parse_graph
     from ..loops.export import export_tree
-    from ..task import TaskError, load_task, task_size
-    from .common import _writable
-    _writable(args.output)
+    from ..task import TaskError, load_task
     data = read_json(args.solutions, "solutions file")
     sols = data.get("solutions") or []
     if not 1 <= args.solution <= len(sols):
         raise UsageError(f"--solution {args.solution}: {args.solutions} has solutions 1 to "
                          f"{len(sols)}")
-    if args.format == "dh":
-        raise UsageError(f"--format dh: {data['topology']} has loops; Denavit-Hartenberg tables "
-                         "describe serial paths (export urdf or mjcf)")
     try:
-        task = load_task(args.task or args.solutions, data["topology"])
+        task = load_task(getattr(args, "task", None) or args.solutions, data["topology"])
     except TaskError as err:
         raise UsageError(str(err)) from None
     graph = parse_graph(data["topology"])
     t, named, stands, welds, passive = export_tree(graph, data.get("loops") or [],
                                                    sols[args.solution - 1]["joints"])
-    by_label = {j["label"]: j for j in named}
-    tips = {}
-    for ee, what in stands.items():
-        if what in task.poses:
-            tips[ee] = task.poses[what][0]
-        else:                   # a closing path's end: a frame on its last joint's line
-            lp = graph.loop(what.split(".")[0])
-            other = [p for p in lp.paths if p[-1].name in {w[1].split(".")[0] for w in welds}]
-            sc = by_label[(other[0] if other else lp.paths[1])[-1].name]["screws"][-1]
-            s = np.asarray(sc["s"], float)
-            foot = np.cross(s, np.asarray(sc.get("s0", [0, 0, 0]), float)) / (s @ s)
-            tips[ee] = np.array([1.0, 0, 0, 0, 0, *(foot / 2)])
+    return data, graph, task, t, named, stands, welds, passive
+
+
+def cmd_plot_loops(args) -> int:
+    """`treesynth plot` of a solution with loops: its export tree drawn (each loop's closing
+    path a chain of its own, its end labelled ``L1.closing``), the task frames at the
+    task's end-effectors."""
+    from .. import dualquat as dq
+    from ..draw import PlotError
+    from ..loops.synthesis import path_motion
+    from ..plot import animate_mechanism, plot_mechanism
+    from .common import _writable
+    _writable(args.output)
+    if args.animate:
+        _writable(args.animate)
+    data, graph, task, t, named, stands, welds, _ = _graph_solution(args)
+    tips = _export_tips(graph, named, stands, welds, task)
+    by = {j["name"]: j for j in named}
+    poses = {}
+    for ee in t.end_effectors:          # the closing ends too, moved by their own path
+        if stands[ee.name] in task.poses:
+            poses[ee.name] = task.poses[stands[ee.name]]
+        else:
+            M = path_motion([by[j.name] for j in ee.joints], task.m)
+            poses[ee.name] = [dq.dqmul(Mk, tips[ee.name]) for Mk in M]
+    targets = {ee.name for ee in t.end_effectors if stands[ee.name] in task.poses}
+    title = f"{data['topology']}, solution {args.solution}"
+    try:
+        plot_mechanism(t, named, poses, args.output, title, args.positions, None, stands,
+                       targets)
+        frames = animate_mechanism(t, named, poses, args.animate,
+                                   frames_per_step=args.frames_per_step, title=title) \
+            if args.animate else 0
+    except PlotError as err:
+        raise UsageError(str(err)) from None
+    print(f"wrote {args.output}" + (f" and {args.animate} ({frames} frames)" if args.animate
+                                    else "") + f": solution {args.solution} of {data['topology']}")
+    return 0
+
+
+def cmd_export_loops(args) -> int:
+    """`treesynth export` of a solution with loops: the tree with each loop's main path and
+    its closing path as a chain of its own; MJCF welds the two ends, URDF says it cannot."""
+    from ..export.bodies import ExportError
+    from ..export.mjcf import mjcf_text
+    from ..export.urdf import urdf_text
+    from ..files import read_json, write_bytes
+    from ..task import task_size
+    from .common import _writable
+    _writable(args.output)
+    if args.format == "dh":
+        raise UsageError(f"--format dh: {read_json(args.solutions, 'solutions file')['topology']} "
+                         "has loops; Denavit-Hartenberg tables describe serial paths (export "
+                         "urdf or mjcf)")
+    data, graph, task, t, named, stands, welds, passive = _graph_solution(args)
+    tips = _export_tips(graph, named, stands, welds, task)
     units = args.units or task.units
     bodies = dict(reach=task_size(task.poses), radius=args.link_radius, density=args.density,
                   units=units)

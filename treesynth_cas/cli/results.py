@@ -122,6 +122,9 @@ def cmd_plot(args) -> int:
     _writable(args.output)
     if args.animate:
         _writable(args.animate)
+    from .linkage import cmd_plot_loops, solutions_topology
+    if solutions_topology(args.solutions):
+        return cmd_plot_loops(args)
     system, task, joints = _one_solution(args)
     title = f"{system.topology}, solution {args.solution}"
     try:
