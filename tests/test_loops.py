@@ -571,3 +571,18 @@ def test_plot_draws_a_loop_solution_with_the_graph_s_names(sarrus_files, capsys)
     texts = {x.get_text().strip() for x in ax.texts}
     assert {f"R{i}" for i in range(1, 11)} | {"E1", "E2", "L1.closing"} <= texts
     assert "E3" not in texts
+
+
+def test_rank_orders_loop_designs_by_their_bodies_criteria(sarrus_files, capsys):
+    """`rank` of a file with loops: each design's criteria on the bodies the export builds
+    (the closing branch's links among them); the written order still checks."""
+    d, t, s = sarrus_files
+    out = d / "ranked.json"
+    capsys.readouterr()
+    assert main(["rank", str(s), "--by", "clearance", "-o", str(out)]) == 0
+    said = capsys.readouterr().out
+    assert "ordered by clearance" in said
+    data = json.loads(out.read_text())
+    clear = [e["criteria"]["clearance"] for e in data["solutions"]]
+    assert clear == sorted(clear, reverse=True)
+    assert main(["check", "R-[3R|3R]-(RR,R)", str(t), str(out)]) == 0

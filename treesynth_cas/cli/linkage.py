@@ -277,28 +277,52 @@ def _graph_solution(args) -> tuple:
     return data, graph, task, t, named, stands, welds, passive
 
 
+def _graph_poses(graph, task, t, named, stands, welds) -> dict:
+    """Every tip's poses at the task positions, in the export tree's names: the task's,
+    and a closing path's end moved by its own path."""
+    from .. import dualquat as dq
+    from ..loops.synthesis import path_motion
+    tips = _export_tips(graph, named, stands, welds, task)
+    by = {j["name"]: j for j in named}
+    poses = {}
+    for ee in t.end_effectors:
+        if stands[ee.name] in task.poses:
+            poses[ee.name] = task.poses[stands[ee.name]]
+        else:
+            M = path_motion([by[j.name] for j in ee.joints], task.m)
+            poses[ee.name] = [dq.dqmul(Mk, tips[ee.name]) for Mk in M]
+    return poses
+
+
+def graph_criteria(args) -> tuple:
+    """(solutions file data with each entry's criteria, topology text) of a file with
+    loops: the criteria of each design's bodies as the export builds them (the closing
+    paths among them: their links' clearance counts)."""
+    from types import SimpleNamespace
+
+    from ..criteria import criteria
+    from ..files import read_json
+    data = read_json(args.solutions, "solutions file")
+    for n in range(1, len(data.get("solutions") or []) + 1):
+        _, graph, task, t, named, stands, welds, _ = _graph_solution(
+            SimpleNamespace(solutions=args.solutions, solution=n, task=args.task))
+        data["solutions"][n - 1]["criteria"] = criteria(
+            t, named, _graph_poses(graph, task, t, named, stands, welds))
+    return data, data["topology"]
+
+
 def cmd_plot_loops(args) -> int:
     """`treesynth plot` of a solution with loops: its export tree drawn (each loop's closing
     path a chain of its own, its end labelled ``L1.closing``), the task frames at the
     task's end-effectors."""
-    from .. import dualquat as dq
     from ..draw import PlotError
-    from ..loops.synthesis import path_motion
     from ..plot import animate_mechanism, plot_mechanism
     from .common import _writable
     _writable(args.output)
     if args.animate:
         _writable(args.animate)
     data, graph, task, t, named, stands, welds, _ = _graph_solution(args)
-    tips = _export_tips(graph, named, stands, welds, task)
-    by = {j["name"]: j for j in named}
-    poses = {}
-    for ee in t.end_effectors:          # the closing ends too, moved by their own path
-        if stands[ee.name] in task.poses:
-            poses[ee.name] = task.poses[stands[ee.name]]
-        else:
-            M = path_motion([by[j.name] for j in ee.joints], task.m)
-            poses[ee.name] = [dq.dqmul(Mk, tips[ee.name]) for Mk in M]
+    poses = _graph_poses(graph, task, t, named, stands, welds)
     targets = {ee.name for ee in t.end_effectors if stands[ee.name] in task.poses}
     title = f"{data['topology']}, solution {args.solution}"
     try:

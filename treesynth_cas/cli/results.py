@@ -144,23 +144,35 @@ def cmd_plot(args) -> int:
 
 
 def cmd_rank(args) -> int:
-    from ..criteria import ORDERS, criteria, order
-    from ..solutions_file import reordered
+    from ..criteria import criteria
     from ..task import task_dict
+    from .linkage import graph_criteria, solutions_topology
     target = args.solutions if args.in_place else args.output
     if target:
         _writable(target)
-    data, system, task, xs = _solutions_file(args.solutions, args.task)
-    _warn_unreached(data, system, task, xs)
-    for sol, x in zip(data["solutions"], xs):
-        sol["criteria"] = criteria(system.topology, system.mechanism(x), task.poses)
+    if solutions_topology(args.solutions):      # a mechanism with loops (issue 33)
+        data, topology = graph_criteria(args)
+    else:
+        data, system, task, xs = _solutions_file(args.solutions, args.task)
+        _warn_unreached(data, system, task, xs)
+        for sol, x in zip(data["solutions"], xs):
+            sol["criteria"] = criteria(system.topology, system.mechanism(x), task.poses)
+        data["task"] = data.get("task") or task_dict(str(system.topology), task.poses)
+        topology = str(system.topology)
+    return _ranked(args, data, topology, target)
+
+
+def _ranked(args, data, topology, target) -> int:
+    """Order a solutions file whose entries carry their criteria, print the table, and
+    write it where asked."""
+    from ..criteria import ORDERS, order
+    from ..solutions_file import reordered
     ranked = order([sol["criteria"] for sol in data["solutions"]], args.by)
     data["solutions"] = reordered(data["solutions"], ranked)
     data.setdefault("search", {})["sort"] = args.by
-    data["task"] = data.get("task") or task_dict(str(system.topology), task.poses)
     if target:
         write_json(target, data)
-    print(f"{system.topology}: {len(ranked)} solution(s) ordered by {args.by} "
+    print(f"{topology}: {len(ranked)} solution(s) ordered by {args.by} "
           f"({ORDERS[args.by][0]}, {'largest' if ORDERS[args.by][1] else 'smallest'} first)")
     print(f"  {'new':>3} {'was':>4} {'max|s0|':>9} {'max a':>9} {'sum a':>9} {'travel':>8} "
           f"{'max step':>9} {'min sigma':>10} {'clearance':>10}")
