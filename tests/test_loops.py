@@ -586,3 +586,16 @@ def test_rank_orders_loop_designs_by_their_bodies_criteria(sarrus_files, capsys)
     clear = [e["criteria"]["clearance"] for e in data["solutions"]]
     assert clear == sorted(clear, reverse=True)
     assert main(["check", "R-[3R|3R]-(RR,R)", str(t), str(out)]) == 0
+
+
+def test_a_sarrus_chain_at_its_tree_s_own_m_has_finitely_many_trees(tmp_path, capsys):
+    """RR-[3R|3R]-R becomes RRPR, whose m is 8: the tree's solutions are finite, and every
+    one gets its two Sarrus branches and checks."""
+    t, s = tmp_path / "t.json", tmp_path / "s.json"
+    assert main(["task", "RR-[3R|3R]-R", "--constraint", "parallel R3 R4 R5", "--constraint",
+                 "parallel R6 R7 R8", "-o", str(t), "--seed", "2"]) == 0
+    assert json.loads(t.read_text())["end_effectors"]["E1"].__len__() == 8
+    assert main(["solve", str(t), "--starts", "8", "--jobs", "1", "-o", str(s)]) == 0
+    data = json.loads(s.read_text())
+    assert data["tree"]["topology"] == "RRPR" and data["solutions"]
+    assert main(["check", "RR-[3R|3R]-R", str(t), str(s)]) == 0
