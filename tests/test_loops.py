@@ -599,3 +599,25 @@ def test_a_sarrus_chain_at_its_tree_s_own_m_has_finitely_many_trees(tmp_path, ca
     data = json.loads(s.read_text())
     assert data["tree"]["topology"] == "RRPR" and data["solutions"]
     assert main(["check", "RR-[3R|3R]-R", str(t), str(s)]) == 0
+
+
+def test_a_signal_while_loops_are_made_keeps_the_designs_made(sarrus_files, tmp_path):
+    """SIGINT during `solve` of a loop task: exit 130, one line on stderr, and the file
+    whole with the designs made so far, which check."""
+    import signal
+    import subprocess
+    import sys
+    import time
+    _, t, _ = sarrus_files
+    out = tmp_path / "s.json"
+    proc = subprocess.Popen([sys.executable, "-m", "treesynth_cas.cli", "solve", str(t),
+                             "--starts", "64", "--jobs", "1", "-o", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(4.0)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr and "stopped by SIGINT" in stderr
+    data = json.loads(out.read_text())
+    assert len(data["solutions"]) < 64
+    assert main(["check", "R-[3R|3R]-(RR,R)", str(t), str(out)]) == 0

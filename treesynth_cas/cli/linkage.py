@@ -6,6 +6,7 @@ imported only when a text holds a loop: a tree's warm solve imports none of them
 from __future__ import annotations
 
 import json
+import sys
 
 from .common import UsageError
 
@@ -145,17 +146,33 @@ def cmd_solve_loops(args, task) -> int:
                 time_limit=args.time_limit, until_distinct=args.until_distinct,
                 jobs=args.jobs, seed=args.seed, method=args.method)
     plans, scale = loop_plan(g, plan), task_scale(task.poses)
-    entries, failed = [], []
-    for n, sol in enumerate(out.solutions, start=1):
-        tree_joints = system.mechanism(sol.x)
-        try:
-            joints, closed = close_loops(r, tree_joints, task.m, plans, scale, seed=args.seed)
-        except LoopError as err:
-            failed.append(f"tree solution {n}: {err}")
-            continue
-        entries.append({"residual": sol.residual, "approximate": bool(sol.approximate),
-                        "joints": joints, "loops": [c.to_dict() for c in closed],
-                        "tree_joints": tree_joints})
+    from .. import interrupt
+    entries, failed, stopped = [], [], None
+    # a signal while the loops are made keeps the designs made so far
+    held = (getattr(out, "signal", None) or interrupt.requested() or 2) \
+        if out.stopped == "interrupted" else None   # (one during the tree's solve stopped it)
+    try:
+        if held:
+            raise interrupt.Interrupted(held)
+        with interrupt.watching():
+            for n, sol in enumerate(out.solutions, start=1):
+                interrupt.check()
+                tree_joints = system.mechanism(sol.x)
+                try:
+                    joints, closed = close_loops(r, tree_joints, task.m, plans, scale,
+                                                 seed=args.seed)
+                except LoopError as err:
+                    failed.append(f"tree solution {n}: {err}")
+                    continue
+                entries.append({"residual": sol.residual, "approximate": bool(sol.approximate),
+                                "joints": joints, "loops": [c.to_dict() for c in closed],
+                                "tree_joints": tree_joints})
+    except interrupt.Interrupted as err:
+        stopped = err.signum
+    except KeyboardInterrupt:
+        import signal
+        stopped = signal.SIGINT
+
     print(f"{task.topology}: the tree {r.topology} at {task.m} positions: {len(out)} "
           f"solution(s) from {out.starts} starts; {len(entries)} with every loop made again")
     for a in r.loops:
@@ -187,6 +204,12 @@ def cmd_solve_loops(args, task) -> int:
         except FileError as err:
             raise UsageError(str(err)) from None
         print(f"\nwrote {len(entries)} solution(s) to {args.output}")
+    if stopped:
+        import signal
+        print(f"stopped by {signal.Signals(stopped).name} with {len(entries)} design(s) "
+              "made; they are above" + (f" and in {args.output}" if args.output else ""),
+              file=sys.stderr)
+        return 128 + int(stopped)
     return 0 if entries else 1
 
 
