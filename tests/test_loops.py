@@ -557,7 +557,7 @@ def test_plot_draws_a_loop_solution_with_the_graph_s_names(sarrus_files, capsys)
     for i in range(3):                       # E1's, E2's and the closing path's colours
         want = np.array(mc.to_rgb(path_colour(i))) * 255
         assert (np.abs(px - want).max(axis=2) < 12).sum() > 50, i
-    from treesynth_cas.cli.linkage import _graph_solution, _export_tips  # noqa: F401
+    from treesynth_cas.cli.linkage_results import _graph_solution, _export_tips
     from treesynth_cas.plot import mechanism_figure
     from types import SimpleNamespace
     args = SimpleNamespace(solutions=str(s), solution=1, task=None)

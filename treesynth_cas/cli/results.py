@@ -9,7 +9,8 @@ from .common import UsageError, _load_task, _loaded, _plan, _writable
 
 
 def cmd_check(args) -> int:
-    from .linkage import cmd_check_loops, loop_text
+    from .linkage import loop_text
+    from .linkage_results import cmd_check_loops
     if loop_text(args.topology):
         return cmd_check_loops(args)
     from ..solver.verify import verify
@@ -122,7 +123,7 @@ def cmd_plot(args) -> int:
     _writable(args.output)
     if args.animate:
         _writable(args.animate)
-    from .linkage import cmd_plot_loops, solutions_topology
+    from .linkage_results import cmd_plot_loops, solutions_topology
     if solutions_topology(args.solutions):
         return cmd_plot_loops(args)
     system, task, joints = _one_solution(args)
@@ -146,7 +147,7 @@ def cmd_plot(args) -> int:
 def cmd_rank(args) -> int:
     from ..criteria import criteria
     from ..task import task_dict
-    from .linkage import graph_criteria, solutions_topology
+    from .linkage_results import graph_criteria, solutions_topology
     target = args.solutions if args.in_place else args.output
     if target:
         _writable(target)
@@ -218,7 +219,7 @@ def cmd_export(args) -> int:
     from ..export.urdf import urdf_text
     from ..files import write_bytes
     from ..task import task_size
-    from .linkage import cmd_export_loops, solutions_topology
+    from .linkage_results import cmd_export_loops, solutions_topology
     if solutions_topology(args.solutions):
         return cmd_export_loops(args)
     _writable(args.output)
