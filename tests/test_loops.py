@@ -613,9 +613,12 @@ def test_a_signal_while_loops_are_made_keeps_the_designs_made(sarrus_files, tmp_
     proc = subprocess.Popen([sys.executable, "-m", "treesynth_cas.cli", "solve", str(t),
                              "--starts", "64", "--jobs", "1", "-o", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(4.0)
+    first = proc.stderr.readline()      # the run's warning: the system is loaded, it runs
+    assert "warning" in first, first
+    time.sleep(1.5)
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=120)
+    stderr = first + stderr
     assert proc.returncode == 130, stderr
     assert "Traceback" not in stderr and "stopped by SIGINT" in stderr
     data = json.loads(out.read_text())

@@ -205,3 +205,29 @@ def test_a_100_design_hand_report_opens_in_under_5_seconds(browser, tmp_path):
     assert _errors(browser) == []
     assert seconds < 5.0, seconds
     assert len(browser.execute_script("return document.querySelectorAll('#designs tbody tr')")) == 100
+
+
+def test_a_report_of_designs_with_loops(browser, tmp_path, capsys):
+    """`report` of a Sarrus solutions file: every design with its closing branch as a path
+    of its own (L1.closing), task frames at E1 and E2 only, and no console error in the
+    browser; the screenshot has the closing path's colour."""
+    from PIL import Image
+    from treesynth_cas.palette import path_colour
+    t, s, page = tmp_path / "t.json", tmp_path / "s.json", tmp_path / "loops.html"
+    assert main(["task", "R-[3R|3R]-(RR,R)", "-m", "3", "--seed", "7", "-o", str(t),
+                 "--constraint", "parallel R2 R3 R4", "--constraint", "parallel R5 R6 R7"]) == 0
+    assert main(["solve", str(t), "--starts", "4", "--jobs", "1", "-o", str(s)]) == 0
+    assert main(["report", str(s), "-o", str(page)]) == 0
+    capsys.readouterr()
+    _open(browser, page)
+    assert _errors(browser) == []
+    data = browser.execute_script("return window.treesynthReport.data")
+    assert data["ees"] == ["E1", "E2", "L1.closing"] and data["framed"] == [0, 1]
+    assert data["topology"] == "R-[3R|3R]-(RR,R)"
+    assert len(data["targets"][0]) == 2 and len(data["designs"]) >= 1
+    shot = tmp_path / "loops.png"
+    browser.save_screenshot(str(shot))
+    px = np.asarray(Image.open(shot).convert("RGB")).astype(int)
+    import matplotlib.colors as mc
+    want = np.array(mc.to_rgb(path_colour(2))) * 255
+    assert (np.abs(px - want).max(axis=2) < 20).sum() > 30

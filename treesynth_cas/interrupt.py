@@ -44,11 +44,11 @@ class Cancelled(Exception):
     """The run this thread works for asked for what it has (:func:`scope`'s ``stop``)."""
 
 
-_state = {"signal": None, "deadline": None, "defer": 0, "held": None}
+_state = {"signal": None, "deadline": None, "defer": 0, "held": None, "seen": None}
 
 
 def _handler(signum, frame):
-    _state["signal"] = signum
+    _state["signal"] = _state["seen"] = signum
     if _state["defer"]:
         _state["held"] = signum      # a write is in progress: raised when it ends
         return
@@ -64,6 +64,18 @@ def record(signum: int) -> None:
 def requested() -> int | None:
     """The signal recorded since the last :func:`reset`, if any."""
     return _state["signal"]
+
+
+def seen(clear: bool = False) -> int | None:
+    """The last signal our handler took, whatever block it arrived in and whatever
+    :func:`watching` blocks began and ended since (each starts its own record): for a
+    command that runs several solves one after another (a graph's loops, each path a
+    solve of its own), one of which may have ended on a signal it did not report (taken
+    inside Ipopt, where CasADi swallows the KeyboardInterrupt).  ``clear``: forget it."""
+    got = _state["seen"]
+    if clear:
+        _state["seen"] = None
+    return got
 
 
 def check_signal() -> None:

@@ -143,39 +143,45 @@ def cmd_solve_loops(args, task) -> int:
         raise UsageError(f"{where}: {task.topology} becomes no tree: {r.why}")
     tree_task = Task(str(r.topology), task.poses, file=task.file)
     system = _system_for(tree_task, str(r.topology), args.method, tree_plan(r, plan))
-    out = solve(system, tree_task, starts=args.starts,
-                time_limit=args.time_limit, until_distinct=args.until_distinct,
-                jobs=args.jobs, seed=args.seed, method=args.method)
-    plans, scale = loop_plan(g, plan), task_scale(task.poses)
     from .. import interrupt
-    entries, failed, stopped = [], [], None
-    # a signal while the loops are made keeps the designs made so far
-    held = (getattr(out, "signal", None) or interrupt.requested() or 2) \
-        if out.stopped == "interrupted" else None   # (one during the tree's solve stopped it)
-    try:
-        if held:
-            raise interrupt.Interrupted(held)
-        with interrupt.watching():
-            for n, sol in enumerate(out.solutions, start=1):
-                interrupt.check()
-                tree_joints = system.mechanism(sol.x)
-                try:
-                    joints, closed = close_loops(r, tree_joints, task.m, plans, scale,
-                                                 seed=args.seed)
-                except LoopError as err:
-                    failed.append(f"tree solution {n}: {err}")
-                    continue
-                entries.append({"residual": sol.residual, "approximate": bool(sol.approximate),
-                                "joints": joints, "loops": [c.to_dict() for c in closed],
-                                "tree_joints": tree_joints})
-    except interrupt.Interrupted as err:
-        stopped = err.signum
-    except KeyboardInterrupt:
-        import signal
-        stopped = signal.SIGINT
+    plans, scale = loop_plan(g, plan), task_scale(task.poses)
+    entries, failed, stopped, out = [], [], None, None
+    # the run takes its signals itself: one that arrives anywhere (inside Ipopt too, where
+    # CasADi swallows the KeyboardInterrupt) is held, stops the next start or path, and
+    # the designs made so far are written
+    interrupt.seen(clear=True)
+    with interrupt.deferred(swallow=True) as late:
+        try:
+            out = solve(system, tree_task, starts=args.starts, time_limit=args.time_limit,
+                        until_distinct=args.until_distinct, jobs=args.jobs, seed=args.seed,
+                        method=args.method)
+            if out.stopped == "interrupted" or interrupt.seen():
+                raise interrupt.Interrupted(getattr(out, "signal", None) or interrupt.seen()
+                                            or 2)
+            with interrupt.watching():
+                for n, sol in enumerate(out.solutions, start=1):
+                    interrupt.check()
+                    if interrupt.seen():
+                        raise interrupt.Interrupted(interrupt.seen())
+                    tree_joints = system.mechanism(sol.x)
+                    try:
+                        joints, closed = close_loops(r, tree_joints, task.m, plans, scale,
+                                                     seed=args.seed)
+                    except LoopError as err:
+                        failed.append(f"tree solution {n}: {err}")
+                        continue
+                    entries.append({"residual": sol.residual,
+                                    "approximate": bool(sol.approximate), "joints": joints,
+                                    "loops": [c.to_dict() for c in closed],
+                                    "tree_joints": tree_joints})
+        except interrupt.Interrupted as err:
+            stopped = err.signum
+    stopped = stopped or late.signum or interrupt.seen(clear=True)
 
-    print(f"{task.topology}: the tree {r.topology} at {task.m} positions: {len(out)} "
-          f"solution(s) from {out.starts} starts; {len(entries)} with every loop made again")
+    print(f"{task.topology}: the tree {r.topology} at {task.m} positions: "
+          + (f"{len(out)} solution(s) from {out.starts} starts" if out is not None else
+             "stopped before its first solution")
+          + f"; {len(entries)} with every loop made again")
     for a in r.loops:
         print(f"  {a.name} {a.text}: {a.kind}"
               + (f", substitute {a.substitute}" if a.kind == "exceptional" else

@@ -205,3 +205,37 @@ def cmd_check_loops(args) -> int:
     print(f"{len(sols) - failed} of {len(sols)} solution(s) verified (pose error and every "
           f"loop's closure <= {tol:.0e})")
     return 0 if failed == 0 else 1
+
+
+def cmd_report_loops(args) -> int:
+    """`treesynth report` of a file with loops: every design as the export builds its
+    bodies (each loop's closing path a path of its own, moving with the design), the task
+    frames at the task's end-effectors, the criteria of those bodies."""
+    from pathlib import Path
+    from types import SimpleNamespace
+
+    from ..criteria import criteria
+    from ..files import read_json
+    from ..report import write_report
+    from .common import _writable
+    _writable(args.output)
+    data = read_json(args.solutions, "solutions file")
+    if not data.get("solutions"):
+        raise UsageError(f"{args.solutions}: no solutions to report")
+    entries, t, stands, task = [], None, None, None
+    for n, sol in enumerate(data["solutions"], start=1):
+        _, graph, task, t, named, stands, welds, _ = _graph_solution(
+            SimpleNamespace(solutions=args.solutions, solution=n, task=args.task))
+        poses = _graph_poses(graph, task, t, named, stands, welds)
+        sol["criteria"] = criteria(t, named, poses)
+        entries.append((sol, named, poses))
+    shown = {ee: what for ee, what in stands.items()}
+    task_poses = {ee: task.poses[what] for ee, what in stands.items() if what in task.poses}
+    name = Path(task.file).name if task.file else "the task"
+    made = write_report(args.output, t, task.m, task_poses, entries,
+                        f"{data['topology']}: {len(entries)} design(s) of {name}",
+                        task.source, task.units, shown, data["topology"])
+    print(f"wrote {args.output}: {len(entries)} design(s) of {data['topology']}, "
+          f"{len(made['ks'])} samples of the motion each, "
+          f"{Path(args.output).stat().st_size / 1e6:.1f} MB (open it in a browser, offline)")
+    return 0

@@ -190,6 +190,9 @@ def _ranked(args, data, topology, target) -> int:
 
 
 def cmd_report(args) -> int:
+    from .linkage_results import cmd_report_loops, solutions_topology
+    if solutions_topology(args.solutions):
+        return cmd_report_loops(args)
     _writable(args.output)
     data, system, task, xs = _solutions_file(args.solutions, args.task)
     if not xs:

@@ -109,12 +109,12 @@ def synthesize_path(letters: str, motions: list, constraints=(), seed: int = 0,
     m = len(motions)
     system = compile_system(chain, m, constraints=plan)
     task = Task(chain, {"E1": [np.asarray(p, float) for p in motions]})
+    from .. import interrupt
     # a family needs one member; finitely many are all wanted (the alternatives)
     out = solve(system, task, starts=starts, jobs=1, seed=seed,
                 until_distinct=1 if system.below or not every else None)
-    if out.stopped == "interrupted":        # a signal: the whole run stops, not this path
-        from ..interrupt import Interrupted
-        raise Interrupted(getattr(out, "signal", None) or 2)
+    if out.stopped == "interrupted" or interrupt.seen():    # a signal: the whole run stops
+        raise interrupt.Interrupted(getattr(out, "signal", None) or interrupt.seen() or 2)
     # exact where the poses are consistent, flagged approximate or not: a chain above its
     # m (a planar 3R through translations) reaches a consistent task exactly too
     tol = CLOSURE * max(1.0, max(float(np.abs(dq.translation(p)).max()) for p in motions))

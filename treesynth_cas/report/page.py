@@ -57,18 +57,26 @@ def values_of(sol: dict) -> dict:
 
 
 def report_data(topology, m: int, poses: dict, solutions: list, title: str,
-                source: str = None, units: str = None) -> dict:
-    """The page's data: ``solutions`` are (file entry, joints) of each design."""
-    ees = [ee.name for ee in topology.end_effectors]
+                source: str = None, units: str = None, names: dict = None,
+                text: str = None) -> dict:
+    """The page's data: ``solutions`` are (file entry, joints) of each design, or (file
+    entry, joints, its own poses of every tip) where tips move with the design (a loop's
+    closing end, :mod:`treesynth_cas.loops.export`); ``poses`` then holds the task's tips
+    alone, the ones with task frames, ``names`` says what each tip is shown as and ``text``
+    what the topology is written as (a graph's own text)."""
+    tips = [ee.name for ee in topology.end_effectors]
+    ees = [(names or {}).get(e, e) for e in tips]
+    framed = [i for i, e in enumerate(tips) if e in poses]
     ks = frames(m)
     designs = []
-    for n, (sol, joints) in enumerate(solutions, start=1):
+    for n, (sol, joints, *own) in enumerate(solutions, start=1):
         designs.append({"n": n, "values": values_of(sol),
-                        **scene(topology, joints, poses, ks)})
+                        **scene(topology, joints, own[0] if own else poses, ks)})
     present = [c for c in COLUMNS if any(d["values"].get(c[0]) is not None for d in designs)]
-    return {"title": title, "topology": str(topology), "m": m, "ks": ks, "ees": ees,
+    return {"title": title, "topology": text or str(topology), "m": m, "ks": ks, "ees": ees,
             "colours": PATHS, "shared": SHARED, "axes_colours": list(TARGET),
-            "targets": targets(poses, ees), "units": units, "source": source,
+            "targets": targets(poses, [tips[i] for i in framed]), "framed": framed,
+            "units": units, "source": source,
             "columns": [{"key": k, "label": h, "better": b, "title": t} for k, h, b, t in present],
             "designs": designs,
             "made": f"treesynth_cas {__version__}, {time.strftime('%Y-%m-%d %H:%M')}"}

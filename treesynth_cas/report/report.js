@@ -80,10 +80,12 @@ function traces(d, f) {
              hoverinfo: "text" });
   const k = nearest(f), size = 0.12 * d.half;        // the task frames of that position
   const targets = D.targets[k - 1];                   // a ring in its tip's colour: whose it is
+  const framed = D.framed || D.ees.map((_, i) => i);  // the tips with task frames (a loop's
+                                                      // closing end has none)
   out.push({ type: "scatter3d", mode: "markers", x: targets.map((t) => t[3]),
              y: targets.map((t) => t[7]), z: targets.map((t) => t[11]), hoverinfo: "text",
-             text: D.ees.map((e) => `${e}'s task frame, position ${k}`),
-             marker: { size: 7, symbol: "circle-open", color: D.ees.map((_, i) => colour(i)) } });
+             text: framed.map((i) => `${D.ees[i]}'s task frame, position ${k}`),
+             marker: { size: 7, symbol: "circle-open", color: framed.map((i) => colour(i)) } });
   for (let c = 0; c < 3; c++) {
     const x = [], y = [], z = [];
     for (const t of D.targets[k - 1]) {
