@@ -60,7 +60,9 @@ def _plan(topology: str, given=None, task=None):
             c = cons.parse(text, f"--constraint {i + 1}")
             if not any(c == d for d in items):
                 items.append(c)
-        return cons.resolve(items, topo.parse(topology)) if items else None
+        # (a topology with loops: its graph's joints, which its constraints name)
+        from ..task import _parsed
+        return cons.resolve(items, _parsed(topology)) if items else None
     except cons.ConstraintError as err:
         raise UsageError(str(err)) from None
 

@@ -18,28 +18,13 @@ def loop_text(text) -> bool:
     return isinstance(text, str) and "[" in text and has_loops(parse_branches(text))
 
 
-def graph_plan(graph, given=None, task=None):
-    """The design constraints of a command on a graph's joints (None if none)."""
-    from .. import constraints as cons
-    items = list(task.constraints or []) if task is not None else []
-    if not items and not given:
-        return None
-    try:
-        for i, text in enumerate(given or []):
-            c = cons.parse(text, f"--constraint {i + 1}")
-            if not any(c == d for d in items):
-                items.append(c)
-        return cons.resolve(items, graph) if items else None
-    except cons.ConstraintError as err:
-        raise UsageError(str(err)) from None
-
-
 def reduced(text: str, given=None, task=None):
     """(graph, plan, Reduction) of a topology with loops."""
     from ..constraints import ConstraintError
     from ..loops import parse_graph, reduce
+    from .common import _plan
     g = parse_graph(text)
-    plan = graph_plan(g, given, task)
+    plan = _plan(text, given, task)
     try:
         return g, plan, reduce(g, plan)
     except ConstraintError as err:

@@ -26,12 +26,7 @@ import casadi as ca
 import numpy as np
 
 from .. import dualquat as dq
-from .kernels import _chain_motion, path_blocks, project
-
-
-def _twist(Q, Qd) -> list:
-    xi = dq.dqmul([2 * Qd[i] for i in range(8)], dq.dqconj([Q[i] for i in range(8)]))
-    return [xi[1], xi[2], xi[3], xi[5], xi[6], xi[7]]
+from .kernels import path_blocks, project
 
 
 def _path_rates(local: list, u, q, qd, qdd) -> tuple:

@@ -23,7 +23,6 @@ from __future__ import annotations
 import numpy as np
 
 from .. import dualquat as dq
-from ..joints import JOINTS
 from ..records import record
 
 CLOSURE = 1e-10
@@ -50,15 +49,16 @@ class ClosedLoop:
 
 
 def path_motion(joints: list, m: int) -> list:
-    """M_1 .. M_m of a serial chain of solutions-format joints (unit dual quaternions)."""
+    """M_1 .. M_m of a serial chain of solutions-format joints (unit dual quaternions):
+    the product of every primitive screw's displacement (:func:`~treesynth_cas.motion.
+    primitive_motion`), values 0 at position 1."""
+    from ..motion import primitive_motion
     out = []
     for k in range(m):
         D = (1.0, 0, 0, 0, 0, 0, 0, 0)
         for j in joints:
-            model = JOINTS[j["type"]].model
-            u, values = model.from_screws(j["screws"])
-            q = [0.0] * len(values[0]) if k == 0 else values[k - 1]
-            D = dq.dqmul(D, model.motion(u, q, np.cos, np.sin))
+            for sc in j["screws"]:
+                D = dq.dqmul(D, primitive_motion(sc, 0.0 if k == 0 else sc["values"][k - 1]))
         out.append(np.array(D, dtype=float))
     return out
 
