@@ -209,3 +209,49 @@ def test_motion_conditions_judge_the_designs_of_a_mixed_task(tmp_path, capsys):
     assert meets == sorted(meets, reverse=True)                 # those that meet them first
     assert all("margins" in e and e["joints"][0]["screws"][0]["rates"] for e in data["solutions"])
     assert main(["check", "RR-(RR,R,R)", str(t), str(s)]) == 0
+
+
+def _in_time(rates, c):
+    """The same motion with time measured in units c times as long: velocities times c,
+    accelerations times c^2."""
+    from treesynth_cas.twists import Rates
+    return Rates({e: {k: np.asarray(v) * c for k, v in d.items()}
+                  for e, d in rates.velocities.items()},
+                 {e: {k: np.asarray(v) * c * c for k, v in d.items()}
+                  for e, d in rates.accelerations.items()})
+
+
+def test_the_time_unit_is_the_fastest_end_effector_s():
+    """tau: the fastest tip turns a radian, or crosses the task's size, in one tau; or
+    reaches that from rest (accelerations alone); 1 where nothing moves."""
+    from treesynth_cas.twists import Rates
+    s = compile_mixed("RR", 2, [1], [1])
+    _, poses, rates, _, _ = feasible_mixed_task(compile("RR", 2), 1, 1, seed=4)
+    tau = s.time_unit(s.task_vector(poses, rates))
+    assert s.time_unit(s.task_vector(poses, _in_time(rates, 3.0))) == pytest.approx(tau / 3)
+    still = Rates({"E1": {1: np.zeros(6)}}, {"E1": {1: np.array([0, 0, 4.0, 0, 0, 0])}})
+    assert s.time_unit(s.task_vector(poses, still)) == pytest.approx(0.5)
+    at_rest = Rates({"E1": {1: np.zeros(6)}}, {"E1": {1: np.zeros(6)}})
+    assert s.time_unit(s.task_vector(poses, at_rest)) == 1.0
+    w = s.rate_weights(s.task_vector(poses, rates))
+    assert list(np.unique(w)) == sorted({1.0, tau, tau * tau})
+
+
+@pytest.mark.parametrize("topology, m, V, A", [("3R", 3, 1, 1), ("RR-(RR,R,R)", 2, 1, 0)])
+def test_a_task_written_in_other_time_units_has_the_same_solutions(topology, m, V, A):
+    """Velocities 4 times and accelerations 16 times larger (the task in quarter-units of
+    time) give the same mechanisms, from the same starts, with rates 4 and 16 times larger:
+    the solver measures the rate rows in the task's own time unit."""
+    x, poses, rates, qd, qdd = feasible_mixed_task(compile(topology, m), V, A, seed=2)
+    s = compile_mixed(topology, m, rates.velocity_positions, rates.acceleration_positions)
+    runs = [solve(s, Task(topology, poses, rates=r), starts=24, jobs=1, seed=5)
+            for r in (rates, _in_time(rates, 4.0))]
+    assert len(runs[0]) == len(runs[1]) > 0
+    for a, b in zip(*(sorted(run.solutions, key=lambda sol: sol.first_start) for run in runs)):
+        assert a.first_start == b.first_start
+        assert same_mechanism(canonical(s, a.x), canonical(s, b.x), task_scale(poses))
+        (qa, qda), (qb, qdb) = s.rate_columns(a.x), s.rate_columns(b.x)
+        for k in qa:
+            assert np.allclose(qb[k], 4 * qa[k], atol=1e-8)
+        for k in qda:
+            assert np.allclose(qdb[k], 16 * qda[k], atol=1e-7)

@@ -39,7 +39,8 @@ def _kernels(s, x, q, qd, qdd):
     import casadi as ca
     u = x[:s.layout.n_structural]
     out = []
-    for u_index, q_rows, (twist, dtwist, _, _) in path_rate_functions(s):
+    for u_index, q_rows, fns in path_rate_functions(s):
+        twist, dtwist = fns.twist, fns.dtwist
         from treesynth_cas.equations.kernels import _chain_motion, path_blocks
         _, _, local = path_blocks(s.layout, s.topology.end_effectors[len(out)])
         uu, qq = ca.SX.sym("u", len(u_index)), ca.SX.sym("q", len(q_rows))
@@ -200,3 +201,23 @@ def test_a_mixed_task_with_no_square_count_is_refused(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "--velocities 4" in err and "give the positions with -m" in err
     assert not (tmp_path / "t.json").exists()
+
+
+@pytest.mark.parametrize("topology, m, V, A", [
+    ("RR-(RR,R,R)", 2, [1], []), ("3R", 3, [1, 3], [3]), ("RP-(C,R)", 2, [1, 2], [2]),
+    ("ER", 2, [1], [1]), ("PR-(R,P)", 2, [1, 2], [1]), ("CTSE", 2, [2], [2])])
+def test_the_assembled_rate_jacobian_is_casadi_s_own(topology, m, V, A):
+    """The mixed Jacobian is assembled row by row from the rate kernels' own JT (as the
+    pose kernels' is); CasADi's algorithmic derivative of the whole residual is the known
+    answer, at a random point (every column, the planar joint's constraint rates too)."""
+    import casadi as ca
+    from treesynth_cas.equations.mixed import compile_mixed
+    s = compile_mixed(topology, m, V, A)
+    rng = np.random.default_rng(7)
+    x, task = rng.normal(size=s.layout.n_x), rng.normal(size=s.layout.n_task)
+    r, J = s.jacobian(x, task)
+    xs = ca.MX.sym("x", s.layout.n_x)
+    ref = ca.Function("ref", [xs], [ca.jacobian(s.residual(xs, task), xs)])(x)
+    assert np.abs(np.asarray(r) - np.asarray(s.residual(x, task))).max() == 0
+    assert np.allclose(np.asarray(ca.densify(J)), np.asarray(ca.densify(ref)),
+                       rtol=1e-12, atol=1e-12)

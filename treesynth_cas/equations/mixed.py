@@ -66,6 +66,48 @@ class MixedSystem(DesignSystem):
                 out += list(spatial_acceleration(a[:3], a[3:], v[:3], v[3:], p))
         return np.concatenate([base, np.array(out, dtype=float)])
 
+    def time_unit(self, task) -> float:
+        """The time unit tau in which the task's fastest end-effector turns one radian or
+        crosses the task's size (:func:`~treesynth_cas.task.task_size`), or reaches that
+        speed from rest in one tau by its accelerations: max(speed tau, acceleration tau^2)
+        = 1, or tau = 1 where nothing moves.  A task written in seconds or in hours is the
+        same task; a solver that weights the rate rows by tau and tau^2 sees it so."""
+        from ..task import task_size
+        from ..twists import frame_acceleration, frame_velocity
+        L, task = self.layout, np.asarray(task, dtype=float).ravel()
+        ees, m = L.end_effectors, self.m
+        poses = {ee: [task[8 * (i * m + k):8 * (i * m + k + 1)] for k in range(m)]
+                 for i, ee in enumerate(ees)}
+        size = task_size(poses)
+        V, A = L.velocity_positions, L.acceleration_positions
+        at, twist, speed, accel = 8 * m * len(ees), {}, 0.0, 0.0
+        for ee in ees:
+            for k in V:
+                twist[ee, k] = task[at:at + 6]
+                w, v = frame_velocity(twist[ee, k], dq.translation(poses[ee][k - 1]))
+                speed = max(speed, np.linalg.norm(w), np.linalg.norm(v) / size)
+                at += 6
+        for ee in ees:
+            for k in A:
+                al, a = frame_acceleration(twist[ee, k], task[at:at + 6],
+                                           dq.translation(poses[ee][k - 1]))
+                accel = max(accel, np.linalg.norm(al), np.linalg.norm(a) / size)
+                at += 6
+        rate = max(speed, np.sqrt(accel))
+        return 1.0 / rate if np.isfinite(rate) and rate > 1e-12 else 1.0
+
+    def rate_weights(self, task) -> np.ndarray:
+        """Row weights that measure the rate rows in the task's own time unit
+        (:meth:`time_unit`): 1 on the pose rows, tau on the velocity rows (and the joints'
+        constraint rates), tau^2 on the acceleration rows."""
+        L = self.layout
+        tau = self.time_unit(task)
+        n = len(L.rate_rotational)
+        per = n // (len(L.velocity_positions) + len(L.acceleration_positions))
+        nv = per * len(L.velocity_positions)
+        return np.concatenate([np.ones(self.shape[0] - n), np.full(nv, tau),
+                               np.full(n - nv, tau * tau)])
+
     def expand(self) -> "MixedSystem":
         return MixedSystem(self.topology, self.m, self.layout, self.residual.expand(),
                            self.jacobian.expand(), self.fk.expand(), self.counts, self.name)
@@ -123,7 +165,8 @@ def compile_mixed(topology, positions: int, velocities: list, accelerations: lis
     ``accelerations`` (each with a velocity)."""
     import casadi as ca
     from . import compile as compile_poses
-    from .rates import constraint_rates, path_rate_functions
+    from .kernels import _RowAssembler
+    from .rates import constraint_rate_jacobians, path_rate_functions
     V, A = sorted(set(velocities)), sorted(set(accelerations))
     if not set(A) <= set(V) or any(not 1 <= k <= positions for k in V):
         raise ValueError(f"velocities at {V} and accelerations at {A} on {positions} "
@@ -159,32 +202,62 @@ def compile_mixed(topology, positions: int, velocities: list, accelerations: lis
     rate.update({("qdd", k): x[col + (len(V) + i) * nq:col + (len(V) + i + 1) * nq]
                  for i, k in enumerate(A)})
     kernels = path_rate_functions(base)
-    F = constraint_rates(L)
-    n_c = F.numel_out(1) if F is not None else 0
+    F = constraint_rate_jacobians(L)
+    n_c = F.numel_out(0) if F is not None else 0
     assert n_c == _constraint_count(L)
-    rows, b = [], len(L.end_effectors)
+    rows, jrows, Jr = [], [], _RowAssembler()
+    b = len(L.end_effectors)
+    q_cols = {k: [] if k == 1 else list(range(L.n_structural + (k - 2) * nq,
+                                              L.n_structural + (k - 1) * nq)) for k in V}
+    rate_cols = {("qd", k): list(range(col + i * nq, col + (i + 1) * nq)) for i, k in enumerate(V)}
+    rate_cols.update({("qdd", k): list(range(col + (len(V) + i) * nq, col + (len(V) + i + 1) * nq))
+                      for i, k in enumerate(A)})
     for kind, ks in (("v", V), ("a", A)):
         first = tb + (0 if kind == "v" else 6 * len(V) * b)    # ee-major, as task_vector
         for k in ks:
-            for i, (ee, (u_index, q_rows, (_, _, vel, acc))) in enumerate(
-                    zip(L.end_effectors, kernels)):
+            for i, (ee, (u_index, q_rows, fns)) in enumerate(zip(L.end_effectors, kernels)):
                 at = first + 6 * (i * len(ks) + ks.index(k))
                 target = task[at:at + 6]
-                qk = q_at(k)[q_rows.tolist()]
-                args = (u[u_index.tolist()], qk, rate[("qd", k)][q_rows.tolist()])
-                r = vel(*args, target) if kind == "v" else \
-                    acc(*args, rate[("qdd", k)][q_rows.tolist()], target)
+                qr = q_rows.tolist()
+                args = [u[u_index.tolist()], q_at(k)[qr], rate[("qd", k)][qr]]
+                # the rows' columns, ascending as the assembler needs: u, q_k (none at
+                # k = 1, where q is 0), qd_k, qdd_k
+                cols = [u_index] + ([np.asarray(q_cols[k])[q_rows]] if k > 1 else []) + \
+                    [np.asarray(rate_cols[("qd", k)])[q_rows]]
+                keep = [np.arange(len(u_index))] + \
+                    ([len(u_index) + np.arange(len(q_rows))] if k > 1 else []) + \
+                    [len(u_index) + len(q_rows) + np.arange(len(q_rows))]
+                if kind == "a":
+                    args.append(rate[("qdd", k)][qr])
+                    cols.append(np.asarray(rate_cols[("qdd", k)])[q_rows])
+                    keep.append(len(u_index) + 2 * len(q_rows) + np.arange(len(q_rows)))
+                fn, fj = (fns.vel, fns.vel_jac) if kind == "v" else (fns.acc, fns.acc_jac)
+                r = fn(*args, target)
                 assert r.numel() == L.rows_per_position[i]
                 rows.append(r)
+                rj, JT = fj(*args, target)
+                jrows.append(rj)
+                Jr.rows(JT[np.concatenate(keep).tolist(), :], [np.concatenate(cols)] * r.numel())
             if n_c:
                 qdd_k = rate[("qdd", k)] if kind == "a" else ca.DM.zeros(nq, 1)
-                rows.append(F(u, q_at(k), rate[("qd", k)], qdd_k)[1 if kind == "v" else 2])
+                out = F(u, q_at(k), rate[("qd", k)], qdd_k)
+                c, cT = (out[0], out[1]) if kind == "v" else (out[2], out[3])
+                rows.append(c)
+                jrows.append(c)
+                cols = [np.arange(L.n_structural)] + ([np.asarray(q_cols[k])] if k > 1 else []) \
+                    + [np.asarray(rate_cols[("qd", k)])] + \
+                    ([np.asarray(rate_cols[("qdd", k)])] if kind == "a" else [])
+                keep = [np.arange(L.n_structural)] + \
+                    ([L.n_structural + np.arange(nq)] if k > 1 else []) + \
+                    [L.n_structural + nq + np.arange(nq)] + \
+                    ([L.n_structural + 2 * nq + np.arange(nq)] if kind == "a" else [])
+                Jr.rows(cT[np.concatenate(keep).tolist(), :], [np.concatenate(cols)] * n_c)
     rr = ca.vertcat(*rows)
-    Jr = ca.jacobian(rr, x)
-    J = ca.vertcat(ca.horzcat(J0, ca.MX(J0.size1(), L.n_x - nb)), Jr)
+    J = ca.vertcat(ca.horzcat(J0, ca.MX(J0.size1(), L.n_x - nb)), Jr.build(L.n_x))
+    rrj = ca.vertcat(*jrows)
     name = mixed_name(base.name, V, A)
     residual = ca.Function(f"{name}_residual", [x, task], [ca.vertcat(r0, rr)], ["x", "task"], ["r"])
-    jacobian = ca.Function(f"{name}_jacobian", [x, task], [ca.vertcat(r0j, rr), J],
+    jacobian = ca.Function(f"{name}_jacobian", [x, task], [ca.vertcat(r0j, rrj), J],
                            ["x", "task"], ["r", "J"])
     fk = ca.Function(f"{name}_fk", [x], [base.fk(x[:nb])], ["x"], ["poses"])
     return MixedSystem(base.topology, m, L, residual, jacobian, fk, base.counts, name)

@@ -22,6 +22,8 @@ registry.  A velocity row reads ``xi(u, q_k, qdot_k) - V_k`` and an acceleration
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import casadi as ca
 import numpy as np
 
@@ -72,26 +74,46 @@ def _rows(e, nrow: int, P):
     return ca.vertcat(*(project(e, P) if P is not None else e if nrow == 6 else e[3:]))
 
 
-def rate_functions(local: list, nrow: int, P=None, name: str = "path") -> tuple:
+class RateKernels(NamedTuple):
+    """The SX functions of one path's rates (:func:`rate_functions`)."""
+    twist: ca.Function
+    dtwist: ca.Function
+    vel: ca.Function
+    acc: ca.Function
+    vel_jac: ca.Function
+    acc_jac: ca.Function
+
+
+def rate_functions(local: list, nrow: int, P=None, name: str = "path") -> RateKernels:
     """SX functions of one path (its blocks ``local``, as :func:`path_blocks` gives them):
 
     * ``twist(u, q, qd) -> xi`` and ``dtwist(u, q, qd, qdd) -> dxi/dt``, six each;
     * ``vel(u, q, qd, V) -> rows`` and ``acc(u, q, qd, qdd, A) -> rows``, the design rows
-      of a velocity and an acceleration (V, A spatial, six each)."""
+      of a velocity and an acceleration (V, A spatial, six each);
+    * ``vel_jac(u, q, qd, V) -> (rows, JT)`` and ``acc_jac(u, q, qd, qdd, A) -> (rows, JT)``,
+      with JT the rows' transposed Jacobian, dense on [u; q; qd] (and qdd): what the pose
+      kernel's ``jac`` gives, so that the mixed system's Jacobian is assembled row by row
+      as the pose system's is, not by CasADi's sweeps over the whole graph."""
     n_u = sum(size for b in local for _, _, size in b.structural)
     n_q = sum(b.per_position for b in local)
     u, q = ca.SX.sym("u", n_u), ca.SX.sym("q", n_q)
     qd, qdd = ca.SX.sym("qd", n_q), ca.SX.sym("qdd", n_q)
     V, A = ca.SX.sym("V", 6), ca.SX.sym("A", 6)
     xi, dxi = _path_rates(local, u, q, qd, qdd)
-    ev = [xi[i] - V[i] for i in range(6)]
-    ea = [dxi[i] - A[i] for i in range(6)]
-    return (ca.Function(f"twist_{name}", [u, q, qd], [xi], ["u", "q", "qd"], ["xi"]),
-            ca.Function(f"dtwist_{name}", [u, q, qd, qdd], [dxi], ["u", "q", "qd", "qdd"], ["dxi"]),
-            ca.Function(f"vel_{name}", [u, q, qd, V], [_rows(ev, nrow, P)],
-                        ["u", "q", "qd", "V"], ["r"]),
-            ca.Function(f"acc_{name}", [u, q, qd, qdd, A], [_rows(ea, nrow, P)],
-                        ["u", "q", "qd", "qdd", "A"], ["r"]))
+    rv = _rows([xi[i] - V[i] for i in range(6)], nrow, P)
+    ra = _rows([dxi[i] - A[i] for i in range(6)], nrow, P)
+
+    def jt(r, *wrt):
+        return ca.densify(ca.vertcat(*[ca.jacobian(r, w).T for w in wrt]))
+    return RateKernels(
+        ca.Function(f"twist_{name}", [u, q, qd], [xi], ["u", "q", "qd"], ["xi"]),
+        ca.Function(f"dtwist_{name}", [u, q, qd, qdd], [dxi], ["u", "q", "qd", "qdd"], ["dxi"]),
+        ca.Function(f"vel_{name}", [u, q, qd, V], [rv], ["u", "q", "qd", "V"], ["r"]),
+        ca.Function(f"acc_{name}", [u, q, qd, qdd, A], [ra], ["u", "q", "qd", "qdd", "A"], ["r"]),
+        ca.Function(f"veljac_{name}", [u, q, qd, V], [rv, jt(rv, u, q, qd)],
+                    ["u", "q", "qd", "V"], ["r", "JT"]),
+        ca.Function(f"accjac_{name}", [u, q, qd, qdd, A], [ra, jt(ra, u, q, qd, qdd)],
+                    ["u", "q", "qd", "qdd", "A"], ["r", "JT"]))
 
 
 def constraint_rates(L) -> ca.Function:
@@ -111,6 +133,23 @@ def constraint_rates(L) -> ca.Function:
     return ca.Function("constraint_rates", [u, q, qd, qdd],
                        [ca.jacobian(c, q), dc, ca.jtimes(c, q, qdd) + ca.jtimes(dc, q, qd)],
                        ["u", "q", "qd", "qdd"], ["C", "dc", "ddc"])
+
+
+def constraint_rate_jacobians(L) -> ca.Function:
+    """``(u, q, qd, qdd) -> (dc, dcT, ddc, ddcT)``: :func:`constraint_rates`' first and second
+    derivatives with their transposed Jacobians, dense on [u; q; qd; qdd] (the mixed
+    system's rows assembled as the pose kernels' are); None where the layout has none."""
+    F = constraint_rates(L)
+    if F is None:
+        return None
+    u, q = ca.SX.sym("u", L.n_structural), ca.SX.sym("q", L.n_q)
+    qd, qdd = ca.SX.sym("qd", L.n_q), ca.SX.sym("qdd", L.n_q)
+    _, dc, ddc = F(u, q, qd, qdd)
+    w = ca.vertcat(u, q, qd, qdd)
+    return ca.Function("constraint_rate_rows", [u, q, qd, qdd],
+                       [dc, ca.densify(ca.jacobian(dc, w).T), ddc,
+                        ca.densify(ca.jacobian(ddc, w).T)],
+                       ["u", "q", "qd", "qdd"], ["dc", "dcT", "ddc", "ddcT"])
 
 
 def path_rate_functions(system) -> list:
@@ -147,7 +186,8 @@ def rate_ranks(system, seed: int = 20131122) -> dict:
     q = rng.uniform(-np.pi, np.pi, L.n_q)
     qd, qdd = rng.normal(size=L.n_q), rng.normal(size=L.n_q)
     Jv, Ja, Jv_target, Ja_target = [], [], [], []
-    for u_index, q_rows, (_, _, vel, acc) in path_rate_functions(system):
+    for u_index, q_rows, fns in path_rate_functions(system):
+        vel, acc = fns.vel, fns.acc
         args = (u[u_index], q[q_rows], qd[q_rows])
         qd_sym, qdd_sym = ca.SX.sym("qd", len(q_rows)), ca.SX.sym("qdd", len(q_rows))
         V, A = ca.SX.sym("V", 6), ca.SX.sym("A", 6)
@@ -224,8 +264,8 @@ def feasible_mixed_task(system, velocities: int, accelerations: int = 0, seed: i
             qdd[k] = a
     rates = Rates({ee: {} for ee in L.end_effectors},
                   {ee: {} for ee in L.end_effectors} if accelerations else {})
-    for (u_index, q_rows, (twist, dtwist, _, _)), ee in zip(path_rate_functions(system),
-                                                            L.end_effectors):
+    for (u_index, q_rows, fns), ee in zip(path_rate_functions(system), L.end_effectors):
+        twist, dtwist = fns.twist, fns.dtwist
         for k in ks:
             args = (u[u_index], values_at(k)[q_rows], qd[k][q_rows])
             xi = np.asarray(twist(*args)).ravel()

@@ -167,10 +167,12 @@ def _gtol(problem) -> float:
 
 
 def _weights(problem):
-    """None (every row alike) for exact synthesis; for a least-squares problem the lines'
-    and constraints' rows weighted up (:mod:`.approximate`), so that the fit keeps lines."""
+    """None (every row alike) for exact synthesis, a mixed task's rate rows in its own
+    time unit (:attr:`~.problem.Problem.rate_weights`); for a least-squares problem the
+    lines' and constraints' rows weighted up (:mod:`.approximate`), so that the fit keeps
+    lines."""
     from .approximate import hard_weights, least_squares
-    return hard_weights(problem) if least_squares(problem) else None
+    return hard_weights(problem) if least_squares(problem) else problem.rate_weights
 
 
 def lm(problem, x0) -> list:
@@ -186,7 +188,9 @@ def oriented(problem, x0) -> list:
     squares sense the rotations cannot all be matched: the first stage is a warm start."""
     from .approximate import least_squares
     ls = least_squares(problem)
-    w = problem.rotation_weights * (_weights(problem) if ls else 1.0)
+    w = problem.rotation_weights
+    if _weights(problem) is not None:
+        w = w * _weights(problem)
     x, r = levenberg_marquardt(problem, x0, weights=w)
     if not np.all(np.isfinite(r)) or (np.max(np.abs(r)) > 1e-8 and not ls):
         return [(x, np.full(1, np.inf))]

@@ -101,6 +101,14 @@ class Problem:
             return np.array([1.0] * (s.shape[0] - n) + [0.0] * n) if n else None
         return self.memo("pose_weights", build)
 
+    @property
+    def rate_weights(self):
+        """A mixed task's rows in its own time unit (:meth:`~treesynth_cas.equations.mixed.
+        MixedSystem.rate_weights`), or None on a pose system."""
+        if not hasattr(self.system, "rate_weights"):
+            return None
+        return self.memo("rate_weights", lambda: self.system.rate_weights(self.task))
+
     def square_solver(self):
         """J, b -> J^-1 b with CasADi's sparse QR (1.2 ms for the hand's 832 x 832
         Jacobian, against 52 ms dense), built once."""
