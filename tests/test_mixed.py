@@ -255,3 +255,55 @@ def test_a_task_written_in_other_time_units_has_the_same_solutions(topology, m, 
             assert np.allclose(qb[k], 4 * qa[k], atol=1e-8)
         for k in qda:
             assert np.allclose(qdb[k], 16 * qda[k], atol=1e-7)
+
+
+def _largest(entry, key, size):
+    """The largest |rate| of a design in a solutions file (slides over the task's size)."""
+    return max(abs(v) / (size if sc["kind"] == "P" else 1.0)
+               for j in entry["joints"] for sc in j["screws"] for _, v in sc.get(key, []))
+
+
+@pytest.mark.parametrize("topology, argv, flag, key", [
+    ("RR-(RR,R,R)", ["--velocities", "1"], "--max-rate", "rates"),
+    ("ER", ["--velocities", "1", "--accelerations", "1", "--positions", "2"],
+     "--max-acceleration", "accelerations")])
+def test_rate_limits_judge_the_designs_by_their_fastest_joint(topology, argv, flag, key,
+                                                                tmp_path, capsys):
+    """--max-rate and --max-acceleration (a joint's speed and acceleration limits): each
+    design's margin is the limit less its fastest joint's |rate| in the written file
+    (slides over the task's size), named by joint and position; those within it first."""
+    from treesynth_cas.task import load_task, task_size
+    t, s = tmp_path / "t.json", tmp_path / "s.json"
+    assert main(["task", topology, *argv, "-o", str(t), "--seed", "1"]) == 0
+    assert main(["solve", str(t), "--starts", "24", "--jobs", "1", "-o", str(s)]) == 0
+    size = task_size(load_task(str(t)).poses)
+    fastest = sorted(_largest(e, key, size) for e in json.loads(s.read_text())["solutions"])
+    assert len(fastest) >= 2
+    limit = (fastest[0] + fastest[-1]) / 2
+    capsys.readouterr()
+    assert main(["solve", str(t), "--starts", "24", "--jobs", "1", "-o", str(s),
+                 flag, str(limit)]) == 0
+    data = json.loads(s.read_text())
+    label = flag[2:].replace("-", " ")
+    within = sum(v <= limit for v in fastest)
+    assert f"{within} of {len(fastest)} design(s) meet them" in capsys.readouterr().out
+    for e in data["solutions"]:
+        m = e["margins"][label]
+        assert m["margin"] == pytest.approx(limit - _largest(e, key, size), abs=1e-12)
+        assert e["meets"] == (m["margin"] >= 0) and m["joint"] and m["position"] >= 1
+    meets = [e["meets"] for e in data["solutions"]]
+    assert meets == sorted(meets, reverse=True) and 0 < sum(meets) < len(meets)
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--max-rate", "2"], "max rate judges the joints' rates at the task's velocities, and the "
+                          "task gives none"),
+    (["--max-acceleration", "2"], "the task's accelerations, and the task gives none")])
+def test_a_rate_limit_without_the_task_s_rates_is_refused(argv, words, tmp_path, capsys):
+    t = tmp_path / "t.json"
+    kind = ["--velocities", "1"] if "--max-acceleration" in argv else ["-m", "3"]
+    assert main(["task", "RR-(RR,R,R)", *kind, "-o", str(t)]) == 0
+    capsys.readouterr()
+    assert main(["solve", str(t), "--starts", "2", *argv]) == 2
+    err = capsys.readouterr().err
+    assert words in err and "Traceback" not in err and str(t) in err

@@ -20,6 +20,10 @@ link length         every link (common normal) is within         length
 link radius         links as capsules of this radius do not      length
                     cross along the motion: the clearance of
                     their segments is at least twice it
+max rate            no joint moves faster than this at a         rad per time unit (P:
+                    velocity position (a mixed task's rates)     the task's size per unit)
+max acceleration    no joint accelerates by more than this at    rad per time unit^2 (P:
+                    an acceleration position                     the task's size per unit^2)
 tolerance           every pose reached within this distance      length
                     (more positions than m: the designs'
                     worst position error)
@@ -51,6 +55,8 @@ class Conditions:
     link_length: tuple = None                           # (min, max)
     link_radius: float = None
     tolerance: float = None
+    max_rate: float = None                              # a mixed task's joint rates
+    max_acceleration: float = None                      # and joint accelerations
     # what the fit above m minimises within the other conditions (solver/fit.py):
     # "error" (the poses'), "travel" (the steps' squares, the RMS error <= tolerance) or
     # "sigma" (the largest singularity margin, the RMS error <= tolerance)
@@ -59,13 +65,15 @@ class Conditions:
     def __bool__(self) -> bool:
         return bool(self.joint_ranges) or self.optimize != "error" or any(
             v is not None for v in (self.max_step, self.min_sigma, self.link_length,
-                                    self.link_radius, self.tolerance))
+                                    self.link_radius, self.tolerance, self.max_rate,
+                                    self.max_acceleration))
 
     def to_dict(self) -> dict:
         out = {}
         if self.joint_ranges:
             out["joint_ranges"] = [[j, lo, hi] for j, lo, hi in self.joint_ranges]
-        for key in ("max_step", "min_sigma", "link_radius", "tolerance"):
+        for key in ("max_step", "min_sigma", "link_radius", "tolerance", "max_rate",
+                    "max_acceleration"):
             if getattr(self, key) is not None:
                 out[key] = getattr(self, key)
         if self.link_length is not None:
@@ -84,6 +92,10 @@ class Conditions:
             parts.append(f"links in [{self.link_length[0]:g}, {self.link_length[1]:g}]")
         if self.link_radius is not None:
             parts.append(f"capsules of radius {self.link_radius:g} apart")
+        if self.max_rate is not None:
+            parts.append(f"rates <= {self.max_rate:g}")
+        if self.max_acceleration is not None:
+            parts.append(f"accelerations <= {self.max_acceleration:g}")
         if self.tolerance is not None and self.optimize not in BUDGETED:
             parts.append(f"every pose within {self.tolerance:g}")
         if self.optimize != "error":
@@ -109,7 +121,8 @@ BUDGETED = ("travel", "sigma", "size")
 
 
 def make(joint_ranges=(), max_step=None, min_sigma=None, link_length=None, link_radius=None,
-         joints=None, where: str = "", tolerance=None, optimize: str = "error") -> Conditions:
+         joints=None, where: str = "", tolerance=None, optimize: str = "error",
+         max_rate=None, max_acceleration=None) -> Conditions:
     """Conditions checked: numbers finite, ranges ordered, joints those of the topology
     (``joints``: their names) or ``all``."""
     ranges = []
@@ -143,6 +156,11 @@ def make(joint_ranges=(), max_step=None, min_sigma=None, link_length=None, link_
         out.link_radius = _finite(link_radius, "the radius", f"{where}link radius", 0.0)
     if tolerance is not None:
         out.tolerance = _finite(tolerance, "the distance", f"{where}tolerance", 0.0)
+    if max_rate is not None:
+        out.max_rate = _finite(max_rate, "the largest rate", f"{where}max rate", 0.0)
+    if max_acceleration is not None:
+        out.max_acceleration = _finite(max_acceleration, "the largest acceleration",
+                                       f"{where}max acceleration", 0.0)
     if optimize not in OBJECTIVES:
         raise ConditionError(f"{where}optimize: one of {', '.join(OBJECTIVES)}, not {optimize!r}")
     out.optimize = optimize
@@ -167,7 +185,7 @@ def from_dict(data, joints=None, where: str = "") -> Conditions:
     if not isinstance(data, dict):
         raise ConditionError(f"{where}'conditions' must be an object")
     known = {"joint_ranges", "max_step", "min_sigma", "link_length", "link_radius", "tolerance",
-             "optimize"}
+             "optimize", "max_rate", "max_acceleration"}
     extra = sorted(set(data) - known)
     if extra:
         raise ConditionError(f"{where}conditions: no key {extra[0]!r} (the keys: "
@@ -177,7 +195,7 @@ def from_dict(data, joints=None, where: str = "") -> Conditions:
         raise ConditionError(f"{where}conditions: 'joint_ranges' must be a list")
     return make(ranges, data.get("max_step"), data.get("min_sigma"), data.get("link_length"),
                 data.get("link_radius"), joints, f"{where}conditions: ", data.get("tolerance"),
-                data.get("optimize", "error"))
+                data.get("optimize", "error"), data.get("max_rate"), data.get("max_acceleration"))
 
 
 def margins(conditions: Conditions, joints: list, crit: dict, size: float,
@@ -221,12 +239,32 @@ def margins(conditions: Conditions, joints: list, crit: dict, size: float,
     if conditions.link_length is not None:
         lo, hi = conditions.link_length
         out["link length"] = {"margin": min(crit["shortest_link"] - lo, hi - crit["largest_link"])}
+    for key, name, label in (("max_rate", "rates", "max rate"),
+                             ("max_acceleration", "accelerations", "max acceleration")):
+        if getattr(conditions, key) is not None:
+            worst, at = _fastest(joints, name, size)
+            out[label] = {"margin": getattr(conditions, key) - worst, **at}
     if conditions.link_radius is not None:
         clear = crit["clearance"]
         out["link radius"] = {"margin": (math.inf if clear is None else
                                          clear - 2 * conditions.link_radius),
                               **(crit.get("clearance_at") or {})}
     return out
+
+
+def _fastest(joints: list, key: str, size: float) -> tuple:
+    """(the largest |rate| of any screw at any position, where), a screw's ``key``
+    ("rates" or "accelerations", [[k, value], ...]): rad for rotations, the task's size for
+    slides, per time unit (squared) of the task."""
+    worst, at = 0.0, {}
+    for j in joints:
+        for n, sc in enumerate(j["screws"]):
+            for k, v in sc.get(key) or []:
+                v = abs(v) / (size if sc["kind"] == "P" else 1.0)
+                if v > worst:
+                    label = j["name"] + (f".{sc['kind']}{n + 1}" if len(j["screws"]) > 1 else "")
+                    worst, at = v, {"joint": label, "position": k}
+    return worst, at
 
 
 def failed(m: dict) -> dict:

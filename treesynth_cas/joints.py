@@ -115,6 +115,12 @@ def _rot(s, s0, theta, cos, sin, d=None):
     return dq.screw_motion(s, s0, cos(theta / 2), sin(theta / 2), d)
 
 
+def _line_dq(s, s0):
+    """(s, s0) as the pure dual quaternion (0, s) + eps (0, s0): a joint's twist per unit rate."""
+    z = 0 * s0[0]
+    return (z, s[0] + z, s[1] + z, s[2] + z, z, s0[0], s0[1], s0[2])
+
+
 def _line_constraints(s, s0):
     return [dq.dot(s, s) - 1, dq.dot(s, s0)]
 
@@ -146,6 +152,13 @@ class Model:
 
     def motion(self, u: dict, q: Sequence, cos, sin):
         raise NotImplementedError
+
+    def rate_screws(self, u: dict):
+        """The joint's own twist per unit rate of each value, as pure dual quaternions
+        (8 numbers), where they do not move with the values (one axis: R, P, H, C): then
+        2 dM/dt conj(M) = sum_j qdot_j S_j and its derivative sum_j qddot_j S_j.  None: the
+        twist is taken from :meth:`motion` by forward derivatives (equations/rates.py)."""
+        return None
 
     def constraints(self, u: dict) -> list:
         return []
@@ -183,6 +196,9 @@ class RevoluteModel(Model):
     def motion(self, u, q, cos, sin):
         return _rot(u["s"], u["s0"], q[0], cos, sin)
 
+    def rate_screws(self, u):
+        return [_line_dq(u["s"], u["s0"])]
+
     def constraints(self, u):
         return _line_constraints(u["s"], u["s0"])
 
@@ -204,6 +220,9 @@ class PrismaticModel(Model):
 
     def motion(self, u, q, cos, sin):
         return dq.screw_motion(u["s"], (0, 0, 0), 1, 0, q[0])
+
+    def rate_screws(self, u):
+        return [_line_dq((0, 0, 0), u["s"])]
 
     def constraints(self, u):
         return [dq.dot(u["s"], u["s"]) - 1]
@@ -229,6 +248,10 @@ class HelicalModel(Model):
     def motion(self, u, q, cos, sin):
         return _rot(u["s"], u["s0"], q[0], cos, sin, u["pitch"][0] * q[0])
 
+    def rate_screws(self, u):
+        h = u["pitch"][0]
+        return [_line_dq(u["s"], dq.add(u["s0"], dq.scale(h, u["s"])))]
+
     def constraints(self, u):
         return _line_constraints(u["s"], u["s0"])
 
@@ -253,6 +276,9 @@ class CylindricalModel(Model):
 
     def motion(self, u, q, cos, sin):
         return _rot(u["s"], u["s0"], q[0], cos, sin, q[1])
+
+    def rate_screws(self, u):
+        return [_line_dq(u["s"], u["s0"]), _line_dq((0, 0, 0), u["s"])]
 
     def constraints(self, u):
         return _line_constraints(u["s"], u["s0"])

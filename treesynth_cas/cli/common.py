@@ -204,11 +204,18 @@ def _conditions(args, task):
                 [j, _number(lo, f"--joint-range {j}"), _number(hi, f"--joint-range {j}")])
         if args.link_length:
             given["link_length"] = [_number(v, "--link-length") for v in args.link_length]
-        for key in ("max_step", "min_sigma", "link_radius", "tolerance", "optimize"):
+        for key in ("max_step", "min_sigma", "link_radius", "tolerance", "optimize", "max_rate",
+                    "max_acceleration"):
             if getattr(args, key, None) is not None:
                 given[key] = getattr(args, key)
         if not given:
             return None
+        rates = getattr(task, "rates", None)
+        for key, what in (("max_rate", "velocities"), ("max_acceleration", "accelerations")):
+            if key in given and not (rates is not None and getattr(rates, what)):
+                raise cond.ConditionError(
+                    f"{task.file or 'the task'}: {key.replace('_', ' ')} judges the joints' "
+                    f"rates at the task's {what}, and the task gives none")
         return cond.from_dict(given, [j.name for j in topo_.parse(task.topology).joints])
     except cond.ConditionError as err:
         raise UsageError(str(err)) from None

@@ -118,7 +118,8 @@ def cmd_solve_loops(args, task) -> int:
                        (task.conditions is not None or any(
                            getattr(args, k, None) is not None for k in (
                                "joint_range", "max_step", "min_sigma", "optimize",
-                               "tolerance")), "motion conditions"),
+                               "tolerance", "max_rate", "max_acceleration")),
+                        "motion conditions"),
                        (getattr(args, "report", None), "--report")):
         if flag:
             raise UsageError(f"{where}: {task.topology} has loops; {name} is not taken with "

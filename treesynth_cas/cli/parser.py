@@ -211,6 +211,12 @@ def _solve(sub) -> None:
                       help="the smallest singular value of every end-effector's Jacobian along "
                            "the motion (twists at the end-effector, moments over the task's size) "
                            "is at least S")
+    cond.add_argument("--max-rate", type=_positive(1e6, "a rate"), metavar="W",
+                      help="a mixed task: no joint moves faster than W at a velocity position "
+                           "(rad per the task's time unit; slides: the task's size per unit)")
+    cond.add_argument("--max-acceleration", type=_positive(1e6, "an acceleration"), metavar="A",
+                      help="a mixed task: no joint accelerates by more than A at an acceleration "
+                           "position (rad per time unit squared; slides over the task's size)")
     cond.add_argument("--link-length", nargs=2, metavar=("MIN", "MAX"),
                       help="every link (common normal between neighbouring axes) is MIN to MAX long")
     cond.add_argument("--link-radius", type=_positive(1e6, "a radius"), metavar="R",

@@ -91,12 +91,17 @@ def _describe_solutions(out) -> str:
         if judged is not None:
             lines.append("  meets the motion conditions" if not judged[n - 1] else
                          "  FAILS " + "; ".join(judged[n - 1]))
-        head = "".join(f"{'d' + str(k):>9}" for k in range(2, s.m + 1))
-        lines.append(f"  {'':<7}{'s':<26}{'s0':<29}{head}   (R, H: dtheta_k in rad; P: d_k)")
+        V = getattr(s.layout, "velocity_positions", [])
+        A = getattr(s.layout, "acceleration_positions", [])
+        head = "".join(f"{'d' + str(k):>9}" for k in range(2, s.m + 1)) + \
+            "".join(f"{'rate' + str(k):>9}" for k in V) + "".join(f"{'acc' + str(k):>9}" for k in A)
+        lines.append(f"  {'':<7}{'s':<26}{'s0':<29}{head}   (R, H: dtheta_k in rad; P: d_k)"
+                     + ("; rates per time unit" if V else ""))
         for joint in s.mechanism(sol.x):
             for i, sc in enumerate(joint["screws"]):
                 label = joint["name"] + (f".{sc['kind']}{i + 1}" if len(joint["screws"]) > 1 else "")
-                vals = "".join(f"{v:9.3f}" for v in sc["values"])
+                vals = "".join(f"{v:9.3f}" for v in sc["values"]) + "".join(
+                    f"{v:9.3f}" for key in ("rates", "accelerations") for _, v in sc.get(key, []))
                 extra = f"  pitch {sc['pitch']:.4f}" if "pitch" in sc else ""
                 lines.append(f"  {label:<7}{_fmt_vec(sc['s'], 6)}  {_fmt_vec(sc['s0'], 8)}{vals}{extra}")
     return "\n".join(lines)

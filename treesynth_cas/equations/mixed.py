@@ -212,6 +212,22 @@ def compile_mixed(topology, positions: int, velocities: list, accelerations: lis
     rate_cols = {("qd", k): list(range(col + i * nq, col + (i + 1) * nq)) for i, k in enumerate(V)}
     rate_cols.update({("qdd", k): list(range(col + (len(V) + i) * nq, col + (len(V) + i + 1) * nq))
                       for i, k in enumerate(A)})
+    fused = {}
+
+    def jac(i, k, kind, fns, args, target):
+        """The rows' (r, JT) of path i at position k: where k has an acceleration too, one
+        kernel gives both (their motions and twists shared: 3R-(3R,3R,3R) 3+3+3's
+        Jacobian 247 -> 222 us, docs/mixed.md)."""
+        if k not in A:
+            return fns.vel_jac(*args, target)
+        if (i, k) not in fused:
+            at_a = tb + 6 * len(V) * b + 6 * (i * len(A) + A.index(k))
+            at_v = tb + 6 * (i * len(V) + V.index(k))
+            a4 = args if len(args) == 4 else args + [rate[("qdd", k)][q_rows_of[i]]]
+            rv, Jv, ra, Ja = fns.both_jac(*a4, task[at_v:at_v + 6], task[at_a:at_a + 6])
+            fused[i, k] = {"v": (rv, Jv), "a": (ra, Ja)}
+        return fused[i, k][kind]
+    q_rows_of = [q_rows.tolist() for _, q_rows, _ in kernels]
     for kind, ks in (("v", V), ("a", A)):
         first = tb + (0 if kind == "v" else 6 * len(V) * b)    # ee-major, as task_vector
         for k in ks:
@@ -231,11 +247,11 @@ def compile_mixed(topology, positions: int, velocities: list, accelerations: lis
                     args.append(rate[("qdd", k)][qr])
                     cols.append(np.asarray(rate_cols[("qdd", k)])[q_rows])
                     keep.append(len(u_index) + 2 * len(q_rows) + np.arange(len(q_rows)))
-                fn, fj = (fns.vel, fns.vel_jac) if kind == "v" else (fns.acc, fns.acc_jac)
+                fn = fns.vel if kind == "v" else fns.acc
                 r = fn(*args, target)
                 assert r.numel() == L.rows_per_position[i]
                 rows.append(r)
-                rj, JT = fj(*args, target)
+                rj, JT = jac(i, k, kind, fns, args, target)
                 jrows.append(rj)
                 Jr.rows(JT[np.concatenate(keep).tolist(), :], [np.concatenate(cols)] * r.numel())
             if n_c:

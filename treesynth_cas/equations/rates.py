@@ -54,12 +54,21 @@ def _path_rates(local: list, u, q, qd, qdd) -> tuple:
         M = ca.vertcat(*model.motion(_unknowns(b, u), [vals[i] for i in range(len(rows))],
                                      ca.cos, ca.sin))
         v1, v2 = ca.vertcat(*[qd[i] for i in rows]), ca.vertcat(*[qdd[i] for i in rows])
-        Md = ca.jtimes(M, vals, v1)
-        Mdd = ca.jtimes(M, vals, v2) + ca.jtimes(Md, vals, v1)
-        Mc, Mdc = dq.dqconj([M[i] for i in range(8)]), dq.dqconj([Md[i] for i in range(8)])
-        zeta = dq.dqmul([2 * Md[i] for i in range(8)], Mc)
-        dzeta = dq.add(dq.dqmul([2 * Mdd[i] for i in range(8)], Mc),
-                       dq.dqmul([2 * Md[i] for i in range(8)], Mdc))
+        screws = model.rate_screws(_unknowns(b, u))
+        if screws is not None:
+            # one axis: the twist is the rates times the joint's own lines, whose derivative
+            # the accelerations give alone (3R-(3R,3R,3R) 3+3+3's Jacobian: 222 -> 148 us)
+            zeta, dzeta = (0,) * 8, (0,) * 8
+            for j, S in enumerate(screws):
+                zeta = dq.add(zeta, dq.scale(v1[j], S))
+                dzeta = dq.add(dzeta, dq.scale(v2[j], S))
+        else:
+            Md = ca.jtimes(M, vals, v1)
+            Mdd = ca.jtimes(M, vals, v2) + ca.jtimes(Md, vals, v1)
+            Mc, Mdc = dq.dqconj([M[i] for i in range(8)]), dq.dqconj([Md[i] for i in range(8)])
+            zeta = dq.dqmul([2 * Md[i] for i in range(8)], Mc)
+            dzeta = dq.add(dq.dqmul([2 * Mdd[i] for i in range(8)], Mc),
+                           dq.dqmul([2 * Md[i] for i in range(8)], Mdc))
         Pc = dq.dqconj(P)
         Z = dq.dqmul(dq.dqmul(P, zeta), Pc)
         bracket = dq.sub(dq.dqmul(xi, Z), dq.dqmul(Z, xi))
@@ -82,6 +91,7 @@ class RateKernels(NamedTuple):
     acc: ca.Function
     vel_jac: ca.Function
     acc_jac: ca.Function
+    both_jac: ca.Function
 
 
 def rate_functions(local: list, nrow: int, P=None, name: str = "path") -> RateKernels:
@@ -113,7 +123,12 @@ def rate_functions(local: list, nrow: int, P=None, name: str = "path") -> RateKe
         ca.Function(f"veljac_{name}", [u, q, qd, V], [rv, jt(rv, u, q, qd)],
                     ["u", "q", "qd", "V"], ["r", "JT"]),
         ca.Function(f"accjac_{name}", [u, q, qd, qdd, A], [ra, jt(ra, u, q, qd, qdd)],
-                    ["u", "q", "qd", "qdd", "A"], ["r", "JT"]))
+                    ["u", "q", "qd", "qdd", "A"], ["r", "JT"]),
+        # a position with both: one kernel, whose velocity and acceleration share the
+        # joints' motions and twists
+        ca.Function(f"ratesjac_{name}", [u, q, qd, qdd, V, A],
+                    [rv, jt(rv, u, q, qd), ra, jt(ra, u, q, qd, qdd)],
+                    ["u", "q", "qd", "qdd", "V", "A"], ["rv", "JTv", "ra", "JTa"]))
 
 
 def constraint_rates(L) -> ca.Function:

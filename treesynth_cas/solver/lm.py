@@ -90,13 +90,15 @@ def gradient_cosine(J, r) -> float:
 
 
 def levenberg_marquardt(problem, x, tol: float = 1e-9, weights=None, max_iter: int = MAX_ITER,
-                        gtol: float = 0.0):
+                        gtol: float = 0.0, free=None):
     """(x, r) after at most ``max_iter`` accepted steps from ``x``, stopping at
     max |r| <= ``tol``, or where the gradient cosine is at most ``gtol`` (a stationary
     point with r != 0; 0: never).  ``weights`` scale the rows (0 leaves one out); the
-    returned residual is weighted too.  A failed evaluation gives r = [inf]."""
+    returned residual is weighted too.  A failed evaluation gives r = [inf].  ``free``: a
+    mask of the unknowns the rows kept by ``weights`` read at all (the others held; the C
+    loop then factorises the smaller system, the same steps)."""
     if problem.clm is not None:
-        status, x, info = problem.clm(problem.task, x, max_iter, tol, weights, gtol)
+        status, x, info = problem.clm(problem.task, x, max_iter, tol, weights, gtol, free)
         if status == 3:
             return x, np.full(1, np.inf)
         r = problem.r(x)
@@ -200,7 +202,7 @@ def oriented(problem, x0) -> list:
         # family, reached from nearly every start), then every row.  3R-(3R,3R,3R) 3+3+3,
         # 8 tasks x 64 starts in one process: 3.97 distinct solutions a CPU-s against 3.07
         # without this stage; RR-(RR,R,R) 2+1, 10 tasks: 12.9 against 13.5 (docs/mixed.md)
-        x, r = levenberg_marquardt(problem, x, weights=poses)
+        x, r = levenberg_marquardt(problem, x, weights=poses, free=problem.pose_columns)
         if not np.all(np.isfinite(r)) or np.max(np.abs(r)) > 1e-8:
             return [(x, np.full(1, np.inf))]
     return [levenberg_marquardt(problem, x, gtol=_gtol(problem), weights=_weights(problem))]

@@ -102,6 +102,18 @@ class Problem:
         return self.memo("pose_weights", build)
 
     @property
+    def pose_columns(self):
+        """A mixed task's unknowns less its rates (what :attr:`pose_weights`' rows read: the
+        poses stage holds the rates and factorises the pose system's size), or None."""
+        def build():
+            L = self.system.layout
+            n = len(getattr(L, "rate_rotational", []))
+            if not n:
+                return None
+            return np.array([1.0 if pos >= 0 else 0.0 for pos in L.x_position])
+        return self.memo("pose_columns", build)
+
+    @property
     def rate_weights(self):
         """A mixed task's rows in its own time unit (:meth:`~treesynth_cas.equations.mixed.
         MixedSystem.rate_weights`), or None on a pose system."""
