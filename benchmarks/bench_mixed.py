@@ -24,6 +24,10 @@ import tempfile
 import time
 from pathlib import Path
 
+# first: the package sets one BLAS thread before numpy loads, as it does for the command.
+# With numpy imported before it, OpenBLAS's idle threads spun on the other core and this
+# script's CPU seconds were 1.6x the solver's own (docs/mixed.md)
+import treesynth_cas  # noqa: F401,I001
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))

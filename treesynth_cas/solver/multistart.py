@@ -76,6 +76,20 @@ def _runner(executor, system, graph, task, method, seed, scale, starts, jobs, de
 CHECKPOINT_SECONDS = 1.0
 
 
+def _one_blas_thread(run):
+    """The run on one BLAS thread, and its forked workers with it (:mod:`~treesynth_cas.blas`:
+    numpy loaded before the package kept its threads, which spun on the workers' cores)."""
+    import functools
+
+    @functools.wraps(run)
+    def wrapped(*args, **kwargs):
+        from ..blas import one_thread
+        with one_thread():
+            return run(*args, **kwargs)
+    return wrapped
+
+
+@_one_blas_thread
 def solve(system, poses, starts: int = 256, time_limit: float = None,
           until_distinct: int = None, jobs: int = None, seed: int = 0, method: str = "auto",
           chunk: int = None, progress=None, checkpoint=None, executor=None,
