@@ -307,3 +307,23 @@ def test_a_rate_limit_without_the_task_s_rates_is_refused(argv, words, tmp_path,
     assert main(["solve", str(t), "--starts", "2", *argv]) == 2
     err = capsys.readouterr().err
     assert words in err and "Traceback" not in err and str(t) in err
+
+
+@pytest.mark.parametrize("value, code, words", [
+    (1.0, 0, None), (-1, 2, "max rate: the largest rate must be above 0, not -1"),
+    ("fast", 2, "max rate: the largest rate must be a finite number, not 'fast'")])
+def test_a_task_file_s_rate_limit(value, code, words, tmp_path, capsys):
+    """A task file's "conditions": {"max_rate": ...} judges the designs as the option does,
+    and a bad one is one line naming the file and the key."""
+    t, s = tmp_path / "t.json", tmp_path / "s.json"
+    assert main(["task", "RR-(RR,R,R)", "--velocities", "1", "-o", str(t), "--seed", "4"]) == 0
+    data = json.loads(t.read_text())
+    data["conditions"] = {"max_rate": value}
+    t.write_text(json.dumps(data))
+    capsys.readouterr()
+    assert main(["solve", str(t), "--starts", "8", "--jobs", "1", "-o", str(s)]) == code
+    if code:
+        err = capsys.readouterr().err
+        assert words in err and str(t) in err and "Traceback" not in err
+    else:
+        assert all("max rate" in e["margins"] for e in json.loads(s.read_text())["solutions"])
