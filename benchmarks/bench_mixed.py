@@ -5,7 +5,8 @@
 * RR-(RR,R,R): on TASKS random mechanisms (seeds 0..TASKS-1), the 3-pose task they reach and
   the 2-pose + 1-velocity task (`feasible_mixed_task`), each solved with STARTS starts on
   one process: CPU seconds, distinct verified solutions, whether the generator is among
-  them, and the mixed run's CPU time over the pose run's.
+  them, the mixed run's CPU time over the pose run's, and each run's CPU time until its
+  last distinct solution appeared.
 * 3R-(3R,3R,3R): 3 poses, each with a twist and an acceleration of every fingertip (3 + 3 + 3
   = m), BIG tasks (seeds 0..BIG-1): distinct verified solutions per CPU-second.
 * The whole `treesynth solve` process on one mixed task of each, next to `treesynth solve`
@@ -50,6 +51,17 @@ def spread(v) -> dict:
             "max": round(max(v), 3), "n": len(v)}
 
 
+def timed(run):
+    """(Solutions, CPU seconds of the run, CPU seconds until its last distinct solution
+    appeared): the run's progress is read as its starts' results arrive."""
+    seen = []
+    c0 = time.process_time()
+    out = run(lambda col: seen.append((time.process_time() - c0, len(col.found))))
+    cpu = time.process_time() - c0
+    last = next((t for t, n in seen if n >= len(out)), cpu)
+    return out, cpu, last
+
+
 def mixed_run(topology, m, V, A, seed, starts):
     pose_system = compile(topology, m)
     x, poses, rates, qd, qdd = feasible_mixed_task(pose_system, V, A, seed=seed)
@@ -57,21 +69,21 @@ def mixed_run(topology, m, V, A, seed, starts):
     xg = np.concatenate([x] + [qd[k] for k in rates.velocity_positions]
                         + [qdd[k] for k in rates.acceleration_positions])
     solve(s, Task(topology, poses, rates=rates), starts=2, jobs=1, seed=seed)   # its C built
-    c0 = time.process_time()
-    out = solve(s, Task(topology, poses, rates=rates), starts=starts, jobs=1, seed=seed)
-    cpu = time.process_time() - c0
+    out, cpu, last = timed(lambda progress: solve(s, Task(topology, poses, rates=rates),
+                                                  starts=starts, jobs=1, seed=seed,
+                                                  progress=progress))
     key = canonical(s, xg)
     found = any(same_mechanism(key, canonical(s, sol.x), task_scale(poses)) for sol in out.solutions)
-    return cpu, len(out), found, (poses, rates)
+    return cpu, len(out), found, last
 
 
 def pose_run(topology, m, seed, starts):
     s = compile(topology, m)
     x, poses = feasible_task(s, seed=seed)
     solve(s, Task(topology, poses), starts=2, jobs=1, seed=seed)
-    c0 = time.process_time()
-    out = solve(s, Task(topology, poses), starts=starts, jobs=1, seed=seed)
-    return time.process_time() - c0, len(out)
+    out, cpu, last = timed(lambda progress: solve(s, Task(topology, poses), starts=starts,
+                                                  jobs=1, seed=seed, progress=progress))
+    return cpu, len(out), last
 
 
 def process(args, cwd) -> tuple:
@@ -86,11 +98,15 @@ def main() -> None:
     result = header("mixed tasks (poses, velocities, accelerations) against pose tasks")
     rows = []
     for seed in range(TASKS):
-        pc, pn = pose_run("RR-(RR,R,R)", 3, seed, STARTS)
-        mc, mn, found, _ = mixed_run("RR-(RR,R,R)", 2, 1, 0, seed, STARTS)
+        pc, pn, pl = pose_run("RR-(RR,R,R)", 3, seed, STARTS)
+        mc, mn, found, ml = mixed_run("RR-(RR,R,R)", 2, 1, 0, seed, STARTS)
         rows.append({"seed": seed, "pose_cpu_s": round(pc, 3), "pose_distinct": pn,
                      "mixed_cpu_s": round(mc, 3), "mixed_distinct": mn, "generator": found,
-                     "mixed_over_pose": round(mc / pc, 2)})
+                     "mixed_over_pose": round(mc / pc, 2),
+                     # the goal read as written: every distinct solution the mixed run
+                     # finds is known within the pose run's whole CPU time
+                     "mixed_cpu_to_last_s": round(ml, 3), "pose_cpu_to_last_s": round(pl, 3),
+                     "all_found_within_pose_run": ml <= pc})
         print(rows[-1], flush=True)
     result["RR-(RR,R,R)"] = {
         "starts": STARTS, "tasks": rows,
@@ -98,10 +114,14 @@ def main() -> None:
         "mixed_cpu_s": spread([r["mixed_cpu_s"] for r in rows]),
         "mixed_over_pose": spread([r["mixed_over_pose"] for r in rows]),
         "mixed_distinct": spread([r["mixed_distinct"] for r in rows]),
+        "mixed_cpu_to_last_s": spread([r["mixed_cpu_to_last_s"] for r in rows]),
+        "pose_cpu_to_last_s": spread([r["pose_cpu_to_last_s"] for r in rows]),
+        "all_found_within_pose_run": sum(r["all_found_within_pose_run"] for r in rows),
+        "whole_run_within_pose_run": sum(r["mixed_over_pose"] <= 1 for r in rows),
         "generator_found": sum(r["generator"] for r in rows)}
     hand = []
     for seed in range(BIG):
-        mc, mn, found, _ = mixed_run("3R-(3R,3R,3R)", 3, 3, 3, seed, STARTS)
+        mc, mn, found, _last = mixed_run("3R-(3R,3R,3R)", 3, 3, 3, seed, STARTS)
         hand.append({"seed": seed, "cpu_s": round(mc, 2), "distinct": mn, "generator": found,
                      "per_cpu_s": round(mn / mc, 2)})
         print(hand[-1], flush=True)
