@@ -327,3 +327,23 @@ def test_a_task_file_s_rate_limit(value, code, words, tmp_path, capsys):
         assert words in err and str(t) in err and "Traceback" not in err
     else:
         assert all("max rate" in e["margins"] for e in json.loads(s.read_text())["solutions"])
+
+
+def test_a_part_solved_again_carries_its_rates():
+    """A root's parts (the wrist RR, the finger RR) are solved again with their joints'
+    rates among their columns, and the combinations take each joint's rates with its
+    lines: 3 starts give every solution they can, each of which holds the task's rows
+    through its written mechanism.  Without the parts, the same starts give 1 or 2."""
+    x, poses, rates, _, _ = feasible_mixed_task(compile("RR-(RR,R,R)", 2), 1, 0, seed=0)
+    s = compile_mixed("RR-(RR,R,R)", 2, rates.velocity_positions, rates.acceleration_positions)
+    L = s.layout
+    assert set(L.columns("R1")) >= set(range(L.n_x)[L.rate_track("R1")])
+    task = Task("RR-(RR,R,R)", poses, rates=rates)
+    alone = solve(s, task, starts=3, jobs=1, seed=0, partners=False, combine=False)
+    out = solve(s, task, starts=3, jobs=1, seed=0)
+    assert len(out) >= 6 > len(alone)
+    assert any(sol.partner for sol in out.solutions) and any(sol.combined for sol in out.solutions)
+    tv = s.task_vector(poses, rates)
+    for sol in out.solutions:
+        back = s.x_from_mechanism(s.mechanism(sol.x))
+        assert np.abs(np.asarray(s.residual(back, tv))).max() < 1e-9

@@ -117,9 +117,12 @@ class Layout:
 
     def columns(self, joint: str) -> list:
         """Every index in x that belongs to ``joint``: its structural unknowns, then its
-        values at every position."""
-        return [start + i for _, start, size in self.block(joint).structural
-                for i in range(size)] + self.value_indices(joint)
+        values at every position, then (a mixed task) its rates and accelerations."""
+        b = self.block(joint)
+        rates = [c for i in range(b.per_position)
+                 for c in range(self.n_x)[self.rate_track(joint, i)]] if self.n_specs else []
+        return [start + i for _, start, size in b.structural
+                for i in range(size)] + self.value_indices(joint) + sorted(rates)
 
     def block(self, joint: str) -> Block:
         # a dict built on first use: x_vector, joints_of and the normal form ask for

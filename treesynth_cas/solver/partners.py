@@ -31,7 +31,7 @@ import numpy as np
 from ..files import sha256
 from .combine import bodies
 from .identity import joint_keys, merge_tolerance
-from .lm import MAX_ITER, _gtol
+from .lm import MAX_ITER, _gtol, _weights
 from .starts import StartStream
 
 # Tries a part gets for each root before it is given up on: chosen on random tasks of
@@ -99,6 +99,7 @@ def conditions(system, slot, through=None, support=None) -> int:
     and its root, generically, the only one (a 3R finger at 9 positions: 8 x 6 + 6 = 54
     against 42 unknowns)."""
     L, m = system.layout, system.m
+    m = m + L.n_specs          # a velocity or an acceleration adds what a position adds
     support = _row_joints(system) if support is None else support
     inside = set(slot)
     own = sum(1 for joints in support if joints and joints <= inside)
@@ -116,13 +117,14 @@ def conditions(system, slot, through=None, support=None) -> int:
 
 def applicable(problem, method: str) -> bool:
     """Parts are solved again after the dense LM methods' roots, on square systems
-    without design constraints whose library has the loop on a part -- not a mixed task's
-    (a part's columns are its joints' values, not their rates: on the 12-joint tree's
-    3 + 3 + 3 they took half of a run's time and found nothing, docs/mixed.md)."""
+    without design constraints whose library has the loop on a part.  A mixed task's part
+    has its joints' rates among its columns (before they were, its parts were held to the
+    old rates, and on the 12-joint tree's 3 + 3 + 3 took half of a run's time and found
+    nothing, docs/mixed.md)."""
     s = problem.system
     return (method in ("oriented", "lm") and problem.clm is not None
             and getattr(problem.clm, "part", None) is not None and s.square
-            and not s.layout.constraints and not s.layout.aux and not s.layout.n_specs)
+            and not s.layout.constraints and not s.layout.aux)
 
 
 class PartSolver:
@@ -157,6 +159,8 @@ class PartSolver:
                 v = model.random_values(stream, self.scale, u)
                 for i in range(b.per_position):
                     y[L.q_index(j, k, i)] = v[i]
+            for i in range(b.per_position):     # a mixed task's rates: from 0, as a start's
+                y[L.rate_track(j, i)] = 0.0
         return y
 
     def name(self, key) -> str:
@@ -175,12 +179,14 @@ class PartSolver:
             for t in range(PART_TRIES):
                 stream = StartStream(f"treesynth-part/{self.seed}/{name}/{n}/{t}")
                 y = self._draw(x, slot, stream)
-                status, y, _ = P.clm(P.task, y, MAX_ITER, TOL, P.rotation_weights, 0.0, mask)
+                w = _weights(P)         # a mixed task's rows in its time unit, else None
+                status, y, _ = P.clm(P.task, y, MAX_ITER, TOL, P.rotation_weights *
+                                     (1.0 if w is None else w), 0.0, mask)
                 if status == 3:
                     continue
-                status, y, _ = P.clm(P.task, y, MAX_ITER, TOL, None, _gtol(P), mask)
+                status, y, _ = P.clm(P.task, y, MAX_ITER, TOL, w, _gtol(P), mask)
                 r = P.r(y)
-                if not np.max(np.abs(r)) <= TOL:
+                if not np.max(np.abs(r if w is None else r * w)) <= TOL:
                     continue
                 got = joint_keys(P.system, y, slot)
                 if max(float(np.max(np.abs(v - key[self._key_at[j]]))) for j, v in got.items()) \
