@@ -207,67 +207,58 @@ def compile_mixed(topology, positions: int, velocities: list, accelerations: lis
     assert n_c == _constraint_count(L)
     rows, jrows, Jr = [], [], _RowAssembler()
     b = len(L.end_effectors)
-    q_cols = {k: [] if k == 1 else list(range(L.n_structural + (k - 2) * nq,
-                                              L.n_structural + (k - 1) * nq)) for k in V}
-    rate_cols = {("qd", k): list(range(col + i * nq, col + (i + 1) * nq)) for i, k in enumerate(V)}
-    rate_cols.update({("qdd", k): list(range(col + (len(V) + i) * nq, col + (len(V) + i + 1) * nq))
-                      for i, k in enumerate(A)})
-    fused = {}
 
-    def jac(i, k, kind, fns, args, target):
-        """The rows' (r, JT) of path i at position k: where k has an acceleration too, one
-        kernel gives both (their motions and twists shared: 3R-(3R,3R,3R) 3+3+3's
-        Jacobian 247 -> 222 us, docs/mixed.md)."""
-        if k not in A:
-            return fns.vel_jac(*args, target)
-        if (i, k) not in fused:
-            at_a = tb + 6 * len(V) * b + 6 * (i * len(A) + A.index(k))
-            at_v = tb + 6 * (i * len(V) + V.index(k))
-            a4 = args if len(args) == 4 else args + [rate[("qdd", k)][q_rows_of[i]]]
-            rv, Jv, ra, Ja = fns.both_jac(*a4, task[at_v:at_v + 6], task[at_a:at_a + 6])
-            fused[i, k] = {"v": (rv, Jv), "a": (ra, Ja)}
-        return fused[i, k][kind]
-    q_rows_of = [q_rows.tolist() for _, q_rows, _ in kernels]
+    def q_cols(k):        # x's columns of the values at k (none at k = 1, held at 0)
+        return None if k == 1 else np.arange(L.n_structural + (k - 2) * nq,
+                                             L.n_structural + (k - 1) * nq)
+    rate_cols = {("qd", k): np.arange(col + i * nq, col + (i + 1) * nq) for i, k in enumerate(V)}
+    rate_cols.update({("qdd", k): np.arange(col + (len(V) + i) * nq, col + (len(V) + i + 1) * nq)
+                      for i, k in enumerate(A)})
+
+    def target(kind, i, k):     # the task's twist or acceleration: ee-major, as task_vector
+        at = tb + (6 * (i * len(V) + V.index(k)) if kind == "v" else
+                   6 * len(V) * b + 6 * (i * len(A) + A.index(k)))
+        return task[at:at + 6]
+
+    # each path's rows at each position: one kernel gives (r, JT) of both a velocity and an
+    # acceleration where k has both (their motions and twists shared: 3R-(3R,3R,3R)
+    # 3+3+3's Jacobian 247 -> 222 us, docs/mixed.md)
+    path_rows = {}
+    for i, (u_index, q_rows, fns) in enumerate(kernels):
+        qr = q_rows.tolist()
+        for k in V:
+            args = [u[u_index.tolist()], q_at(k)[qr], rate[("qd", k)][qr]]
+            blocks = [(u_index, len(u_index)),
+                      (None if k == 1 else q_cols(k)[q_rows], len(qr)),
+                      (rate_cols[("qd", k)][q_rows], len(qr))]
+            path_rows["v", i, k] = (fns.vel(*args, target("v", i, k)), blocks)
+            if k in A:
+                qdd = rate[("qdd", k)][qr]
+                rv, JTv, ra, JTa = fns.both_jac(*args, qdd, target("v", i, k), target("a", i, k))
+                path_rows["v", i, k] += (rv, JTv)
+                path_rows["a", i, k] = (fns.acc(*args, qdd, target("a", i, k)),
+                                        blocks + [(rate_cols[("qdd", k)][q_rows], len(qr))],
+                                        ra, JTa)
+            else:
+                path_rows["v", i, k] += fns.vel_jac(*args, target("v", i, k))
     for kind, ks in (("v", V), ("a", A)):
-        first = tb + (0 if kind == "v" else 6 * len(V) * b)    # ee-major, as task_vector
         for k in ks:
-            for i, (ee, (u_index, q_rows, fns)) in enumerate(zip(L.end_effectors, kernels)):
-                at = first + 6 * (i * len(ks) + ks.index(k))
-                target = task[at:at + 6]
-                qr = q_rows.tolist()
-                args = [u[u_index.tolist()], q_at(k)[qr], rate[("qd", k)][qr]]
-                # the rows' columns, ascending as the assembler needs: u, q_k (none at
-                # k = 1, where q is 0), qd_k, qdd_k
-                cols = [u_index] + ([np.asarray(q_cols[k])[q_rows]] if k > 1 else []) + \
-                    [np.asarray(rate_cols[("qd", k)])[q_rows]]
-                keep = [np.arange(len(u_index))] + \
-                    ([len(u_index) + np.arange(len(q_rows))] if k > 1 else []) + \
-                    [len(u_index) + len(q_rows) + np.arange(len(q_rows))]
-                if kind == "a":
-                    args.append(rate[("qdd", k)][qr])
-                    cols.append(np.asarray(rate_cols[("qdd", k)])[q_rows])
-                    keep.append(len(u_index) + 2 * len(q_rows) + np.arange(len(q_rows)))
-                fn = fns.vel if kind == "v" else fns.acc
-                r = fn(*args, target)
+            for i in range(b):
+                r, blocks, rj, JT = path_rows[kind, i, k]
                 assert r.numel() == L.rows_per_position[i]
                 rows.append(r)
-                rj, JT = jac(i, k, kind, fns, args, target)
                 jrows.append(rj)
-                Jr.rows(JT[np.concatenate(keep).tolist(), :], [np.concatenate(cols)] * r.numel())
-            if n_c:
-                qdd_k = rate[("qdd", k)] if kind == "a" else ca.DM.zeros(nq, 1)
-                out = F(u, q_at(k), rate[("qd", k)], qdd_k)
+                Jr.rows(*_placed(JT, blocks, r.numel()))
+            if n_c:      # the joints' constraint rates: JT dense on [u; q; qd; qdd]
+                out = F(u, q_at(k), rate[("qd", k)],
+                        rate[("qdd", k)] if kind == "a" else ca.DM.zeros(nq, 1))
                 c, cT = (out[0], out[1]) if kind == "v" else (out[2], out[3])
                 rows.append(c)
                 jrows.append(c)
-                cols = [np.arange(L.n_structural)] + ([np.asarray(q_cols[k])] if k > 1 else []) \
-                    + [np.asarray(rate_cols[("qd", k)])] + \
-                    ([np.asarray(rate_cols[("qdd", k)])] if kind == "a" else [])
-                keep = [np.arange(L.n_structural)] + \
-                    ([L.n_structural + np.arange(nq)] if k > 1 else []) + \
-                    [L.n_structural + nq + np.arange(nq)] + \
-                    ([L.n_structural + 2 * nq + np.arange(nq)] if kind == "a" else [])
-                Jr.rows(cT[np.concatenate(keep).tolist(), :], [np.concatenate(cols)] * n_c)
+                Jr.rows(*_placed(cT, [(np.arange(L.n_structural), L.n_structural),
+                                      (q_cols(k), nq), (rate_cols[("qd", k)], nq),
+                                      (rate_cols[("qdd", k)] if kind == "a" else None, nq)],
+                                 n_c))
     rr = ca.vertcat(*rows)
     J = ca.vertcat(ca.horzcat(J0, ca.MX(J0.size1(), L.n_x - nb)), Jr.build(L.n_x))
     rrj = ca.vertcat(*jrows)
@@ -277,6 +268,20 @@ def compile_mixed(topology, positions: int, velocities: list, accelerations: lis
                            ["x", "task"], ["r", "J"])
     fk = ca.Function(f"{name}_fk", [x], [base.fk(x[:nb])], ["x"], ["poses"])
     return MixedSystem(base.topology, m, L, residual, jacobian, fk, base.counts, name)
+
+
+def _placed(JT, blocks, nrow: int) -> tuple:
+    """(values, columns per row) for the Jacobian assembler from a kernel's JT, dense on
+    consecutive input blocks [(x's columns, size), ...]: a block with no columns (the
+    values at k = 1, held at 0; accelerations a velocity row does not read) is left out.
+    The columns ascend as the blocks do (u, q_k, qd_k, qdd_k)."""
+    cols, keep, at = [], [], 0
+    for where, size in blocks:
+        if where is not None:
+            cols.append(np.asarray(where))
+            keep.append(at + np.arange(size))
+        at += size
+    return JT[np.concatenate(keep).tolist(), :], [np.concatenate(cols)] * nrow
 
 
 def mixed_name(name: str, velocities, accelerations) -> str:

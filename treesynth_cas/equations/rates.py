@@ -90,7 +90,6 @@ class RateKernels(NamedTuple):
     vel: ca.Function
     acc: ca.Function
     vel_jac: ca.Function
-    acc_jac: ca.Function
     both_jac: ca.Function
 
 
@@ -100,10 +99,12 @@ def rate_functions(local: list, nrow: int, P=None, name: str = "path") -> RateKe
     * ``twist(u, q, qd) -> xi`` and ``dtwist(u, q, qd, qdd) -> dxi/dt``, six each;
     * ``vel(u, q, qd, V) -> rows`` and ``acc(u, q, qd, qdd, A) -> rows``, the design rows
       of a velocity and an acceleration (V, A spatial, six each);
-    * ``vel_jac(u, q, qd, V) -> (rows, JT)`` and ``acc_jac(u, q, qd, qdd, A) -> (rows, JT)``,
-      with JT the rows' transposed Jacobian, dense on [u; q; qd] (and qdd): what the pose
-      kernel's ``jac`` gives, so that the mixed system's Jacobian is assembled row by row
-      as the pose system's is, not by CasADi's sweeps over the whole graph."""
+    * ``vel_jac(u, q, qd, V) -> (rows, JT)``, with JT the rows' transposed Jacobian dense on
+      [u; q; qd], what the pose kernel's ``jac`` gives, so that the mixed system's Jacobian
+      is assembled row by row as the pose system's is, not by CasADi's sweeps over the
+      whole graph; and ``both_jac(u, q, qd, qdd, V, A) -> (rows_v, JT_v, rows_a, JT_a)``
+      at a position with an acceleration (which always has its velocity), JT_a dense on
+      [u; q; qd; qdd], the two sharing the joints' motions and twists."""
     n_u = sum(size for b in local for _, _, size in b.structural)
     n_q = sum(b.per_position for b in local)
     u, q = ca.SX.sym("u", n_u), ca.SX.sym("q", n_q)
@@ -122,10 +123,6 @@ def rate_functions(local: list, nrow: int, P=None, name: str = "path") -> RateKe
         ca.Function(f"acc_{name}", [u, q, qd, qdd, A], [ra], ["u", "q", "qd", "qdd", "A"], ["r"]),
         ca.Function(f"veljac_{name}", [u, q, qd, V], [rv, jt(rv, u, q, qd)],
                     ["u", "q", "qd", "V"], ["r", "JT"]),
-        ca.Function(f"accjac_{name}", [u, q, qd, qdd, A], [ra, jt(ra, u, q, qd, qdd)],
-                    ["u", "q", "qd", "qdd", "A"], ["r", "JT"]),
-        # a position with both: one kernel, whose velocity and acceleration share the
-        # joints' motions and twists
         ca.Function(f"ratesjac_{name}", [u, q, qd, qdd, V, A],
                     [rv, jt(rv, u, q, qd), ra, jt(ra, u, q, qd, qdd)],
                     ["u", "q", "qd", "qdd", "V", "A"], ["rv", "JTv", "ra", "JTa"]))
