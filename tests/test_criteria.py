@@ -177,6 +177,8 @@ def test_solve_sort_and_rank_order_by_the_criteria(tmp_path, capsys):
     data["solutions"] = data["solutions"][:4]           # (each `rank` takes the criteria again)
     sols.write_text(json.dumps(data))
     for by, (key, larger) in ORDERS.items():
+        if by == "speed":       # a mixed task's (test_mixed); the Table 5 task has no rates
+            continue
         out = tmp_path / f"{by}.json"
         assert main(["rank", str(sols), "--by", by, "-o", str(out)]) == 0
         table = capsys.readouterr().out

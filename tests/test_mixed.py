@@ -347,3 +347,28 @@ def test_a_part_solved_again_carries_its_rates():
     for sol in out.solutions:
         back = s.x_from_mechanism(s.mechanism(sol.x))
         assert np.abs(np.asarray(s.residual(back, tv))).max() < 1e-9
+
+
+def test_designs_are_ranked_and_reported_by_their_fastest_joint(tmp_path, capsys):
+    """`rank --by speed` (and `solve --sort speed`) orders a mixed task's designs by their
+    fastest joint rate, read from the file's own rates; the report's table has the column;
+    a pose task's designs have no rates, and the order is refused by name."""
+    from treesynth_cas.task import load_task, task_size
+    t, s, page = tmp_path / "t.json", tmp_path / "s.json", tmp_path / "r.html"
+    assert main(["task", "RR-(RR,R,R)", "--velocities", "1", "-o", str(t), "--seed", "5"]) == 0
+    assert main(["solve", str(t), "--starts", "16", "--jobs", "1", "-o", str(s)]) == 0
+    assert main(["rank", str(s), "--by", "speed", "--in-place"]) == 0
+    assert "fastest" in capsys.readouterr().out
+    size = task_size(load_task(str(t)).poses)
+    got = [_largest(e, "rates", size) for e in json.loads(s.read_text())["solutions"]]
+    assert got == sorted(got) and got[0] < got[-1]
+    assert main(["report", str(s), "-o", str(page)]) == 0
+    assert '"key":"fastest_rate"' in page.read_text()
+    p, ps = tmp_path / "p.json", tmp_path / "ps.json"
+    assert main(["task", "RR-(RR,R,R)", "-o", str(p)]) == 0
+    assert main(["solve", str(p), "--starts", "4", "--jobs", "1", "-o", str(ps)]) == 0
+    capsys.readouterr()
+    assert main(["rank", str(ps), "--by", "speed"]) == 2
+    err = capsys.readouterr().err
+    assert "speed orders a mixed task's designs by their fastest joint" in err
+    assert "Traceback" not in err

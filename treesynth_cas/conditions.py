@@ -239,32 +239,17 @@ def margins(conditions: Conditions, joints: list, crit: dict, size: float,
     if conditions.link_length is not None:
         lo, hi = conditions.link_length
         out["link length"] = {"margin": min(crit["shortest_link"] - lo, hi - crit["largest_link"])}
-    for key, name, label in (("max_rate", "rates", "max rate"),
-                             ("max_acceleration", "accelerations", "max acceleration")):
+    for key, name, label in (("max_rate", "fastest_rate", "max rate"),
+                             ("max_acceleration", "fastest_acceleration", "max acceleration")):
         if getattr(conditions, key) is not None:
-            worst, at = _fastest(joints, name, size)
-            out[label] = {"margin": getattr(conditions, key) - worst, **at}
+            out[label] = {"margin": getattr(conditions, key) - crit.get(name, 0.0),
+                          **(crit.get(f"{name}_at") or {})}
     if conditions.link_radius is not None:
         clear = crit["clearance"]
         out["link radius"] = {"margin": (math.inf if clear is None else
                                          clear - 2 * conditions.link_radius),
                               **(crit.get("clearance_at") or {})}
     return out
-
-
-def _fastest(joints: list, key: str, size: float) -> tuple:
-    """(the largest |rate| of any screw at any position, where), a screw's ``key``
-    ("rates" or "accelerations", [[k, value], ...]): rad for rotations, the task's size for
-    slides, per time unit (squared) of the task."""
-    worst, at = 0.0, {}
-    for j in joints:
-        for n, sc in enumerate(j["screws"]):
-            for k, v in sc.get(key) or []:
-                v = abs(v) / (size if sc["kind"] == "P" else 1.0)
-                if v > worst:
-                    label = j["name"] + (f".{sc['kind']}{n + 1}" if len(j["screws"]) > 1 else "")
-                    worst, at = v, {"joint": label, "position": k}
-    return worst, at
 
 
 def failed(m: dict) -> dict:

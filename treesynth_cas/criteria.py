@@ -198,6 +198,21 @@ def _adjacent(a: tuple, b: tuple) -> bool:
     return long_[:len(short)] == short and len(long_) - len(short) <= 1
 
 
+def fastest(joints: list, key: str, size: float) -> tuple:
+    """(the largest |rate| of any screw at any position, where: joint and position) of a
+    mixed task's design, its screws' ``key`` ("rates" or "accelerations", [[k, value],
+    ...]): rad for rotations, the task's size for slides, per the task's time unit (squared)."""
+    worst, at = 0.0, None
+    for j in joints:
+        for n, sc in enumerate(j["screws"]):
+            for k, v in sc.get(key) or []:
+                v = abs(v) / (size if sc["kind"] == "P" else 1.0)
+                if v > worst:
+                    label = j["name"] + (f".{sc['kind']}{n + 1}" if len(j["screws"]) > 1 else "")
+                    worst, at = float(v), {"joint": label, "position": int(k)}
+    return worst, at
+
+
 def criteria(topology, joints: list, poses: dict, samples: int = 16) -> dict:
     """The criteria of one solution (see the module's docstring)."""
     m = len(next(iter(poses.values())))
@@ -278,7 +293,11 @@ def criteria(topology, joints: list, poses: dict, samples: int = 16) -> dict:
              "largest_link": max(geo.link_lengths, default=0.0)})
     offsets = [float(np.linalg.norm(sc["s0"])) for j in joints for sc in j["screws"]
                if sc["kind"] != "P"]
-    return {"largest_offset": max(offsets, default=0.0),
+    rates = {}              # a mixed task's design: its fastest joint (issue 32)
+    for key, name in (("rates", "fastest_rate"), ("accelerations", "fastest_acceleration")):
+        if any(sc.get(key) for j in joints for sc in j["screws"]):
+            rates[name], rates[f"{name}_at"] = fastest(joints, key, L)
+    return {**rates, "largest_offset": max(offsets, default=0.0),
             "largest_link": max(normals.values(), default=0.0),
             "shortest_link": min(normals.values(), default=0.0),
             "total_link_length": float(sum(normals.values())),
@@ -321,16 +340,20 @@ def _per_end_effector_clearance(posed, pairs, d, ks, transforms, per_ee, least: 
 # how each --sort / --by key orders the solutions: the criterion, and whether larger is better
 ORDERS = {"compact": ("largest_offset", False), "travel": ("joint_travel", False),
           "singularity": ("smallest_singular_value", True), "clearance": ("clearance", True),
-          "size": ("largest_link", False), "step": ("largest_step", False)}
+          "size": ("largest_link", False), "step": ("largest_step", False),
+          "speed": ("fastest_rate", False)}
 
 
 def order(values: list, by: str) -> list:
     """The indices of ``values`` (criteria dicts) in the order ``by`` asks for, the best
     first; ties keep their order."""
     key, larger = ORDERS[by]
+    if values and all(key not in v for v in values):
+        raise ValueError(f"{by} orders a mixed task's designs by their fastest joint, and "
+                         "these designs have no rates (their task gives no velocities)")
 
     def k(i):
-        v = values[i][key]
+        v = values[i].get(key)
         v = -math.inf if v is None else v
         return -v if larger else v
     return sorted(range(len(values)), key=k)

@@ -11,7 +11,7 @@ from .common import EXAMPLE_TOPOLOGY, _nonempty, _Parser, _positive, _whole
 
 # the orders of criteria.ORDERS (not imported: it brings numpy and the geometry to every
 # command's parser; tests/test_criteria.py checks the two agree)
-SORTS = ["compact", "travel", "singularity", "clearance", "size", "step"]
+SORTS = ["compact", "travel", "singularity", "clearance", "size", "step", "speed"]
 
 CON_HELP = ('a design constraint between joint axes, repeatable: the kind, the joints, then any numbers: "parallel R4 R5 R6", "perpendicular R1 R2", "intersect R1 R2", "concurrent R1 R2 R3", "direction R1 0 0 1", "through R2 0.5 0 0", "line R1 PX PY PZ VX VY VZ", "distance R3 R4 0.04", "angle R1 R2 30" (degrees)')
 
@@ -195,8 +195,8 @@ def _solve(sub) -> None:
                     default=None, help="order of the solutions (default compact: the "
                     "smallest max |s0| first; below m with --optimize, its criterion; size: "
                     "the longest link, whatever the origin; step: the "
-                    "largest joint step between neighbouring positions); another order also "
-                    "writes --criteria")
+                    "largest joint step between neighbouring positions; speed, a mixed "
+                    "task: the fastest joint rate); another order also writes --criteria")
     cond = so.add_argument_group(
         "motion conditions", "what a design must do to be built and driven; at the topology's "
         "m the designs meeting them are listed first, each other one with what it fails and by "

@@ -59,7 +59,9 @@ def _solutions_file(path, task_path=None):
         task = load_task(task_path or path, data["topology"])
     except TaskError as err:
         raise UsageError(f"{err}; give the task with --task") from None
-    system = _loaded(task.topology, task.m, _plan(task.topology, [], task))
+    # a mixed task's own system (issue 32): its solutions' rates are read, and kept
+    system = _loaded(task.topology, task.m, _plan(task.topology, [], task), task.rates,
+                     task.file or path)
     try:
         xs = load_solutions(path, system)
     except TaskError as err:
@@ -79,7 +81,7 @@ def _warn_unreached(data, system, task, xs, which=None) -> None:
     import numpy as np
 
 
-    t = system.task_vector(task.poses)
+    t = system.task_vector(task.poses, task.rates)
     worst, bad = None, []
     for n, x in enumerate(xs, start=1):
         if which is not None and n != which or data["solutions"][n - 1].get("approximate"):
@@ -168,21 +170,29 @@ def _ranked(args, data, topology, target) -> int:
     write it where asked."""
     from ..criteria import ORDERS, order
     from ..solutions_file import reordered
-    ranked = order([sol["criteria"] for sol in data["solutions"]], args.by)
+    try:
+        ranked = order([sol["criteria"] for sol in data["solutions"]], args.by)
+    except ValueError as err:
+        raise UsageError(str(err)) from None
     data["solutions"] = reordered(data["solutions"], ranked)
     data.setdefault("search", {})["sort"] = args.by
     if target:
         write_json(target, data)
     print(f"{topology}: {len(ranked)} solution(s) ordered by {args.by} "
           f"({ORDERS[args.by][0]}, {'largest' if ORDERS[args.by][1] else 'smallest'} first)")
+    # a mixed task's designs: their fastest joint rate and acceleration too
+    extra = [(k, h) for k, h in (("fastest_rate", "fastest"), ("fastest_acceleration", "fastest acc"))
+             if any(k in sol["criteria"] for sol in data["solutions"])]
     print(f"  {'new':>3} {'was':>4} {'max|s0|':>9} {'max a':>9} {'sum a':>9} {'travel':>8} "
-          f"{'max step':>9} {'min sigma':>10} {'clearance':>10}")
+          f"{'max step':>9} {'min sigma':>10} {'clearance':>10}"
+          + "".join(f" {h:>11}" for _, h in extra))
     for n, i in enumerate(ranked, start=1):
         c = data["solutions"][n - 1]["criteria"]
         clear = "n/a" if c["clearance"] is None else f"{c['clearance']:.4g}"
         print(f"  {n:>3} {i + 1:>4} {c['largest_offset']:9.4g} {c['largest_link']:9.4g} "
               f"{c['total_link_length']:9.4g} {c['joint_travel']:8.4g} {c['largest_step']:9.4g} "
-              f"{c['smallest_singular_value']:10.3e} {clear:>10}")
+              f"{c['smallest_singular_value']:10.3e} {clear:>10}"
+              + "".join(f" {c.get(k, float('nan')):11.4g}" for k, _ in extra))
     print(f"wrote {target}: solution numbers are the 'new' column" if target else
           f"{args.solutions} not rewritten: its numbers are the 'was' column (-o FILE or "
           "--in-place to write this order)")

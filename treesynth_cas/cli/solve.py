@@ -35,7 +35,9 @@ def _describe_solutions(out) -> str:
                            "largest first",
               "size": "ordered by the longest link (common normal), the shortest first",
               "step": "ordered by the largest joint step between neighbouring positions (on "
-                      "the shortest turn), the smallest first"}[getattr(out, "sort", "compact")]
+                      "the shortest turn), the smallest first",
+              "speed": "ordered by the fastest joint rate at a velocity position, the slowest "
+                       "first"}[getattr(out, "sort", "compact")]
              + ("; APPROXIMATE (least squares, every axis kept a line)" if out.approximate
                 else "")]
     if out.carrier:
@@ -372,7 +374,10 @@ def _solve_and_write(args, system, task, client=None, carried=None, plan=None):
             sol["criteria"] = criteria(system.topology, sol["joints"], task.poses)
     out.sort = args.sort
     if args.sort != "compact":
-        ranked = order([sol["criteria"] for sol in data["solutions"]], args.sort)
+        try:
+            ranked = order([sol["criteria"] for sol in data["solutions"]], args.sort)
+        except ValueError as err:
+            raise UsageError(str(err)) from None
         data["solutions"] = reordered(data["solutions"], ranked)
         out.solutions = [out.solutions[i] for i in ranked]
     if conditions:

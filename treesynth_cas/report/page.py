@@ -37,6 +37,10 @@ COLUMNS = [
     ("smallest_singular_value", "min sigma", "high",
      "smallest singular value of a tip's Jacobian along the motion (near 0: a singularity)"),
     ("clearance", "clearance", "high", "least distance between links not joined (0: they cross)"),
+    ("fastest_rate", "fastest joint", "low",
+     "a mixed task: the fastest joint rate at a velocity position (rad per time unit)"),
+    ("fastest_acceleration", "fastest acc.", "low",
+     "a mixed task: the largest joint acceleration (rad per time unit squared)"),
     ("meets", "meets", "high", "meets the motion conditions asked for"),
 ]
 
