@@ -374,59 +374,61 @@ def test_designs_are_ranked_and_reported_by_their_fastest_joint(tmp_path, capsys
     assert "Traceback" not in err
 
 
-def _pinocchio_3r_task(seed: int):
-    """A 3R chain built in pinocchio itself (revolute joints about z at random placements, a
-    tip frame at a random placement), its tip's poses at 3 random configurations as 4x4
-    matrices, and its frame velocity and classical acceleration (LOCAL_WORLD_ALIGNED) at the
-    first from random joint rates: (task file data, the generator's lines, rates and
-    accelerations at position 1, its values at 2 and 3 relative to 1)."""
+def _pinocchio_task(topology, parents, tips, positions, acceleration, seed: int, at=(1,)):
+    """A tree built in pinocchio itself: revolute joints about z at random placements, each
+    on the joint ``parents`` names (0: the base), tip frames on the joints ``tips`` names,
+    in the topology's depth-first order.  Its tips' poses at ``positions`` random
+    configurations as 4x4 matrices, and their frame velocities (and classical
+    accelerations) in LOCAL_WORLD_ALIGNED at the positions ``at``, from random joint rates:
+    (task file data, the generator's lines at position 1, its rates and accelerations there,
+    its values at 2..m relative to 1)."""
     pin = pytest.importorskip("pinocchio")
     rng = np.random.default_rng(seed)
     model = pin.Model()
-    parent = 0
-    for i in range(3):
+
+    def placement():
         R = pin.Quaternion(*rng.normal(size=4)).normalized().matrix()
-        parent = model.addJoint(parent, pin.JointModelRZ(), pin.SE3(R, rng.uniform(-0.6, 0.6, 3)),
-                                f"j{i + 1}")
-    R = pin.Quaternion(*rng.normal(size=4)).normalized().matrix()
-    tip = model.addFrame(pin.Frame("E1", parent, 0, pin.SE3(R, rng.uniform(-0.6, 0.6, 3)),
-                                   pin.FrameType.OP_FRAME))
+        return pin.SE3(R, rng.uniform(-0.6, 0.6, 3))
+    for i, parent in enumerate(parents):
+        model.addJoint(parent, pin.JointModelRZ(), placement(), f"j{i + 1}")
+    frames = {ee: model.addFrame(pin.Frame(ee, joint, 0, placement(), pin.FrameType.OP_FRAME))
+              for ee, joint in tips.items()}
     data = model.createData()
-    qs = [rng.uniform(-np.pi, np.pi, 3) for _ in range(3)]
-    v, a = rng.normal(size=3), rng.normal(size=3)
-    poses = []
-    for n, q in enumerate(qs):
-        pin.forwardKinematics(model, data, q, v, a) if n == 0 else \
-            pin.forwardKinematics(model, data, q)
+    n = len(parents)
+    qs = [rng.uniform(-np.pi, np.pi, n) for _ in range(positions)]
+    vs, accs = rng.normal(size=(positions, n)), rng.normal(size=(positions, n))
+    poses = {ee: [] for ee in tips}
+    lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    rates = {"velocities": {ee: [] for ee in tips}}
+    if acceleration:
+        rates["accelerations"] = {ee: [] for ee in tips}
+    for k, q in enumerate(qs):
+        pin.forwardKinematics(model, data, q, vs[k], accs[k] if acceleration else np.zeros(n))
         pin.updateFramePlacements(model, data)
-        poses.append({"matrix": data.oMf[tip].homogeneous.tolist()})
-        if n == 0:
-            lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-            vel = pin.getFrameVelocity(model, data, tip, lwa)
-            acc = pin.getFrameClassicalAcceleration(model, data, tip, lwa)
-            twist = np.concatenate([vel.angular, vel.linear]).tolist()
-            dtwist = np.concatenate([acc.angular, acc.linear]).tolist()
+        for ee, f in frames.items():
+            poses[ee].append({"matrix": data.oMf[f].homogeneous.tolist()})
+            if k + 1 in at:
+                vel = pin.getFrameVelocity(model, data, f, lwa)
+                rates["velocities"][ee].append([k + 1, np.concatenate([vel.angular,
+                                                                       vel.linear]).tolist()])
+                if acceleration:
+                    acc = pin.getFrameClassicalAcceleration(model, data, f, lwa)
+                    rates["accelerations"][ee].append(
+                        [k + 1, np.concatenate([acc.angular, acc.linear]).tolist()])
+        if k == 0:
             lines = [(data.oMi[i].rotation[:, 2].copy(),
                       np.cross(data.oMi[i].translation, data.oMi[i].rotation[:, 2]))
-                     for i in range(1, 4)]
-    task = {"format": "treesynth-task/1", "topology": "3R", "end_effectors": {"E1": poses},
-            "velocities": {"E1": [[1, twist]]}, "accelerations": {"E1": [[1, dtwist]]}}
-    steps = [[(q - qs[0] + np.pi) % (2 * np.pi) - np.pi for q in qs[1:]]]
-    return task, lines, v, a, np.array(steps[0])
+                     for i in range(1, n + 1)]
+    task = {"format": "treesynth-task/1", "topology": topology, "end_effectors": poses, **rates}
+    steps = np.array([(q - qs[0] + np.pi) % (2 * np.pi) - np.pi for q in qs[1:]])
+    return task, lines, vs[0], (accs[0] if acceleration else None), steps
 
 
-@pytest.mark.parametrize("seed", [1, 2])
-def test_a_task_pinocchio_writes_gives_back_pinocchio_s_chain(seed, tmp_path, capsys):
-    """A mixed task no code of this package wrote: pinocchio's own 3R chain, its tip's poses,
-    frame velocity and classical acceleration (3 poses + 1 + 1 = m).  Among the solutions is
-    that chain: its lines at position 1, its joint rates and accelerations there, and its
-    values at positions 2 and 3 (up to each line's sign)."""
-    task, lines, v, a, steps = _pinocchio_3r_task(seed)
-    t, s = tmp_path / "t.json", tmp_path / "s.json"
-    t.write_text(json.dumps(task))
-    assert main(["solve", str(t), "--starts", "128", "--jobs", "2", "-o", str(s)]) == 0
+def _closest(solutions, lines, v, a, steps) -> float:
+    """The largest difference between the generator and the solution nearest it: lines,
+    rates, accelerations and values, each line's sign as the generator's."""
     best = np.inf
-    for sol in json.loads(s.read_text())["solutions"]:
+    for sol in solutions:
         worst = 0.0
         for i, (joint, (sg, s0g)) in enumerate(zip(sol["joints"], lines)):
             sc = joint["screws"][0]
@@ -434,8 +436,27 @@ def test_a_task_pinocchio_writes_gives_back_pinocchio_s_chain(seed, tmp_path, ca
             worst = max(worst, np.abs(sign * np.asarray(sc["s"]) - sg).max(),
                         np.abs(sign * np.asarray(sc["s0"]) - s0g).max(),
                         abs(sign * dict(sc["rates"])[1] - v[i]),
-                        abs(sign * dict(sc["accelerations"])[1] - a[i]),
+                        abs(sign * dict(sc["accelerations"])[1] - a[i]) if a is not None else 0,
                         np.abs(np.angle(np.exp(1j * (sign * np.asarray(sc["values"])
                                                      - steps[:, i])))).max())
         best = min(best, worst)
-    assert best < 1e-6, best
+    return best
+
+
+@pytest.mark.parametrize("topology, parents, tips, positions, acceleration, seed", [
+    ("3R", [0, 1, 2], {"E1": 3}, 3, True, 1), ("3R", [0, 1, 2], {"E1": 3}, 3, True, 2),
+    ("RR-(RR,R,R)", [0, 1, 2, 3, 2, 2], {"E1": 4, "E2": 5, "E3": 6}, 2, False, 1)])
+def test_a_task_pinocchio_writes_gives_back_pinocchio_s_mechanism(topology, parents, tips,
+                                                                  positions, acceleration,
+                                                                  seed, tmp_path):
+    """A mixed task no code of this package wrote: pinocchio's own chain or tree, its tips'
+    poses, frame velocities and classical accelerations (3R: 3 poses + 1 + 1 = m;
+    RR-(RR,R,R): 2 poses + 1 velocity).  Among the solutions is that mechanism: its lines at
+    position 1, its joint rates and accelerations there, and its values at the other
+    positions (up to each line's sign)."""
+    task, lines, v, a, steps = _pinocchio_task(topology, parents, tips, positions,
+                                               acceleration, seed)
+    t, s = tmp_path / "t.json", tmp_path / "s.json"
+    t.write_text(json.dumps(task))
+    assert main(["solve", str(t), "--starts", "128", "--jobs", "2", "-o", str(s)]) == 0
+    assert _closest(json.loads(s.read_text())["solutions"], lines, v, a, steps) < 1e-6
