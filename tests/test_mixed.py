@@ -79,13 +79,63 @@ def test_every_solution_of_a_solve_has_the_task_s_rates_in_pinocchio(topology, a
     assert "its screws give no rates at position" in capsys.readouterr().err
 
 
-def test_a_mixed_task_off_its_count_is_refused(tmp_path, capsys):
+def test_a_mixed_task_below_its_count_is_refused(tmp_path, capsys):
+    """Below m the designs are a family; a mixed task is not solved so (yet), and says why."""
     task_file = tmp_path / "t.json"
-    assert main(["task", "3R", "--positions", "4", "--velocities", "2", "-o", str(task_file)]) == 0
+    assert main(["task", "3R", "--positions", "2", "--velocities", "1", "-o", str(task_file)]) == 0
     capsys.readouterr()
     assert main(["solve", str(task_file)]) == 2
     err = capsys.readouterr().err
-    assert "4 positions, 2 velocities and 0 accelerations" in err and "--velocities 2" in err
+    assert "2 positions, 1 velocities and 0 accelerations" in err and "--velocities 1" in err
+    assert "fewer than the topology's m" in err and "Traceback" not in err
+
+
+def _over_task(tmp_path, nudge: float = 0.0):
+    """RR-(RR,R,R) at 3 poses (its m) and a velocity of every tip at position 1: one
+    condition more than m.  The generator reaches it; ``nudge`` moves E1's velocity off."""
+    from treesynth_cas.task import task_dict
+    x, poses, rates, qd, _ = feasible_mixed_task(compile("RR-(RR,R,R)", 3), 1, 0, seed=4)
+    data = task_dict("RR-(RR,R,R)", poses)
+    data["velocities"] = {ee: [[k, [float(c) for c in v]] for k, v in vs.items()]
+                          for ee, vs in rates.velocities.items()}
+    data["velocities"]["E1"][0][1][3] += nudge
+    path = tmp_path / f"over{nudge}.json"
+    path.write_text(json.dumps(data))
+    return path, np.concatenate([x, qd[1]])
+
+
+def test_a_mixed_task_above_its_count_is_solved_in_the_least_squares_sense(tmp_path, capsys):
+    """More conditions than m: the designs are approximate, the closest first, each with how
+    far it is from every pose and from every velocity (the design's own tip's frame
+    velocity against the task's).  A task its generator reaches gives it back, exact; a
+    velocity nudged off gives designs near it that miss by a little, every axis a line."""
+    from treesynth_cas.task import load_task
+    path, xg = _over_task(tmp_path)
+    out_file = tmp_path / "s.json"
+    assert main(["solve", str(path), "--starts", "32", "--jobs", "1", "-o", str(out_file)]) == 0
+    said = capsys.readouterr().out
+    assert "APPROXIMATE" in said and "off the rates" in said
+    data = json.loads(out_file.read_text())
+    first = data["solutions"][0]
+    assert first["approximate"] and first["residual"] < 1e-10
+    assert first["errors"]["rates"]["all"]["linear_velocity_worst"] < 1e-9
+    task = load_task(str(path))
+    s = compile_mixed("RR-(RR,R,R)", 3, [1])
+    key = canonical(s, xg)
+    assert same_mechanism(key, canonical(s, s.x_from_mechanism(first["joints"])),
+                          task_scale(task.poses))
+    nudged, _ = _over_task(tmp_path, 0.05)
+    assert main(["solve", str(nudged), "--starts", "32", "--jobs", "1", "-o", str(out_file)]) == 0
+    data = json.loads(out_file.read_text())
+    e = data["solutions"][0]["errors"]
+    assert 1e-6 < data["solutions"][0]["residual"] < 0.05
+    assert 0 < e["rates"]["all"]["linear_velocity_worst"] < 0.05
+    assert e["all"]["position_worst"] < 0.05
+    for entry in data["solutions"]:            # every axis a line: |s| = 1, s . s0 = 0
+        for j in entry["joints"]:
+            sc = j["screws"][0]
+            assert abs(np.linalg.norm(sc["s"]) - 1) < 1e-9 and abs(np.dot(sc["s"], sc["s0"])) < 1e-9
+
 
 
 def test_the_pictures_exports_and_report_take_a_mixed_solutions_file(tmp_path, capsys):

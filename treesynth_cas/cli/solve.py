@@ -90,6 +90,14 @@ def _describe_solutions(out) -> str:
                          f"{e['position_worst']:.3g}; orientation RMS "
                          f"{e['orientation_rms_degrees']:.3g} deg, worst "
                          f"{e['orientation_worst_degrees']:.3g} deg")
+            rr = errors[n - 1].get("rates", {}).get("all")
+            if rr:
+                lines.append("  off the rates: worst velocity error "
+                             f"{rr['angular_velocity_worst']:.3g} rad and "
+                             f"{rr['linear_velocity_worst']:.3g} (length) per time unit"
+                             + (f"; worst acceleration error {rr['angular_acceleration_worst']:.3g}"
+                                f" and {rr['linear_acceleration_worst']:.3g} per time unit squared"
+                                if "angular_acceleration_worst" in rr else ""))
         if judged is not None:
             lines.append("  meets the motion conditions" if not judged[n - 1] else
                          "  FAILS " + "; ".join(judged[n - 1]))
@@ -357,14 +365,17 @@ def _solve_and_write(args, system, task, client=None, carried=None, plan=None):
         out, failure = err.solutions, err
     if progress:
         progress.close()
-    if out.approximate and failure is None and out.stopped in ("starts", "distinct"):
+    if out.approximate and failure is None and out.stopped in ("starts", "distinct") \
+            and task.rates is None:     # (a mixed task's subsets would be mixed tasks too)
         _from_subsets(args, system, task, out, plan)
     status, wrote = 0, None
     data = out.to_dict()
-    if out.approximate:         # how far each design is from each pose
-        from ..solver.approximate import pose_errors
+    if out.approximate:         # how far each design is from each pose (and rate)
+        from ..solver.approximate import pose_errors, rate_errors
         for sol, entry in zip(out.solutions, data["solutions"]):
             entry["errors"] = pose_errors(system, sol.x, task.poses)
+            if task.rates is not None:
+                entry["errors"]["rates"] = rate_errors(system, sol.x, task.poses, task.rates)
     conditions = getattr(args, "conditions", None)
     # the criteria cost more than a small solve (benchmarks/results/criteria.json): on request
     if args.criteria or args.sort != "compact" or conditions:
@@ -435,15 +446,16 @@ def _report(args, system, task, data) -> str:
 
 def _mixed_system(args, task, plan):
     """A mixed task's system (poses, velocities, accelerations: issue 32), from the cache
-    or built; a task off its count is refused (it would be least squares)."""
+    or built: at the topology's m, or above it (least squares); below it (a family) refused."""
     r = task.rates
     where = task.file or "the task"
     system = _loaded(task.topology, task.m, plan, r, where)
-    if not system.exact:
+    if not system.exact and not system.least_squares:
         V, A = len(r.velocity_positions), len(r.acceleration_positions)
         raise UsageError(f"{where}: {task.m} positions, {V} velocities and {A} accelerations "
-                         f"make {system.shape[0]} equations in {system.shape[1]} unknowns: a mixed "
-                         "task is solved where they make the topology's m (`treesynth analyze "
+                         f"make {system.shape[0]} equations in {system.shape[1]} unknowns, fewer "
+                         "than the topology's m: a mixed task is solved at its m, or above it in "
+                         "the least-squares sense (`treesynth analyze "
                          f"{task.topology} --velocities {V} --accelerations {A}` says how many "
                          "positions)")
     return system

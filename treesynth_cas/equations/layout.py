@@ -91,6 +91,23 @@ class Layout:
         line is a line and every constraint holds, whatever the task."""
         return sum(self.rows_per_position) * (self.m - 1)
 
+    def design_rows(self):
+        """A mask of r's rows that carry the task (Eq. 35's design rows, then a mixed task's
+        velocity and acceleration rows), against those that must hold whatever the task (the
+        joints' own, the design constraints, the gauge rows, the joints' constraint rates):
+        what a least-squares fit may miss and what it may not."""
+        import numpy as np
+        n_rate = len(self.rate_rotational)
+        soft = np.zeros(len(self.r_names), dtype=bool)
+        soft[:self.n_design] = True
+        if n_rate:
+            per = n_rate // self.n_specs              # one specification's rows
+            ee_rows = sum(self.rows_per_position)
+            start = len(self.r_names) - n_rate
+            for i in range(self.n_specs):
+                soft[start + i * per:start + i * per + ee_rows] = True
+        return soft
+
     def q_index(self, joint: str, k: int, i: int = 0) -> int:
         """Index in x of value ``i`` of ``joint`` at position ``k`` (2..m)."""
         b = self.block(joint)

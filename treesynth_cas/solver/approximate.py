@@ -30,14 +30,45 @@ def least_squares(problem) -> bool:
     return problem.least_squares
 
 
-def hard_weights(problem) -> np.ndarray:
-    """Row weights for a least-squares problem's local methods: 1 on the design rows,
-    HARD_WEIGHT on the rest."""
+def design_weights(problem) -> np.ndarray:
+    """Each row's weight in the least-squares objective: 1 on the design rows (a mixed
+    task's rate rows in its own time unit, :attr:`~.problem.Problem.rate_weights`), 0 on the
+    rows that must hold (the lines', the constraints')."""
     def build():
-        w = np.full(problem.system.shape[0], HARD_WEIGHT)
-        w[:problem.system.layout.n_design] = 1.0
+        n = problem.system.shape[0]
+        soft = problem.system.layout.design_rows()
+        if len(soft) != n:              # a layout without its row names: the prefix
+            soft = np.arange(n) < problem.system.layout.n_design
+        w = np.ones(len(soft)) if problem.rate_weights is None else \
+            np.array(problem.rate_weights, dtype=float)
+        w[~soft] = 0.0
         return w
+    return problem.memo("design_weights", build)
+
+
+def hard_weights(problem) -> np.ndarray:
+    """Row weights for a least-squares problem's local methods: the design rows' own
+    (:func:`design_weights`), HARD_WEIGHT on the rest."""
+    def build():
+        w = design_weights(problem)
+        return np.where(w > 0, w, HARD_WEIGHT)
     return problem.memo("hard_weights", build)
+
+
+def _split(problem, r, J=None):
+    """(the design rows weighted, the hard rows) of r, and of J where given."""
+    w = design_weights(problem)
+    soft = w > 0
+    rd, rh = r[soft] * w[soft], r[~soft]
+    if J is None:
+        return rd, rh
+    return rd, rh, J[soft] * w[soft][:, None], J[~soft]
+
+
+def design_cost(problem, r) -> float:
+    """The least-squares objective at residual r: the design rows' weighted squares."""
+    rd, _ = _split(problem, r)
+    return float(rd @ rd)
 
 
 def _dense_rj(problem, x):
@@ -51,21 +82,21 @@ def constrained_polish(problem, x, iterations: int = 40):
     """(x, r, J): ``min |r_design|^2`` subject to ``r_hard = 0`` from ``x``, by damped
     Gauss-Newton steps on the KKT system.  A step is taken when it lowers the hard rows'
     largest value, or keeps them at rounding and lowers the design rows' sum of squares."""
-    nd = problem.system.layout.n_design
     r, J = _dense_rj(problem, x)
     n = len(x)
     mu = 1e-9
 
     def merit(r):
-        return float(r[:nd] @ r[:nd]), float(np.max(np.abs(r[nd:]), initial=0.0))
+        rd, rh = _split(problem, r)
+        return float(rd @ rd), float(np.max(np.abs(rh), initial=0.0))
 
     cost, hard = merit(r)
     for _ in range(iterations):
-        Jd, Jh = J[:nd], J[nd:]
+        rd, rh, Jd, Jh = _split(problem, r, J)
         A = Jd.T @ Jd
         K = np.block([[A + mu * (1.0 + np.max(np.diag(A), initial=0.0)) * np.eye(n), Jh.T],
                       [Jh, np.zeros((len(Jh), len(Jh)))]])
-        rhs = -np.concatenate((Jd.T @ r[:nd], r[nd:]))
+        rhs = -np.concatenate((Jd.T @ rd, rh))
         try:
             step = np.linalg.lstsq(K, rhs, rcond=None)[0][:n]
         except np.linalg.LinAlgError:
@@ -93,16 +124,16 @@ def constrained_polish(problem, x, iterations: int = 40):
 def onto_hard_rows(problem, x, r=None, J=None, iterations: int = 4):
     """(x, r, J): minimum-norm Newton steps on the hard rows alone, each taken while it
     lowers their largest value, until they are at rounding (1e-14)."""
-    nd = problem.system.layout.n_design
     if r is None:
         r, J = _dense_rj(problem, x)
-    hard = float(np.max(np.abs(r[nd:]), initial=0.0))
+    hard = hard_residual(problem, r)
     for _ in range(iterations):
         if not hard > 1e-14:
             break
-        step = np.linalg.lstsq(J[nd:], -r[nd:], rcond=None)[0]
+        _, rh, _, Jh = _split(problem, r, J)
+        step = np.linalg.lstsq(Jh, -rh, rcond=None)[0]
         ry, Jy = _dense_rj(problem, x + step)
-        h2 = float(np.max(np.abs(ry[nd:]), initial=0.0))
+        h2 = hard_residual(problem, ry)
         if not (np.all(np.isfinite(ry)) and h2 < hard):
             break
         x, r, J, hard = x + step, ry, Jy, h2
@@ -110,8 +141,8 @@ def onto_hard_rows(problem, x, r=None, J=None, iterations: int = 4):
 
 
 def hard_residual(problem, r) -> float:
-    nd = problem.system.layout.n_design
-    return float(np.max(np.abs(r[nd:]), initial=0.0))
+    """The largest of the rows that must hold (the lines', the constraints')."""
+    return float(np.max(np.abs(_split(problem, r)[1]), initial=0.0))
 
 
 def pose_errors(system, x, poses: dict) -> dict:
@@ -139,6 +170,48 @@ def pose_errors(system, x, poses: dict) -> dict:
         allrot += rot
         out[ee] = _stats(pos, rot, size)
     out["all"] = _stats(allpos, allrot, size)
+    return out
+
+
+def rate_errors(system, x, poses: dict, rates) -> dict:
+    """A mixed task's design in the least-squares sense: how far each tip's frame velocity
+    (and classical acceleration) is from the task's, at each position that gives one, the
+    design's own tip there (the pose it reaches): the worst angular and linear differences,
+    per end-effector and over all (per the task's time unit, and its square)."""
+    from .. import dualquat as dq
+    from ..equations.rates import path_rate_functions
+    from ..twists import frame_acceleration, frame_velocity
+    L, m = system.layout, system.m
+    x = np.asarray(x, dtype=float)
+    Q = np.asarray(system.fk(x))
+    qd, qdd = system.rate_columns(x)
+    u = x[:L.n_structural]
+    out, worst = {}, {}
+    for i, (ee, (u_index, q_rows, fns)) in enumerate(zip(L.end_effectors,
+                                                         path_rate_functions(system))):
+        mine = {}
+        for k in L.velocity_positions:
+            q = np.zeros(L.n_q) if k == 1 else x[L.n_structural + (k - 2) * L.n_q:
+                                                  L.n_structural + (k - 1) * L.n_q]
+            tip = poses[ee][0] if k == 1 else dq.dqmul(Q[:, i * (m - 1) + k - 2], poses[ee][0])
+            p = np.asarray(dq.translation(tip), dtype=float)
+            args = (u[u_index], q[q_rows], qd[k][q_rows])
+            xi = np.asarray(fns.twist(*args)).ravel()
+            w, v = frame_velocity(xi, p)
+            want = np.asarray(rates.velocities[ee][k], dtype=float)
+            got = {"angular_velocity_worst": float(np.linalg.norm(w - want[:3])),
+                   "linear_velocity_worst": float(np.linalg.norm(v - want[3:]))}
+            if k in qdd:
+                dxi = np.asarray(fns.dtwist(*args, qdd[k][q_rows])).ravel()
+                al, a = frame_acceleration(xi, dxi, p)
+                want = np.asarray(rates.accelerations[ee][k], dtype=float)
+                got.update({"angular_acceleration_worst": float(np.linalg.norm(al - want[:3])),
+                            "linear_acceleration_worst": float(np.linalg.norm(a - want[3:]))})
+            for key, val in got.items():
+                mine[key] = max(mine.get(key, 0.0), val)
+                worst[key] = max(worst.get(key, 0.0), val)
+        out[ee] = mine
+    out["all"] = worst
     return out
 
 

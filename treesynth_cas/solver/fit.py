@@ -57,7 +57,8 @@ def fit_continued(problem, x0) -> list:
 
 def _fit(problem, x0, stages) -> list:
     from ..task import task_scale, task_size
-    from .approximate import HARD_TOL, constrained_polish, hard_residual, onto_hard_rows
+    from .approximate import (HARD_TOL, constrained_polish, design_cost, hard_residual,
+                              onto_hard_rows)
     from .fit_rounds import with_rows
     cond = problem.conditions
     # below m a family: every design exact, the objective choosing among them from the
@@ -103,8 +104,7 @@ def _fit(problem, x0, stages) -> list:
     # Gauss-Newton on the KKT system from there: to rounding where the fit is exact (a
     # consistent task), kept only where it stays within the bounds
     y, ry, _ = constrained_polish(problem, x)
-    nd = problem.system.layout.n_design
-    if hard_residual(problem, ry) <= HARD_TOL and ry[:nd] @ ry[:nd] <= r[:nd] @ r[:nd] \
+    if hard_residual(problem, ry) <= HARD_TOL and design_cost(problem, ry) <= design_cost(problem, r) \
             and program.within(y, cond, size):
         x, r = y, ry
     return [(x, r)]

@@ -30,8 +30,10 @@ def default_method(system, executor=None) -> str:
     Table 5 task (48 unknowns) ``oriented`` finds all 8 solutions about 240x faster; on
     the hand (832) it solves none of 5 tasks, ``staged`` 5 (benchmarks/results/hand.json).
     Off m (more positions, or fewer): ``fit`` (:mod:`.fit`), in this process or its pool; on another
-    executor (its workers have no CasADi graph) ``oriented``."""
-    if not system.square and not system.exact and executor is None:
+    executor (its workers have no CasADi graph) ``oriented``; a mixed task above its m
+    ``oriented`` (the fit's program reads pose rows alone)."""
+    if not system.square and not system.exact and executor is None \
+            and not system.layout.n_specs:
         return "fit"
     return "oriented" if system.layout.n_x <= DENSE_LIMIT else "staged"
 
