@@ -108,6 +108,15 @@ class Layout:
                 soft[start + i * per:start + i * per + ee_rows] = True
         return soft
 
+    def values_at(self, x, k: int):
+        """Every joint's values at position ``k`` from x (numbers): a column of n_q, zeros
+        at k = 1, where values are counted from."""
+        import numpy as np
+        if k == 1:
+            return np.zeros(self.n_q)
+        start = self.n_structural + (k - 2) * self.n_q
+        return np.asarray(x, dtype=float)[start:start + self.n_q]
+
     def q_index(self, joint: str, k: int, i: int = 0) -> int:
         """Index in x of value ``i`` of ``joint`` at position ``k`` (2..m)."""
         b = self.block(joint)

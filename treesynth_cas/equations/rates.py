@@ -168,7 +168,11 @@ def path_rate_functions(system) -> list:
     """Per end-effector of a compiled ``system``: (u_index, q_rows, rate_functions).
     Paths of one shape (their joints' types and unknowns, rows and projection alike: the
     fingers of a hand) share their functions, so that the generated C has each once
-    (3R-(3R,3R,3R)'s mixed C: a third of the size, docs/mixed.md)."""
+    (3R-(3R,3R,3R)'s mixed C: a third of the size, docs/mixed.md).  Kept on the system:
+    each design's rate errors ask for them again (solver/approximate.py)."""
+    got = getattr(system, "_rate_kernels", None)
+    if got is not None:
+        return got
     L = system.layout
     out, made = [], {}
     for i, (ee, nrow) in enumerate(zip(system.topology.end_effectors, L.rows_per_position)):
@@ -180,6 +184,7 @@ def path_rate_functions(system) -> list:
         if shape not in made:
             made[shape] = rate_functions(local, nrow, P, ee.name)
         out.append((u_index, q_rows, made[shape]))
+    system._rate_kernels = out
     return out
 
 
@@ -266,8 +271,7 @@ def feasible_mixed_task(system, velocities: int, accelerations: int = 0, seed: i
     held = _held_rates(L, u)
 
     def values_at(k):
-        return np.zeros(L.n_q) if k == 1 else x[L.n_structural + (k - 2) * L.n_q:
-                                                L.n_structural + (k - 1) * L.n_q]
+        return L.values_at(x, k)
     qd, qdd = {}, {}
     for n, k in enumerate(ks):      # rates that keep the joints' own constraints
         qd[k], a = held(values_at(k), rng.normal(size=L.n_q),

@@ -35,10 +35,7 @@ def design_weights(problem) -> np.ndarray:
     task's rate rows in its own time unit, :attr:`~.problem.Problem.rate_weights`), 0 on the
     rows that must hold (the lines', the constraints')."""
     def build():
-        n = problem.system.shape[0]
         soft = problem.system.layout.design_rows()
-        if len(soft) != n:              # a layout without its row names: the prefix
-            soft = np.arange(n) < problem.system.layout.n_design
         w = np.ones(len(soft)) if problem.rate_weights is None else \
             np.array(problem.rate_weights, dtype=float)
         w[~soft] = 0.0
@@ -191,8 +188,7 @@ def rate_errors(system, x, poses: dict, rates) -> dict:
                                                          path_rate_functions(system))):
         mine = {}
         for k in L.velocity_positions:
-            q = np.zeros(L.n_q) if k == 1 else x[L.n_structural + (k - 2) * L.n_q:
-                                                  L.n_structural + (k - 1) * L.n_q]
+            q = L.values_at(x, k)
             tip = poses[ee][0] if k == 1 else dq.dqmul(Q[:, i * (m - 1) + k - 2], poses[ee][0])
             p = np.asarray(dq.translation(tip), dtype=float)
             args = (u[u_index], q[q_rows], qd[k][q_rows])

@@ -190,9 +190,8 @@ def oriented(problem, x0) -> list:
     squares sense the rotations cannot all be matched: the first stage is a warm start."""
     from .approximate import least_squares
     ls = least_squares(problem)
-    w = problem.rotation_weights
-    if _weights(problem) is not None:
-        w = w * _weights(problem)
+    rows = _weights(problem)
+    w = problem.rotation_weights if rows is None else problem.rotation_weights * rows
     x, r = levenberg_marquardt(problem, x0, weights=w)
     if not np.all(np.isfinite(r)) or (np.max(np.abs(r)) > 1e-8 and not ls):
         return [(x, np.full(1, np.inf))]
@@ -205,4 +204,4 @@ def oriented(problem, x0) -> list:
         x, r = levenberg_marquardt(problem, x, weights=poses, free=problem.pose_columns)
         if not np.all(np.isfinite(r)) or np.max(np.abs(r)) > 1e-8:
             return [(x, np.full(1, np.inf))]
-    return [levenberg_marquardt(problem, x, gtol=_gtol(problem), weights=_weights(problem))]
+    return [levenberg_marquardt(problem, x, gtol=_gtol(problem), weights=rows)]

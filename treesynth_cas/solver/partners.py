@@ -175,13 +175,13 @@ class PartSolver:
         P = self.problem
         out = []
         name = self.name(key)
+        w = _weights(P)                 # a mixed task's rows in its time unit, else None
+        rotation = P.rotation_weights if w is None else P.rotation_weights * w
         for n, (slot, mask) in enumerate(self.parts):
             for t in range(PART_TRIES):
                 stream = StartStream(f"treesynth-part/{self.seed}/{name}/{n}/{t}")
                 y = self._draw(x, slot, stream)
-                w = _weights(P)         # a mixed task's rows in its time unit, else None
-                status, y, _ = P.clm(P.task, y, MAX_ITER, TOL, P.rotation_weights *
-                                     (1.0 if w is None else w), 0.0, mask)
+                status, y, _ = P.clm(P.task, y, MAX_ITER, TOL, rotation, 0.0, mask)
                 if status == 3:
                     continue
                 status, y, _ = P.clm(P.task, y, MAX_ITER, TOL, w, _gtol(P), mask)

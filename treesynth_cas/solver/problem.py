@@ -107,10 +107,9 @@ class Problem:
         poses stage holds the rates and factorises the pose system's size), or None."""
         def build():
             L = self.system.layout
-            n = len(getattr(L, "rate_rotational", []))
-            if not n:
+            if not L.n_specs:
                 return None
-            return np.array([1.0 if pos >= 0 else 0.0 for pos in L.x_position])
+            return (np.asarray(L.x_position) >= 0).astype(float)
         return self.memo("pose_columns", build)
 
     @property
